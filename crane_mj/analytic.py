@@ -1,0 +1,108 @@
+"""The analytic crane models: the thesis's linearisation (eq. 3.6/3.7) and the
+exact nonlinear equations of motion from the Lagrangian of eq. 3.1-3.3.
+
+Coordinates of the nonlinear model, in this order:
+``s = [x, y, theta_x, theta_y, x_dot, y_dot, theta_x_dot, theta_y_dot]``
+(m, rad, m/s, rad/s). ``x`` is the bridge (and trolley) position, ``y`` the
+trolley's position on the bridge, theta_x/theta_y the sway angles of eq. 3.1.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .params import CraneParams, check_axis
+
+
+def axis_matrices(params: CraneParams, axis: str) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous-time A (4x4) and B (4x1) of one axis, thesis eq. 3.6/3.7.
+
+    State [position m, velocity m/s, angle rad, angular velocity rad/s],
+    input the drive force in N; M is the axis's driven mass (bridge + trolley
+    on x, trolley on y).
+    """
+    check_axis(axis)
+    m, g, l = params.payload_mass, params.gravity, params.rope_length
+    M = params.driven_mass(axis)
+    A = np.array(
+        [
+            [0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, m * g / M, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+            [0.0, 0.0, -(m + M) * g / (M * l), 0.0],
+        ]
+    )
+    B = np.array([[0.0], [1.0 / M], [0.0], [-1.0 / (M * l)]])
+    return A, B
+
+
+def pendulum_frequency(params: CraneParams, axis: str) -> float:
+    """Small-angle sway frequency with the drive free, rad/s: sqrt(-A[3,2])."""
+    A, _ = axis_matrices(params, axis)
+    return float(np.sqrt(-A[3, 2]))
+
+
+def payload_position(params: CraneParams, s) -> np.ndarray:
+    """Payload position relative to the world pivot origin, eq. 3.1 (m)."""
+    x, y, a, b = s[0], s[1], s[2], s[3]
+    l = params.rope_length
+    return np.array([x + l * np.sin(a), y + l * np.cos(a) * np.sin(b), -l * np.cos(a) * np.cos(b)])
+
+
+def _jacobian_and_bias(l, a, b, da, db):
+    """d p / d q and the velocity-product term (dJ/dt) q_dot of eq. 3.1."""
+    sa, ca, sb, cb = np.sin(a), np.cos(a), np.sin(b), np.cos(b)
+    J = np.array(
+        [
+            [1.0, 0.0, l * ca, 0.0],
+            [0.0, 1.0, -l * sa * sb, l * ca * cb],
+            [0.0, 0.0, l * sa * cb, l * ca * sb],
+        ]
+    )
+    bias = np.array(
+        [
+            -l * sa * da**2,
+            -l * ca * sb * (da**2 + db**2) - 2.0 * l * sa * cb * da * db,
+            l * ca * cb * (da**2 + db**2) - 2.0 * l * sa * sb * da * db,
+        ]
+    )
+    return J, bias
+
+
+def nonlinear_rhs(t, s, params: CraneParams, force=(0.0, 0.0), payload_force=(0.0, 0.0, 0.0)):
+    """ds/dt of the exact crane dynamics (for scipy.integrate.solve_ivp).
+
+    From Lagrange's equations with T = 1/2 M_x x_dot^2 + 1/2 M_y y_dot^2 +
+    1/2 m_p |v_p|^2 and V = m_p g z_p; for the point payload they reduce to
+    (diag(M_x, M_y, 0, 0) + m_p J^T J) q_ddot = Q - m_p J^T (J_dot q_dot + g e_z),
+    with J the Jacobian of eq. 3.1.
+
+    Parameters
+    ----------
+    force : (float, float) or callable
+        Drive forces (F_x, F_y) in N, or ``force(t, s)`` returning them.
+    payload_force : 3 floats
+        Force on the payload in N (world frame), e.g. wind.
+    """
+    s = np.asarray(s, dtype=float)
+    a, b, da, db = s[2], s[3], s[6], s[7]
+    mp, g, l = params.payload_mass, params.gravity, params.rope_length
+    J, bias = _jacobian_and_bias(l, a, b, da, db)
+    mass = mp * J.T @ J
+    mass[0, 0] += params.driven_mass_x
+    mass[1, 1] += params.driven_mass_y
+    fx, fy = force(t, s) if callable(force) else force
+    Q = np.array([fx, fy, 0.0, 0.0]) + J.T @ np.asarray(payload_force, dtype=float)
+    rhs = Q - mp * J.T @ (bias + np.array([0.0, 0.0, g]))
+    qdd = np.linalg.solve(mass, rhs)
+    return np.concatenate([s[4:], qdd])
+
+
+def total_energy(params: CraneParams, s) -> float:
+    """Kinetic plus potential energy in J (potential zero at the pivot height)."""
+    s = np.asarray(s, dtype=float)
+    J, _ = _jacobian_and_bias(params.rope_length, s[2], s[3], s[6], s[7])
+    vp = J @ s[4:]
+    kinetic = 0.5 * (params.driven_mass_x * s[4] ** 2 + params.driven_mass_y * s[5] ** 2 + params.payload_mass * vp @ vp)
+    potential = params.payload_mass * params.gravity * payload_position(params, s)[2]
+    return float(kinetic + potential)

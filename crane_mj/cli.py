@@ -1,0 +1,89 @@
+"""The ``crane-mj`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from .errors import DivergenceError, UsageError
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error and exit status 2."""
+
+    def error(self, message):
+        raise UsageError(f"{self.prog}: {message}")
+
+
+def _add_linearize(sub):
+    p = sub.add_parser("linearize", help="analytic vs MuJoCo linearisation at rest")
+    p.add_argument("--axis", choices=("x", "y"), help="only this axis (default both)")
+    p.add_argument("--set", action="append", default=[], metavar="crane.KEY=VALUE", help="override a crane parameter")
+    p.add_argument("--json", metavar="PATH", help="write both linearisations as JSON")
+    p.set_defaults(func=_cmd_linearize)
+
+
+def _cmd_linearize(args) -> int:
+    from .analytic import axis_matrices
+    from .io import write_json
+    from .linearize import linearize_model
+    from .model import build_model
+    from .overrides import parse_overrides
+    from .params import AXES, params_from_mapping
+
+    overrides = parse_overrides(args.set, allowed_sections=("crane",))
+    params = params_from_mapping(overrides.get("crane", {}))
+    axes = (args.axis,) if args.axis else AXES
+    mujoco_lin = linearize_model(build_model(params))
+    out = {"crane": {k: getattr(params, k) for k in ("bridge_mass", "trolley_mass", "payload_mass", "rope_length", "gravity")},
+           "analytic": {}, "mujoco": {}, "max_abs_difference": {}}
+    np.set_printoptions(precision=6, suppress=False, linewidth=100)
+    for axis in axes:
+        A, B = axis_matrices(params, axis)
+        Am, Bm = mujoco_lin[axis]
+        diff = float(max(np.abs(A - Am).max(), np.abs(B - Bm).max()))
+        out["analytic"][axis] = {"A": A.tolist(), "B": B.tolist()}
+        out["mujoco"][axis] = {"A": Am.tolist(), "B": Bm.tolist()}
+        out["max_abs_difference"][axis] = diff
+        print(f"axis {axis} (driven mass {params.driven_mass(axis):g} kg)")
+        print("  analytic A (thesis eq. 3.6):\n" + _indent(A))
+        print("  MuJoCo A (central differences of qacc):\n" + _indent(Am))
+        print("  analytic B^T: " + np.array2string(B.ravel()))
+        print("  MuJoCo B^T:   " + np.array2string(Bm.ravel()))
+        print(f"  largest |difference|: {diff:.3e}")
+    if args.json:
+        write_json(args.json, out)
+    return 0
+
+
+def _indent(a: np.ndarray) -> str:
+    return "\n".join("    " + line for line in np.array2string(a).splitlines())
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="crane-mj", description="MuJoCo gantry crane: anti-sway control on nonlinear 3D physics")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    _add_linearize(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        return args.func(args)
+    except UsageError as exc:
+        print(f"crane-mj: error: {exc}", file=sys.stderr)
+        return 2
+    except DivergenceError as exc:
+        print(f"crane-mj: diverged: {exc}", file=sys.stderr)
+        return 3
+    except KeyboardInterrupt:
+        print("crane-mj: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,85 @@
+"""Continuous-time linearisation of the compiled MuJoCo crane at rest.
+
+Central differences of ``qacc`` from ``mj_forward`` over qpos, qvel and ctrl
+give d(qacc)/d(q, v, u) directly, without the O(dt) error that converting
+``mjd_transitionFD``'s discrete step to continuous time would add.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from .model import AXIS_JOINTS, AXIS_ACTUATORS
+from .params import AXES
+
+
+def qacc_jacobians(model: mujoco.MjModel, qpos=None, eps: float = 1e-6, ctrl_eps: float = 1.0):
+    """d qacc / d qpos, d qacc / d qvel and d qacc / d ctrl at rest (qvel = 0).
+
+    ``eps`` is the step in qpos/qvel units; ``ctrl_eps`` in N (qacc is affine
+    in ctrl, so any step is exact up to rounding).
+    """
+    if model.nq != model.nv:
+        raise ValueError("qacc_jacobians needs nq == nv (hinge and slide joints only)")
+    data = mujoco.MjData(model)
+    q0 = model.qpos0.copy() if qpos is None else np.asarray(qpos, dtype=float).copy()
+
+    def qacc(q, v, u):
+        data.qpos[:] = q
+        data.qvel[:] = v
+        data.ctrl[:] = u
+        mujoco.mj_forward(model, data)
+        return data.qacc.copy()
+
+    v0 = np.zeros(model.nv)
+    u0 = np.zeros(model.nu)
+    nv, nu = model.nv, model.nu
+    dq = np.zeros((nv, nv))
+    dv = np.zeros((nv, nv))
+    du = np.zeros((nv, nu))
+    for i in range(nv):
+        e = np.zeros(nv)
+        e[i] = eps
+        dq[:, i] = (qacc(q0 + e, v0, u0) - qacc(q0 - e, v0, u0)) / (2 * eps)
+        dv[:, i] = (qacc(q0, v0 + e, u0) - qacc(q0, v0 - e, u0)) / (2 * eps)
+    for j in range(nu):
+        e = np.zeros(nu)
+        e[j] = ctrl_eps
+        du[:, j] = (qacc(q0, v0, u0 + e) - qacc(q0, v0, u0 - e)) / (2 * ctrl_eps)
+    return dq, dv, du
+
+
+def linearize_model(model: mujoco.MjModel, eps: float = 1e-6) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Per-axis continuous-time (A, B) of the MuJoCo crane at rest.
+
+    State per axis [position, velocity, angle, angular velocity], input the
+    axis's motor force in N; the same layout as
+    :func:`crane_mj.analytic.axis_matrices`.
+    """
+    dq, dv, du = qacc_jacobians(model, eps=eps)
+    out = {}
+    for axis in AXES:
+        slide, sway = (model.joint(name).dofadr[0] for name in AXIS_JOINTS[axis])
+        act = model.actuator(AXIS_ACTUATORS[axis]).id
+        A = np.zeros((4, 4))
+        B = np.zeros((4, 1))
+        A[0, 1] = 1.0
+        A[2, 3] = 1.0
+        for row, dof in ((1, slide), (3, sway)):
+            A[row, 0] = dq[dof, slide]
+            A[row, 1] = dv[dof, slide]
+            A[row, 2] = dq[dof, sway]
+            A[row, 3] = dv[dof, sway]
+            B[row, 0] = du[dof, act]
+        out[axis] = (A, B)
+    return out
+
+
+def cross_coupling(model: mujoco.MjModel, eps: float = 1e-6) -> float:
+    """Largest |d qacc| entry coupling one axis to the other at rest (should be 0)."""
+    dq, dv, du = qacc_jacobians(model, eps=eps)
+    x = [model.joint(n).dofadr[0] for n in AXIS_JOINTS["x"]]
+    y = [model.joint(n).dofadr[0] for n in AXIS_JOINTS["y"]]
+    blocks = [dq[np.ix_(x, y)], dq[np.ix_(y, x)], dv[np.ix_(x, y)], dv[np.ix_(y, x)]]
+    return float(max(np.abs(b).max() for b in blocks))

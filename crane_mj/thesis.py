@@ -1,0 +1,55 @@
+"""The reference thesis's published numbers: the one table the report and
+the tests both read (../shared/thesis-spec.md, sections 1, 2 and 4).
+
+Nothing here feeds a simulation: these are the values results are compared to.
+"""
+
+#: Linear model entries as printed (spec section 1; printed to 4 digits,
+#: B truncated rather than rounded).
+LINEAR_MODEL = {
+    "x": {"A12": 0.6540, "A32": -1.0464, "B1": 0.4167e-5, "B3": -0.0416e-5},
+    "y": {"A12": 3.9240, "A32": -1.3734, "B1": 0.2500e-4, "B3": -0.0250e-4},
+}
+
+#: LQR gain on the x-axis model, eq. 3.14.
+LQR_K = (0.0707e6, 0.2509e6, -1.8549e6, -0.9979e6)
+#: LQR-SMC design on the x-axis model, eq. 3.26/3.27.
+SMC_M = (0.1909, 11.5451, 0.2799)
+SMC_S = (-0.2595, -0.9734, 11.5451, 0.3163)
+
+#: Step response without disturbance (section 4.1): rise s, settling s, overshoot m, MSE.
+NO_DISTURBANCE = {
+    ("lqr", "x"): {"rise_time": 7.5120, "settling_time": 13.9810, "overshoot": 0.0544, "mse": 0.0908},
+    ("lqr-pid", "x"): {"rise_time": 6.3330, "settling_time": 14.7410, "overshoot": 0.0215, "mse": 0.0641},
+    ("lqr-smc", "x"): {"rise_time": 9.7160, "settling_time": 8.4220, "overshoot": 0.0026, "mse": 0.0871},
+    ("lqr", "y"): {"rise_time": 15.0470, "settling_time": 13.1250, "overshoot": 0.0046, "mse": 0.0776},
+    ("lqr-pid", "y"): {"rise_time": 5.9880, "settling_time": 15.7840, "overshoot": 0.0290, "mse": 0.0573},
+    ("lqr-smc", "y"): {"rise_time": 9.7160, "settling_time": 8.4220, "overshoot": 0.0026, "mse": 0.0871},
+}
+
+#: White noise in the input path (intensity not stated): MSE and position peak (m).
+WHITE_NOISE = {
+    ("lqr", "x"): {"mse": 0.6172, "peak": 2.2673},
+    ("lqr", "y"): {"mse": 0.5521, "peak": 2.2298},
+    ("lqr-pid", "x"): {"mse": 0.1003, "peak": 1.2991},
+    ("lqr-pid", "y"): {"mse": 0.0935, "peak": 1.3100},
+    ("lqr-smc", "x"): {"mse": 0.0869, "peak": 1.0029},
+    ("lqr-smc", "y"): {"mse": 0.0869, "peak": 1.0029},
+}
+
+#: Sinusoid 1e4 N at 0.05 Hz in the input path: MSE.
+SINUSOID = {
+    ("lqr", "x"): {"mse": 0.0948},
+    ("lqr", "y"): {"mse": 0.0788},
+    ("lqr-pid", "x"): {"mse": 0.0637},
+    ("lqr-pid", "y"): {"mse": 0.0589},
+    ("lqr-smc", "x"): {"mse": 0.0871},
+    ("lqr-smc", "y"): {"mse": 0.0871},
+}
+
+#: Sinusoid of the thesis's protocol (section 3).
+SINE_AMPLITUDE = 1.0e4  # N
+SINE_FREQUENCY = 0.05  # Hz
+
+#: The results tables by disturbance case, as the reproduction names them.
+RESULTS = {"none": NO_DISTURBANCE, "white": WHITE_NOISE, "sine": SINUSOID}
