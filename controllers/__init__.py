@@ -1,0 +1,57 @@
+"""Controllers designed on the analytic linear model; no MuJoCo here.
+
+Every design is a lower-case function ``design(A, B, *, options)`` returning a
+:class:`Controller`, called per tick as ``controller(t, state, reference)``.
+"""
+
+from __future__ import annotations
+
+import inspect
+
+from .base import Controller
+from .lqr import LQR, lqr, lqr_gain
+from .pid import LQRPID, PIDGains, THESIS_PID, lqr_pid
+from .smc import (
+    BoundaryLayerSMC,
+    SlidingMode,
+    SuperTwistingSMC,
+    lqr_smc,
+    regular_form,
+    sliding_poles,
+    sliding_surface,
+    smc_boundary,
+    smc_twisting,
+)
+
+#: Controller names as scenarios spell them, and their design functions.
+DESIGNS = {
+    "lqr": lqr,
+    "lqr-pid": lqr_pid,
+    "lqr-smc": lqr_smc,
+    "smc-boundary": smc_boundary,
+    "smc-twisting": smc_twisting,
+}
+
+
+def design_options(name: str) -> tuple[str, ...]:
+    """The keyword options the design ``name`` accepts."""
+    if name not in DESIGNS:
+        raise ValueError(f"unknown controller {name!r}; allowed: {', '.join(DESIGNS)}")
+    sig = inspect.signature(DESIGNS[name])
+    return tuple(p.name for p in sig.parameters.values() if p.kind is inspect.Parameter.KEYWORD_ONLY)
+
+
+def design(name: str, A, B, **options) -> Controller:
+    """Design controller ``name`` on (A, B); unknown options raise ValueError."""
+    allowed = design_options(name)
+    unknown = sorted(set(options) - set(allowed))
+    if unknown:
+        raise ValueError(f"controller {name!r} has no option {unknown[0]!r}; allowed: {', '.join(allowed) or 'none'}")
+    return DESIGNS[name](A, B, **options)
+
+
+__all__ = [
+    "BoundaryLayerSMC", "Controller", "DESIGNS", "LQR", "LQRPID", "PIDGains", "SlidingMode", "SuperTwistingSMC",
+    "THESIS_PID", "design", "design_options", "lqr", "lqr_gain", "lqr_pid", "lqr_smc", "regular_form",
+    "sliding_poles", "sliding_surface", "smc_boundary", "smc_twisting",
+]

@@ -1,0 +1,71 @@
+"""The shape every controller shares, and checks of the designs' inputs."""
+
+from __future__ import annotations
+
+import numpy as np
+
+STATE_SIZE = 4  # [position m, velocity m/s, angle rad, angular velocity rad/s]
+
+
+class Controller:
+    """A single-axis controller designed from a linear model (A, B).
+
+    Called once per control tick as ``force = controller(t, state, reference)``
+    with ``t`` in s, ``state`` = [position m, velocity m/s, angle rad,
+    angular velocity rad/s] and ``reference`` the position set point in m;
+    returns the drive force in N. ``sigma`` holds the last sliding variable
+    (None for controllers without one). Stateful controllers clear their
+    memory in :meth:`reset`.
+    """
+
+    name = "controller"
+    sigma = None
+
+    def __call__(self, t: float, state, reference: float) -> float:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def reset(self) -> None:
+        """Forget all internal state (integrators, filters, previous time)."""
+
+
+def check_model(A, B) -> tuple[np.ndarray, np.ndarray]:
+    """A (4x4) and B (4x1) as float arrays; ValueError unless controllable."""
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float).reshape(-1, 1)
+    if A.shape != (STATE_SIZE, STATE_SIZE) or B.shape != (STATE_SIZE, 1):
+        raise ValueError(f"expected A 4x4 and B 4x1, got A {A.shape} and B {B.shape}")
+    if not (np.isfinite(A).all() and np.isfinite(B).all()):
+        raise ValueError("A and B must be finite")
+    ctrb = np.hstack([np.linalg.matrix_power(A, k) @ B for k in range(STATE_SIZE)])
+    # Scale-free rank test: normalise each column (the crane's B is ~1e-6).
+    norms = np.linalg.norm(ctrb, axis=0)
+    if np.any(norms == 0) or np.linalg.matrix_rank(ctrb / norms, tol=1e-9) < STATE_SIZE:
+        raise ValueError("(A, B) is not controllable: the design needs a controllable pair")
+    return A, B
+
+
+def check_weight(W, name: str, *, positive_definite: bool = False) -> np.ndarray:
+    """A 4x4 symmetric weight (a length-4 vector means its diagonal)."""
+    W = np.asarray(W, dtype=float)
+    if W.ndim == 1:
+        W = np.diag(W)
+    if W.shape != (STATE_SIZE, STATE_SIZE):
+        raise ValueError(f"{name} must be 4x4 or a length-4 diagonal, got shape {W.shape}")
+    if not np.isfinite(W).all() or not np.allclose(W, W.T):
+        raise ValueError(f"{name} must be finite and symmetric")
+    eig = np.linalg.eigvalsh(W)
+    if positive_definite and eig.min() <= 0:
+        raise ValueError(f"{name} must be positive definite, smallest eigenvalue {eig.min():g}")
+    if eig.min() < -1e-12 * max(1.0, abs(eig).max()):
+        raise ValueError(f"{name} must be positive semi-definite, smallest eigenvalue {eig.min():g}")
+    return W
+
+
+def check_positive(value, name: str, *, allow_zero: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    value = float(value)
+    if not np.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
+        rule = "non-negative" if allow_zero else "positive"
+        raise ValueError(f"{name} must be {rule} and finite, got {value!r}")
+    return value

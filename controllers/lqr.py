@@ -1,0 +1,52 @@
+"""Linear-quadratic regulator (thesis eq. 3.14), through python-control."""
+
+from __future__ import annotations
+
+import control as ct
+import numpy as np
+
+from .base import Controller, check_model, check_positive, check_weight
+
+#: Thesis weights (spec section 2).
+THESIS_Q = (5e8, 1e2, 5e11, 1e2)
+THESIS_R = 0.1
+
+
+class LQR(Controller):
+    """u = -K (x - x_ref), x_ref = [r, 0, 0, 0]. ``K`` in N per state unit."""
+
+    name = "lqr"
+
+    def __init__(self, K, poles=None):
+        self.K = np.asarray(K, dtype=float).reshape(-1)
+        self.poles = poles
+        self._k = tuple(float(k) for k in self.K)
+
+    def __call__(self, t, s, r):
+        k0, k1, k2, k3 = self._k
+        return -(k0 * (s[0] - r) + k1 * s[1] + k2 * s[2] + k3 * s[3])
+
+
+def lqr_gain(A, B, *, Q=THESIS_Q, R=THESIS_R):
+    """K and closed-loop poles of the continuous LQR (python-control's lqr)."""
+    A, B = check_model(A, B)
+    Q = check_weight(Q, "Q")
+    R = check_positive(R, "R")
+    K, _, poles = ct.lqr(A, B, Q, R)
+    return np.asarray(K).reshape(-1), np.asarray(poles)
+
+
+def lqr(A, B, *, Q=THESIS_Q, R=THESIS_R) -> LQR:
+    """Design the thesis's LQR on (A, B).
+
+    Parameters
+    ----------
+    A, B : array_like
+        Axis model, state [position, velocity, angle, angular velocity], input N.
+    Q : array_like, keyword-only
+        State weight, 4x4 or its diagonal (thesis diag(5e8, 1e2, 5e11, 1e2)).
+    R : float, keyword-only
+        Input weight (thesis 0.1).
+    """
+    K, poles = lqr_gain(A, B, Q=Q, R=R)
+    return LQR(K, poles)

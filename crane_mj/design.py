@@ -1,0 +1,31 @@
+"""Design each axis's controller on the analytic model (the stage between the
+parameters and the closed loop)."""
+
+from __future__ import annotations
+
+import controllers as ctl
+
+from .analytic import axis_matrices
+from .params import AXES, CraneParams
+
+DESIGN_AXES = ("x", "own")
+
+
+def design_controllers(name: str, params: CraneParams, *, design_axis: str = "x", axes=AXES, options=None) -> dict:
+    """{axis: Controller} for controller ``name`` ('none' gives no controllers).
+
+    ``design_axis="x"`` designs once on the x-axis model (M = bridge +
+    trolley) and uses that design unchanged on y, as the thesis does;
+    ``"own"`` designs each axis on its own model. ``params`` is the crane the
+    designer believes in (it may differ from the simulated plant).
+    """
+    if design_axis not in DESIGN_AXES:
+        raise ValueError(f"design_axis must be 'x' or 'own', got {design_axis!r}")
+    if name == "none":
+        return {}
+    options = dict(options or {})
+    out = {}
+    for axis in axes:
+        A, B = axis_matrices(params, "x" if design_axis == "x" else axis)
+        out[axis] = ctl.design(name, A, B, **options)
+    return out

@@ -1,0 +1,116 @@
+"""Step-response and effort metrics per axis (definitions as the thesis's).
+
+All take plain arrays sampled at the physics step, so they work on any
+trajectory (and on hand-made signals in the tests).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+#: Settling band, a fraction of the step (thesis: 2 %).
+SETTLING_BAND = 0.02
+
+METRIC_NAMES = (
+    "rise_time", "settling_time", "overshoot", "mse", "peak", "max_sway_deg", "residual_sway_deg",
+    "u_peak", "u_rms", "u_total_variation", "energy",
+)
+
+
+def _none_or_float(v):
+    return None if v is None else float(v)
+
+
+def rise_time(t, position, reference):
+    """First time the position reaches the (final) reference, 0-100 % (s).
+
+    None if it never does or there is no step.
+    """
+    r, x0 = reference[-1], position[0]
+    step = r - x0
+    if step == 0:
+        return None
+    reached = np.nonzero((position - x0) / step >= 1.0)[0]
+    return _none_or_float(t[reached[0]]) if len(reached) else None
+
+
+def settling_time(t, position, reference, band=SETTLING_BAND):
+    """Time of the last entry into the +/- band * |step| tube around the reference (s).
+
+    0 if the position never leaves the tube, None if it is outside at the end.
+    The band is relative to the step size (1 m when there is no step).
+    """
+    r = reference[-1]
+    step = abs(r - position[0]) or 1.0
+    outside = np.nonzero(np.abs(position - r) > band * step)[0]
+    if not len(outside):
+        return 0.0
+    last = outside[-1]
+    return None if last + 1 >= len(t) else float(t[last + 1])
+
+
+def overshoot(position, reference):
+    """Largest excursion beyond the final reference in the direction of the step (m)."""
+    r, x0 = reference[-1], position[0]
+    direction = 1.0 if r >= x0 else -1.0
+    return float(max(0.0, np.max((position - r) * direction)))
+
+
+def mse(position, reference):
+    """Mean of (r - x)^2 over all samples (m^2)."""
+    return float(np.mean((np.asarray(reference) - np.asarray(position)) ** 2))
+
+
+def peak(position):
+    """Largest |x - x(0)|, the furthest excursion from the start (m)."""
+    return float(np.max(np.abs(position - position[0])))
+
+
+def total_variation_rate(t, u):
+    """sum |u[k+1] - u[k]| / duration, the chattering index (N/s)."""
+    duration = t[-1] - t[0]
+    return float(np.abs(np.diff(u)).sum() / duration) if duration > 0 else 0.0
+
+
+def drive_energy(t, u, velocity):
+    """Integral of |u * velocity| dt, trapezoidal (J)."""
+    return float(np.trapezoid(np.abs(u * velocity), t))
+
+
+def axis_metrics(t, position, reference, angle, force, velocity) -> dict:
+    """Every metric of :data:`METRIC_NAMES` for one axis.
+
+    ``force`` is the controller's force (N); ``angle`` in rad (reported in deg).
+    """
+    t = np.asarray(t, dtype=float)
+    position = np.asarray(position, dtype=float)
+    reference = np.broadcast_to(np.asarray(reference, dtype=float), position.shape)
+    angle = np.asarray(angle, dtype=float)
+    force = np.asarray(force, dtype=float)
+    ts = settling_time(t, position, reference)
+    sway = np.degrees(np.abs(angle))
+    residual = None if ts is None else float(sway[t >= ts].max())
+    return {
+        "rise_time": rise_time(t, position, reference),
+        "settling_time": ts,
+        "overshoot": overshoot(position, reference),
+        "mse": mse(position, reference),
+        "peak": peak(position),
+        "max_sway_deg": float(sway.max()),
+        "residual_sway_deg": residual,
+        "u_peak": float(np.abs(force).max()),
+        "u_rms": float(math.sqrt(np.mean(force**2))),
+        "u_total_variation": total_variation_rate(t, force),
+        "energy": drive_energy(t, force, np.asarray(velocity, dtype=float)),
+    }
+
+
+def trajectory_metrics(traj) -> dict[str, dict]:
+    """{"x": {...}, "y": {...}} for a :class:`crane_mj.runner.Trajectory`."""
+    out = {}
+    for axis in ("x", "y"):
+        s = traj.axis(axis)
+        out[axis] = axis_metrics(traj.t, s["position"], s["reference"], s["angle"], s["force_command"], s["velocity"])
+    return out
