@@ -62,10 +62,59 @@ def _indent(a: np.ndarray) -> str:
     return "\n".join("    " + line for line in np.array2string(a).splitlines())
 
 
+def _add_scenario_args(p):
+    p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml", help="scenario file (default: the thesis's x-axis LQR run)")
+    p.add_argument("--preset", metavar="CTRL/AXIS/DIST", help="a thesis run, e.g. lqr/x/none, lqr-smc/y/sine, lqr-pid/x/white")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help="override one scenario key (repeatable)")
+
+
+def resolve_scenario(args) -> dict:
+    from . import scenario as scn
+    from .overrides import parse_overrides
+
+    layers = []
+    if args.preset:
+        layers.append((scn.thesis_preset(*scn.parse_preset(args.preset)), f"preset {args.preset}"))
+    if args.scenario:
+        layers.append((scn.load_toml(args.scenario), args.scenario))
+    layers.append((parse_overrides(args.set), "--set"))
+    return scn.resolve(*layers)
+
+
+def _add_run(sub):
+    p = sub.add_parser("run", help="run one scenario headless and report its metrics")
+    _add_scenario_args(p)
+    p.add_argument("--json", metavar="PATH", help="write the resolved scenario and the metrics")
+    p.add_argument("--csv", metavar="PATH", help="write the trajectory, one row per physics step")
+    p.add_argument("--quiet", action="store_true", help="print nothing on success")
+    p.set_defaults(func=_cmd_run)
+
+
+def _cmd_run(args) -> int:
+    from .io import atomic_path, write_json
+    from .report import metrics_table
+    from .simulate import CSV_COLUMNS, simulate, trajectory_table
+
+    sc = resolve_scenario(args)
+    result = simulate(sc)
+    if args.csv:
+        with atomic_path(args.csv) as tmp:
+            np.savetxt(tmp, trajectory_table(result.trajectory), delimiter=",", header=",".join(CSV_COLUMNS), comments="", fmt="%.10g")
+    if args.json:
+        write_json(args.json, result.to_json())
+    if not args.quiet:
+        c = sc["controller"]
+        print(f"controller {c['name']} (designed on {'the x axis' if c['design_axis'] == 'x' else 'each axis'}), "
+              f"disturbance {sc['disturbance']['kind']}, {sc['sim']['duration']:g} s")
+        print(metrics_table(result.metrics))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="crane-mj", description="MuJoCo gantry crane: anti-sway control on nonlinear 3D physics")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     _add_linearize(sub)
+    _add_run(sub)
     return parser
 
 

@@ -1,0 +1,28 @@
+"""Text tables of metrics (terminal and Markdown)."""
+
+from __future__ import annotations
+
+from .metrics import METRIC_NAMES
+
+_UNITS = {
+    "rise_time": "s", "settling_time": "s", "overshoot": "m", "mse": "m^2", "peak": "m", "max_sway_deg": "deg",
+    "residual_sway_deg": "deg", "u_peak": "N", "u_rms": "N", "u_total_variation": "N/s", "energy": "J",
+}
+
+
+def fmt(value, digits=4) -> str:
+    if value is None:
+        return "-"
+    if value == 0:
+        return "0"
+    if abs(value) >= 1e5 or abs(value) < 1e-3:
+        return f"{value:.{digits - 1}e}"
+    return f"{value:.{digits}f}" if abs(value) < 100 else f"{value:.1f}"
+
+
+def metrics_table(metrics: dict) -> str:
+    """Per-axis metrics as an aligned plain-text table."""
+    lines = [f"{'metric':20s} {'unit':5s} {'x':>12s} {'y':>12s}"]
+    for name in METRIC_NAMES:
+        lines.append(f"{name:20s} {_UNITS[name]:5s} {fmt(metrics['x'][name]):>12s} {fmt(metrics['y'][name]):>12s}")
+    return "\n".join(lines)

@@ -1,0 +1,198 @@
+"""Scenarios, disturbances and metrics; the `crane-mj run` command."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from crane_mj import metrics as mt
+from crane_mj import scenario as scn
+from crane_mj.cli import main
+from crane_mj.disturbance import white_noise
+from crane_mj.errors import UsageError
+from crane_mj.simulate import simulate
+
+
+# ---- metrics on hand-made signals ------------------------------------------------
+
+def test_metrics_of_a_known_signal():
+    t = np.arange(0, 10.001, 0.001)
+    # A ramp to 1.1 m at t = 5.5 s, then a jump back to 1.0 at t = 7 s.
+    x = np.minimum(t / 5.0, 1.1)
+    x[t >= 7.0] = 1.0
+    r = np.ones_like(t)
+    assert mt.rise_time(t, x, r) == pytest.approx(5.0)
+    assert mt.settling_time(t, x, r) == pytest.approx(7.0)  # leaves the 2 % band for good at 7 s
+    assert mt.overshoot(x, r) == pytest.approx(0.1)
+    assert mt.peak(x) == pytest.approx(1.1)
+    assert mt.mse(np.zeros(4), np.array([1.0, 1.0, 3.0, 1.0])) == pytest.approx(3.0)
+
+
+def test_rise_and_settling_none_when_never_reached():
+    t = np.linspace(0, 1, 101)
+    x = 0.5 * t
+    assert mt.rise_time(t, x, np.ones_like(t)) is None
+    assert mt.settling_time(t, x, np.ones_like(t)) is None
+    assert mt.overshoot(x, np.ones_like(t)) == 0.0
+
+
+def test_negative_step_metrics():
+    t = np.linspace(0, 2, 2001)
+    x = -1.2 * np.minimum(t, 1.0)
+    r = -np.ones_like(t)
+    assert mt.rise_time(t, x, r) == pytest.approx(1 / 1.2, abs=1e-3)
+    assert mt.overshoot(x, r) == pytest.approx(0.2)
+
+
+def test_effort_metrics():
+    t = np.linspace(0, 2, 3)
+    u = np.array([0.0, 10.0, -10.0])
+    v = np.array([1.0, 1.0, 1.0])
+    assert mt.total_variation_rate(t, u) == pytest.approx(30.0 / 2.0)
+    assert mt.drive_energy(t, u, v) == pytest.approx(0.5 * (0 + 10) + 0.5 * (10 + 10))
+    m = mt.axis_metrics(t, np.zeros(3), 0.0, np.radians([0, -3, 1]), u, v)
+    assert m["u_peak"] == 10.0 and m["max_sway_deg"] == pytest.approx(3.0)
+    assert m["u_rms"] == pytest.approx(np.sqrt(200 / 3))
+
+
+# ---- disturbances --------------------------------------------------------------
+
+def test_white_noise_is_seeded_and_has_its_std():
+    a = white_noise(200_000, 1e-3, std=5e3, bandwidth=5.0, seed=7)
+    b = white_noise(200_000, 1e-3, std=5e3, bandwidth=5.0, seed=7)
+    c = white_noise(200_000, 1e-3, std=5e3, bandwidth=5.0, seed=8)
+    assert np.array_equal(a, b) and not np.array_equal(a, c)
+    # 200 s at 5 Hz bandwidth is ~2000 independent samples: std within 5 %.
+    assert np.std(a) == pytest.approx(5e3, rel=0.05)
+    spectrum = np.abs(np.fft.rfft(a)) ** 2
+    f = np.fft.rfftfreq(len(a), 1e-3)
+    assert spectrum[f > 50].mean() < 1e-4 * spectrum[f < 2].mean()  # band-limited
+
+
+def test_seeded_white_noise_runs_are_bit_identical():
+    sc = scn.resolve((scn.thesis_preset("lqr", "x", "white"), "preset"), ({"sim": {"duration": 2.0}}, "test"))
+    a, b = simulate(sc).trajectory, simulate(sc).trajectory
+    assert np.array_equal(a.state, b.state) and np.array_equal(a.force_applied, b.force_applied)
+    assert np.std(a.force_applied[:, 0] - a.force_command[:, 0]) > 1e3
+
+
+def test_payload_mass_mismatch_and_payload_force_change_the_run():
+    base = scn.resolve(({"sim": {"duration": 10.0}}, "t"))
+    heavy = scn.resolve(({"sim": {"duration": 10.0}, "crane": {"payload_mass": 30_000.0}, "controller": {"design_payload_mass": 16_000.0}}, "t"))
+    r0, r1 = simulate(base), simulate(heavy)
+    assert r0.metrics["x"]["mse"] != r1.metrics["x"]["mse"]
+    wind = scn.resolve(({"sim": {"duration": 10.0}, "disturbance": {"payload_force_y": 5000.0}}, "t"))
+    rw = simulate(wind)
+    # A steady side force on the payload makes it hang off vertical on y.
+    assert rw.metrics["y"]["max_sway_deg"] > 0.5
+
+
+# ---- scenario parsing -------------------------------------------------------------
+
+def test_defaults_are_the_thesis_x_lqr_run():
+    sc = scn.resolve()
+    assert sc["controller"]["name"] == "lqr" and sc["reference"] == {"x": 1.0, "y": 0.0}
+    assert sc["sim"]["duration"] == 30.0 and sc["sim"]["timestep"] == 0.001
+    assert sc["disturbance"]["kind"] == "none"
+
+
+def test_file_then_overrides(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text('[controller]\nname = "lqr-smc"\neta0 = 2\n[reference]\ny = 3\n')
+    sc = scn.resolve((scn.load_toml(f), str(f)), ({"controller": {"eta0": 0.5}}, "--set"))
+    assert sc["controller"]["name"] == "lqr-smc" and sc["controller"]["eta0"] == 0.5 and sc["reference"]["y"] == 3.0
+
+
+@pytest.mark.parametrize("name", ["thesis_lqr_x.toml", "smc_y_sine.toml", "mismatch_wind.toml"])
+def test_shipped_scenarios_resolve(name):
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "scripts" / "scenarios" / name
+    scn.resolve((scn.load_toml(path), name))
+
+
+@pytest.mark.parametrize(
+    "layer, needle",
+    [
+        ({"plant": {"x": 1}}, "unknown section 'plant'"),
+        ({"crane": {"mass": 1}}, "crane.mass"),
+        ({"crane": {"payload_mass": -1}}, "crane.payload_mass must be positive"),
+        ({"crane": {"rope_length": "long"}}, "crane.rope_length must be a number"),
+        ({"crane": {"rope_length": True}}, "crane.rope_length must be a number"),
+        ({"sim": {"duration": 0}}, "sim.duration must be positive"),
+        ({"sim": {"timestep": 0.001, "control_period": 0.0015}}, "integer multiple"),
+        ({"initial": {"sway_x_deg": 95}}, "between -90 and 90"),
+        ({"controller": {"name": "pid"}}, "controller.name must be one of"),
+        ({"controller": {"design_axis": "y"}}, "controller.design_axis"),
+        ({"controller": {"name": "lqr", "phi": 0.1}}, "not an option of controller 'lqr'"),
+        ({"controller": {"name": "lqr", "Q": [1, 2, 3]}}, "list of 4 numbers"),
+        ({"disturbance": {"kind": "gust"}}, "disturbance.kind"),
+        ({"disturbance": {"axes": ["z"]}}, "disturbance.axes"),
+        ({"disturbance": {"seed": 1.5}}, "whole number"),
+        ({"disturbance": {"kind": "white", "bandwidth": 600}}, "Nyquist"),
+        ({"reference": 3}, "must be a table"),
+    ],
+)
+def test_rejections_name_the_key(layer, needle):
+    with pytest.raises(UsageError, match=needle.replace("(", r"\(")):
+        scn.resolve((layer, "test"))
+
+
+# ---- the command ---------------------------------------------------------------
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["run", "--set", "crane.payload_mass=0"], "crane.payload_mass"),
+        (["run", "--set", "nodot=3"], "SECTION.KEY=VALUE"),
+        (["run", "--preset", "lqr/z/none"], "preset axis"),
+        (["run", "missing.toml"], "does not exist"),
+        (["run", "--set", "controller.name=lqr", "--set", "controller.eta1=3"], "controller.eta1"),
+    ],
+)
+def test_run_rejects_bad_input_with_one_line_and_writes_nothing(argv, needle, tmp_path, capsys):
+    out_json, out_csv = tmp_path / "m.json", tmp_path / "t.csv"
+    assert main(argv + ["--json", str(out_json), "--csv", str(out_csv)]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_bad_toml_file(tmp_path, capsys):
+    f = tmp_path / "bad.toml"
+    f.write_text("[sim\nduration = 3")
+    assert main(["run", str(f), "--quiet"]) == 2
+    assert "not valid TOML" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("controller", ["none", "lqr", "lqr-pid", "lqr-smc", "smc-boundary", "smc-twisting"])
+def test_run_end_to_end_per_controller(controller, tmp_path, capsys):
+    out_json, out_csv = tmp_path / "m.json", tmp_path / "t.csv"
+    argv = ["run", "--set", f"controller.name={controller}", "--set", "sim.duration=3", "--set", "initial.sway_x_deg=2",
+            "--json", str(out_json), "--csv", str(out_csv)]
+    assert main(argv) == 0
+    assert "rise_time" in capsys.readouterr().out
+    doc = json.loads(out_json.read_text())
+    assert doc["scenario"]["controller"]["name"] == controller
+    assert set(doc["metrics"]) == {"x", "y"} and set(doc["metrics"]["x"]) == set(mt.METRIC_NAMES)
+    with out_csv.open() as f:
+        rows = list(csv.reader(f))
+    assert rows[0] == ["t", "x", "x_dot", "theta_x", "theta_x_dot", "y", "y_dot", "theta_y", "theta_y_dot", "u_x", "u_y"]
+    assert len(rows) == 1 + 3001
+    assert float(rows[1][3]) == pytest.approx(np.radians(2.0))
+    if controller == "none":
+        assert all(float(r[9]) == 0.0 for r in rows[1:])
+    else:
+        assert float(rows[1][9]) != 0.0
+
+
+def test_diverging_run_exits_3(tmp_path, capsys):
+    # A near-cheap LQR (R = 1e-30) has gains of ~1e15: run at a 50 ms step,
+    # its zero-order hold makes the loop unstable and the state explodes.
+    argv = ["run", "--set", "controller.name=lqr", "--set", "controller.R=1e-30", "--set", "sim.timestep=0.05",
+            "--set", "sim.duration=30", "--json", str(tmp_path / "m.json")]
+    rc = main(argv)
+    err = capsys.readouterr().err
+    assert rc == 3 and "t =" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "m.json").exists()
