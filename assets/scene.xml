@@ -21,6 +21,6 @@
   <worldbody>
     <light name="sun" pos="10 -20 60" dir="0 0.3 -1" directional="true" castshadow="false"/>
     <geom name="floor" type="plane" size="80 60 0.1" pos="15 0 0" material="ground"/>
-    <camera name="overview" pos="16 -62 34" xyaxes="1 0 0 0 0.45 0.9" fovy="45"/>
+    <camera name="overview" pos="-32 -40 30" xyaxes="0.707 -0.707 0.000 0.214 0.214 0.953" fovy="45"/>
   </worldbody>
 </mujoco>

@@ -110,11 +110,51 @@ def _cmd_run(args) -> int:
     return 0
 
 
+def _positive(kind):
+    def parse(text):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a positive {kind.__name__}, got {text!r}") from None
+        if not value > 0:
+            raise argparse.ArgumentTypeError(f"expected a positive {kind.__name__}, got {text!r}")
+        return value
+    return parse
+
+
+def _add_reproduce(sub):
+    from . import scenario as scn
+
+    p = sub.add_parser("reproduce", help="the thesis's tables and figures on the MuJoCo model")
+    p.add_argument("--out", default="results", metavar="DIR", help="output folder (default results/)")
+    p.add_argument("--jobs", type=_positive(int), default=None, metavar="N", help="parallel processes (default: all cores)")
+    p.add_argument("--white-std", type=_positive(float), default=scn.WHITE_STD, metavar="N",
+                   help=f"white-noise standard deviation in N (default {scn.WHITE_STD:g})")
+    p.add_argument("--white-bandwidth", type=_positive(float), default=scn.WHITE_BANDWIDTH, metavar="HZ",
+                   help=f"white-noise bandwidth in Hz (default {scn.WHITE_BANDWIDTH:g})")
+    p.add_argument("--seed", type=int, default=0, help="white-noise seed (default 0)")
+    p.add_argument("--duration", type=_positive(float), default=30.0, metavar="S", help="seconds per run (default 30, the thesis's)")
+    p.set_defaults(func=_cmd_reproduce)
+
+
+def _cmd_reproduce(args) -> int:
+    from .reproduce import reproduce
+
+    if args.white_bandwidth >= 500:
+        raise UsageError(f"--white-bandwidth must be below the 500 Hz Nyquist limit of the 1 kHz loop, got {args.white_bandwidth:g}")
+    if args.seed < 0:
+        raise UsageError(f"--seed must be non-negative, got {args.seed}")
+    reproduce(args.out, jobs=args.jobs, white_std=args.white_std, white_bandwidth=args.white_bandwidth, seed=args.seed,
+              duration=args.duration)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="crane-mj", description="MuJoCo gantry crane: anti-sway control on nonlinear 3D physics")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     _add_linearize(sub)
     _add_run(sub)
+    _add_reproduce(sub)
     return parser
 
 

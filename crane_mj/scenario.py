@@ -202,7 +202,7 @@ EXTRA_CONTROLLERS = ("smc-boundary", "smc-twisting")
 THESIS_CASES = ("none", "white", "sine")
 
 #: Default white-noise intensity of the reproduction (see the report for why).
-WHITE_STD = 1.0e4  # N
+WHITE_STD = 1.0e5  # N
 WHITE_BANDWIDTH = 10.0  # Hz
 
 

@@ -1,0 +1,63 @@
+"""Static PNG plots in the thesis's form (matplotlib, headless)."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .io import atomic_path  # noqa: E402
+
+COLORS = {"lqr": "tab:blue", "lqr-pid": "tab:green", "lqr-smc": "tab:red", "smc-boundary": "tab:purple", "smc-twisting": "tab:orange"}
+LABELS = {"lqr": "LQR", "lqr-pid": "LQR-PID", "lqr-smc": "LQR-SMC", "smc-boundary": "SMC boundary layer", "smc-twisting": "SMC super-twisting"}
+
+
+def case_figure(path, runs: dict, axis: str, title: str, window=(15.0, 15.05)) -> None:
+    """Position, velocity, angle, angular velocity and force, all controllers
+    overlaid, plus a magnified force window. ``runs``: name -> axis signals
+    dict with "t" (as from Trajectory.axis plus t)."""
+    fig, axes = plt.subplots(3, 2, figsize=(13, 10), constrained_layout=True)
+    panels = [("position", "position [m]"), ("velocity", "velocity [m/s]"), ("angle", f"theta_{axis} [deg]"),
+              ("rate", f"theta_{axis} rate [deg/s]"), ("force_command", "control force [N]")]
+    for ax, (key, label) in zip(axes.flat, panels):
+        for name, s in runs.items():
+            y = np.degrees(s[key]) if key in ("angle", "rate") else s[key]
+            step = 10 if key != "force_command" else 1
+            # Classic SMC's chattering force would hide the others: draw it underneath.
+            ax.plot(s["t"][::step], y[::step], color=COLORS.get(name), label=LABELS.get(name, name), lw=1.0,
+                    zorder=1 if name == "lqr-smc" else 2)
+        if key == "position":
+            any_run = next(iter(runs.values()))
+            ax.plot(any_run["t"], any_run["reference"], "k--", lw=0.8, label="reference")
+        ax.set_ylabel(label)
+        ax.set_xlabel("t [s]")
+        ax.grid(alpha=0.3)
+    axes.flat[0].legend(fontsize=8)
+    ax = axes.flat[5]
+    for name, s in runs.items():
+        sel = (s["t"] >= window[0]) & (s["t"] <= window[1])
+        ax.plot(s["t"][sel], s["force_command"][sel], color=COLORS.get(name), lw=1.0, marker=".", ms=2)
+    ax.set_title(f"control force, magnified {window[0]:g}-{window[1]:g} s", fontsize=9)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("force [N]")
+    ax.grid(alpha=0.3)
+    fig.suptitle(title)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=90)
+    plt.close(fig)
+
+
+def kinematic_figure(path, t, linear, nonlinear, label: str) -> None:
+    fig, ax = plt.subplots(figsize=(9, 4.5), constrained_layout=True)
+    ax.plot(t, np.degrees(linear), label="linear model", lw=1.2)
+    ax.plot(t, np.degrees(nonlinear), "--", label="MuJoCo (nonlinear)", lw=1.2)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(f"{label} [deg]")
+    ax.set_title(f"Kinematic check: trolley on x_t = t, y_t = t (1 + sin t); {label}")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=90)
+    plt.close(fig)
