@@ -105,13 +105,15 @@ class SlidingMode(_SlidingBase):
         self.eta0 = check_positive(eta0, "eta0")
         self.eta1 = check_positive(eta1, "eta1", allow_zero=True)
         self._k = (self.eta0 + self.eta1 * abs(self.SB)) / self.SB
-
-    def _switch(self, sigma):
-        return (sigma > 0) - (sigma < 0)
+        # Everything the per-tick law needs, in one tuple (one attribute lookup).
+        self._law = (*self._s, *self._g, self._k)
 
     def __call__(self, t, s, r):
-        sigma, ueq = self._sigma_and_equivalent(s, r)
-        return ueq - self._k * self._switch(sigma)
+        s0, s1, s2, s3, g0, g1, g2, g3, k = self._law
+        x, v, a, w = s
+        sigma = s0 * (x - r) + s1 * v + s2 * a + s3 * w
+        self.sigma = sigma
+        return g0 * x + g1 * v + g2 * a + g3 * w - k * ((sigma > 0) - (sigma < 0))
 
 
 class BoundaryLayerSMC(SlidingMode):
@@ -130,11 +132,15 @@ class BoundaryLayerSMC(SlidingMode):
     def __init__(self, A, B, S, *, eta0=1.0, eta1=0.0, phi=0.01):
         super().__init__(A, B, S, eta0=eta0, eta1=eta1)
         self.phi = check_positive(phi, "phi")
-        self._inv_phi = 1.0 / self.phi
+        self._law = (*self._law, 1.0 / self.phi)
 
-    def _switch(self, sigma):
-        z = sigma * self._inv_phi
-        return 1.0 if z > 1.0 else (-1.0 if z < -1.0 else z)
+    def __call__(self, t, s, r):
+        s0, s1, s2, s3, g0, g1, g2, g3, k, inv_phi = self._law
+        x, v, a, w = s
+        sigma = s0 * (x - r) + s1 * v + s2 * a + s3 * w
+        self.sigma = sigma
+        z = sigma * inv_phi
+        return g0 * x + g1 * v + g2 * a + g3 * w - k * (1.0 if z > 1.0 else (-1.0 if z < -1.0 else z))
 
 
 class SuperTwistingSMC(_SlidingBase):

@@ -191,6 +191,7 @@ def run_closed_loop(
         if k % _CHECK_EVERY == _CHECK_EVERY - 1:
             _check(model, d, k + 1, dt, warnings_before, rec_q, rec_v, rec_f, columns)
 
+    _check(model, d, n, dt, warnings_before, rec_q, rec_v, rec_f, columns)
     state = np.hstack([rec_q, rec_v])[:, columns]
     command = rec_f[:, 0:2].copy()
     _check_final(state, command, dt)
@@ -225,7 +226,7 @@ def _check(model, d, steps, dt, warnings_before, rec_q, rec_v, rec_f, columns):
     last_good = max(0, (bad[0] if len(bad) else len(state)) - 1)
     peak = np.abs(state[: last_good + 1]).max(axis=0) if last_good else np.zeros(8)
     raise DivergenceError(
-        f"at t = {first:.3f} s (checked between {(steps - _CHECK_EVERY) * dt:.3f} and {steps * dt:.3f} s): {why}; "
+        f"at t = {first:.3f} s (checked between {max(0, steps - _CHECK_EVERY) * dt:.3f} and {steps * dt:.3f} s): {why}; "
         f"largest |x|, |theta_x|, |y|, |theta_y| before it: {peak[0]:.3g} m, {peak[2]:.3g} rad, {peak[4]:.3g} m, {peak[6]:.3g} rad",
         time=first,
     )
