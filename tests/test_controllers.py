@@ -66,7 +66,8 @@ def test_sliding_variable_is_invariant_on_the_surface():
     "call, match",
     [
         (lambda: ctl.lqr(AX, np.zeros((4, 1))), "not controllable"),
-        (lambda: ctl.lqr(AX, np.array([[0.0], [1.0], [0.0], [0.0]]) * 0 + np.array([[1.0], [0], [0], [0]])), "not controllable"),
+        # A force that only moves the position, never the pendulum: uncontrollable sway.
+        (lambda: ctl.lqr(AX, np.array([[1.0], [0.0], [0.0], [0.0]])), "not controllable"),
         (lambda: ctl.lqr(AX, BX, Q=(-1, 1, 1, 1)), "semi-definite"),
         (lambda: ctl.lqr(AX, BX, R=0.0), "R must be positive"),
         (lambda: ctl.lqr(AX, BX, Q=np.ones((3, 3))), "Q must be 4x4"),
