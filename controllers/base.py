@@ -13,12 +13,14 @@ class Controller:
     Called once per control tick as ``force = controller(t, state, reference)``
     with ``t`` in s, ``state`` = [position m, velocity m/s, angle rad,
     angular velocity rad/s] and ``reference`` the position set point in m;
-    returns the drive force in N. ``sigma`` holds the last sliding variable
-    (None for controllers without one). Stateful controllers clear their
+    returns the drive force in N. Controllers with ``has_sliding_variable``
+    keep the last sliding variable in ``sigma``. Stateful controllers clear their
     memory in :meth:`reset`.
     """
 
     name = "controller"
+    #: True for controllers that report a sliding variable in ``sigma``.
+    has_sliding_variable = False
     sigma = None
 
     def __call__(self, t: float, state, reference: float) -> float:  # pragma: no cover - interface

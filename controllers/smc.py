@@ -68,6 +68,8 @@ def sliding_poles(A, B, *, Qs=THESIS_QS) -> np.ndarray:
 class _SlidingBase(Controller):
     """Equivalent control -(SB)^-1 S A x plus a reaching term of sigma."""
 
+    has_sliding_variable = True
+
     def __init__(self, A, B, S):
         A, B = check_model(A, B)
         self.S = np.asarray(S, dtype=float).ravel()

@@ -22,7 +22,8 @@ def white_noise(n: int, dt: float, *, std: float, bandwidth: float, seed: int, s
     rng = np.random.default_rng(np.random.SeedSequence([seed, stream]))
     raw = rng.standard_normal(n)
     sos = scipy.signal.butter(4, bandwidth, btype="low", fs=1.0 / dt, output="sos")
-    impulse = np.zeros(max(n, int(20.0 / (bandwidth * dt))))
+    # The filter's impulse response has died out after ~20 periods of the corner.
+    impulse = np.zeros(max(16, int(20.0 / (bandwidth * dt))))
     impulse[0] = 1.0
     gain = np.sqrt(np.sum(scipy.signal.sosfilt(sos, impulse) ** 2))
     return std / gain * scipy.signal.sosfilt(sos, raw)

@@ -90,13 +90,10 @@ def params_from_mapping(mapping: dict, base: CraneParams | None = None, section:
     from .errors import UsageError
 
     base = base or CraneParams()
-    changes = {}
-    for key, value in mapping.items():
-        if key not in CRANE_KEYS:
-            raise UsageError(f"unknown key {section}.{key}; allowed: {', '.join(CRANE_KEYS)}")
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise UsageError(f"{section}.{key} must be a number, got {value!r}")
-        if not math.isfinite(value) or value <= 0:
-            raise UsageError(f"{section}.{key} must be positive and finite, got {value!r}")
-        changes[key] = float(value)
-    return base.replace(**changes)
+    unknown = [key for key in mapping if key not in CRANE_KEYS]
+    if unknown:
+        raise UsageError(f"unknown key {section}.{unknown[0]}; allowed: {', '.join(CRANE_KEYS)}")
+    try:
+        return base.replace(**mapping)
+    except ValueError as exc:  # CraneParams names the field and the value
+        raise UsageError(f"{section}.{exc}") from None

@@ -160,7 +160,7 @@ def run_closed_loop(
 
     tick = ratio == 1
     # Sliding variables are recorded only when a controller has one.
-    with_sigma = any(getattr(c, "sigma", None) is not None or hasattr(c, "S") for c in (cx, cy) if c is not None)
+    with_sigma = any(c is not None and c.has_sliding_variable for c in (cx, cy))
     rec_f = np.full((samples, 4 if with_sigma else 2), np.nan)
     for k in range(samples):
         q = qpos.tolist()

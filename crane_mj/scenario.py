@@ -64,13 +64,6 @@ SCHEMA = {
     },
 }
 
-#: What each key means, for the docs and ``crane-mj run --help``.
-UNITS = {
-    "crane": "kg, m, m/s^2", "sim": "s", "reference": "m (set-point steps at t = 0)",
-    "initial": "m, m/s, deg, deg/s",
-    "disturbance": "amplitude/std/payload_force N, frequency/bandwidth Hz, phase deg, start s",
-}
-
 _CONTROLLER_KEYS = ("name", "design_axis", "design_payload_mass")
 
 

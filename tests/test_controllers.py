@@ -52,14 +52,20 @@ def test_sliding_surface_does_not_depend_on_the_mass():
     np.testing.assert_allclose(poles, np.sort_complex([-0.517, -0.445 + 0.540j, -0.445 - 0.540j]), atol=1e-3)
 
 
-def test_sliding_variable_is_invariant_on_the_surface():
-    # On sigma = 0 the equivalent control keeps d sigma / dt = S (A x + B u_eq) = 0.
-    smc = ctl.lqr_smc(AX, BX)
+@pytest.mark.parametrize("eta0, eta1", [(1.0, 0.0), (2.5, 3e3)])
+def test_classic_law_gives_the_reaching_law(eta0, eta1):
+    # Spec section 2 step 5: on the design model, the law of eq. 3.15 makes
+    # d sigma / dt = S (A x + B u) = -(eta0 + eta1 |SB|) sign(sigma).
+    smc = ctl.lqr_smc(AX, BX, eta0=eta0, eta1=eta1)
     rng = np.random.default_rng(1)
-    for _ in range(5):
-        x = rng.normal(size=4)
-        u_eq = -(smc.S @ AX @ x) / smc.SB
-        assert abs(smc.S @ (AX @ x + BX.ravel() * u_eq)) < 1e-12 * np.abs(smc.S @ AX @ x)
+    for _ in range(6):
+        x = rng.normal(size=4) * [1.0, 0.1, 0.05, 0.05]
+        r = rng.normal()
+        u = smc(0.0, x.tolist(), r)
+        sigma = smc.S @ (x - [r, 0, 0, 0])
+        assert smc.sigma == pytest.approx(sigma, rel=1e-12)
+        rate = smc.S @ (AX @ x + BX.ravel() * u)
+        assert rate == pytest.approx(-(eta0 + eta1 * abs(smc.SB)) * np.sign(sigma), rel=1e-9)
 
 
 @pytest.mark.parametrize(
