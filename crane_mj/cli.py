@@ -81,13 +81,83 @@ def resolve_scenario(args) -> dict:
     return scn.resolve(*layers)
 
 
+def _add_media_args(p, video_required=False):
+    p.add_argument("--rrd", metavar="PATH", help="save a rerun recording (.rrd)")
+    if video_required:
+        p.add_argument("--out", dest="video", required=True, metavar="PATH", help="video file, .mp4 (H.264) or .gif")
+    else:
+        p.add_argument("--video", metavar="PATH", help="render an offscreen video, .mp4 (H.264) or .gif")
+    p.add_argument("--size", default="1280x720", metavar="WxH", help="video size (default 1280x720, multiples of 16)")
+    p.add_argument("--fps", type=_positive(float), default=30.0, help="video frame rate (default 30)")
+    p.add_argument("--camera", default="follow", help="follow (tracks the payload) or overview (default follow)")
+
+
+def _check_media_args(args):
+    """Validate video/recording options before any simulation runs."""
+    from .video import CAMERAS, parse_size
+
+    args.size = parse_size(args.size)
+    if args.camera not in CAMERAS:
+        raise UsageError(f"--camera must be one of {', '.join(CAMERAS)}, got {args.camera!r}")
+    if args.fps > 240:
+        raise UsageError(f"--fps must be at most 240, got {args.fps:g}")
+    if args.video and not args.video.lower().endswith((".mp4", ".gif")):
+        raise UsageError(f"video path must end in .mp4 or .gif, got {args.video}")
+    if args.rrd and not args.rrd.lower().endswith(".rrd"):
+        raise UsageError(f"--rrd path must end in .rrd, got {args.rrd}")
+
+
+def _write_media(args, runs):
+    """runs: [(group, label, CraneParams, Trajectory)]."""
+    if args.rrd:
+        from .record import write_recording
+
+        write_recording(args.rrd, runs)
+    if args.video:
+        from .video import render_video
+
+        render_video(args.video, [(label, params, traj.t, traj.state[:, [0, 4, 2, 6]]) for _, label, params, traj in runs],
+                     size=args.size, fps=args.fps, camera=args.camera)
+
+
 def _add_run(sub):
     p = sub.add_parser("run", help="run one scenario headless and report its metrics")
     _add_scenario_args(p)
     p.add_argument("--json", metavar="PATH", help="write the resolved scenario and the metrics")
     p.add_argument("--csv", metavar="PATH", help="write the trajectory, one row per physics step")
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
+    _add_media_args(p)
     p.set_defaults(func=_cmd_run)
+
+
+def _add_render(sub):
+    p = sub.add_parser("render", help="offscreen video of a scenario, several controllers side by side")
+    _add_scenario_args(p)
+    p.add_argument("--controllers", metavar="LIST", help="comma-separated controllers to tile (default: the scenario's)")
+    _add_media_args(p, video_required=True)
+    p.set_defaults(func=_cmd_render)
+
+
+def _cmd_render(args) -> int:
+    from . import scenario as scn
+    from .report import LABELS
+    from .simulate import simulate
+
+    _check_media_args(args)
+    sc = resolve_scenario(args)
+    names = args.controllers.split(",") if args.controllers else [sc["controller"]["name"]]
+    variants = []
+    for name in names:
+        try:
+            variants.append((name, scn.with_controller(sc, name)))
+        except UsageError as exc:
+            raise UsageError(f"--controllers: {exc}") from None
+    runs = []
+    for name, one in variants:
+        result = simulate(one)
+        runs.append(("", LABELS.get(name, name), scn.crane_params(one), result.trajectory))
+    _write_media(args, runs)
+    return 0
 
 
 def _cmd_run(args) -> int:
@@ -95,6 +165,7 @@ def _cmd_run(args) -> int:
     from .report import metrics_table
     from .simulate import CSV_COLUMNS, simulate, trajectory_table
 
+    _check_media_args(args)
     sc = resolve_scenario(args)
     result = simulate(sc)
     if args.csv:
@@ -102,6 +173,11 @@ def _cmd_run(args) -> int:
             np.savetxt(tmp, trajectory_table(result.trajectory), delimiter=",", header=",".join(CSV_COLUMNS), comments="", fmt="%.10g")
     if args.json:
         write_json(args.json, result.to_json())
+    from . import scenario as scn
+    from .report import LABELS
+
+    name = sc["controller"]["name"]
+    _write_media(args, [("", LABELS.get(name, name), scn.crane_params(sc), result.trajectory)])
     if not args.quiet:
         c = sc["controller"]
         print(f"controller {c['name']} (designed on {'the x axis' if c['design_axis'] == 'x' else 'each axis'}), "
@@ -134,6 +210,7 @@ def _add_reproduce(sub):
                    help=f"white-noise bandwidth in Hz (default {scn.WHITE_BANDWIDTH:g})")
     p.add_argument("--seed", type=int, default=0, help="white-noise seed (default 0)")
     p.add_argument("--duration", type=_positive(float), default=30.0, metavar="S", help="seconds per run (default 30, the thesis's)")
+    _add_media_args(p)
     p.set_defaults(func=_cmd_reproduce)
 
 
@@ -144,8 +221,25 @@ def _cmd_reproduce(args) -> int:
         raise UsageError(f"--white-bandwidth must be below the 500 Hz Nyquist limit of the 1 kHz loop, got {args.white_bandwidth:g}")
     if args.seed < 0:
         raise UsageError(f"--seed must be non-negative, got {args.seed}")
-    reproduce(args.out, jobs=args.jobs, white_std=args.white_std, white_bandwidth=args.white_bandwidth, seed=args.seed,
-              duration=args.duration)
+    _check_media_args(args)
+    out = reproduce(args.out, jobs=args.jobs, white_std=args.white_std, white_bandwidth=args.white_bandwidth, seed=args.seed,
+                    duration=args.duration, keep_trajectories=bool(args.rrd or args.video))
+    if args.rrd or args.video:
+        from .params import CraneParams
+        from .report import LABELS
+
+        trajs = out["trajectories"]
+        params = CraneParams()
+        if args.rrd:  # every run, one tab per case and axis
+            from .record import write_recording
+
+            write_recording(args.rrd, [(f"{case}_{axis}", LABELS.get(c, c), params, tr) for (c, axis, case), tr in trajs.items()])
+        if args.video:  # the controllers side by side on the headline case (x axis, no disturbance)
+            from .video import render_video
+
+            runs = [(LABELS.get(c, c), params, tr.t, tr.state[:, [0, 4, 2, 6]]) for (c, axis, case), tr in trajs.items()
+                    if axis == "x" and case == "none"]
+            render_video(args.video, runs, size=args.size, fps=args.fps, camera=args.camera)
     return 0
 
 
@@ -155,6 +249,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_linearize(sub)
     _add_run(sub)
     _add_reproduce(sub)
+    _add_render(sub)
     return parser
 
 
@@ -169,6 +264,12 @@ def main(argv=None) -> int:
     except DivergenceError as exc:
         print(f"crane-mj: diverged: {exc}", file=sys.stderr)
         return 3
+    except RuntimeError as exc:
+        if "MUJOCO_GL" not in str(exc):
+            raise
+        # MuJoCo refuses to import with an unknown OpenGL backend name.
+        print(f"crane-mj: error: {exc} (use egl, osmesa or glfw)", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("crane-mj: interrupted", file=sys.stderr)
         return 130

@@ -10,8 +10,9 @@ import numpy as np  # noqa: E402
 
 from .io import atomic_path  # noqa: E402
 
+from .report import LABELS  # noqa: E402
+
 COLORS = {"lqr": "tab:blue", "lqr-pid": "tab:green", "lqr-smc": "tab:red", "smc-boundary": "tab:purple", "smc-twisting": "tab:orange"}
-LABELS = {"lqr": "LQR", "lqr-pid": "LQR-PID", "lqr-smc": "LQR-SMC", "smc-boundary": "SMC boundary layer", "smc-twisting": "SMC super-twisting"}
 
 
 def case_figure(path, runs: dict, axis: str, title: str, window=(15.0, 15.05)) -> None:

@@ -23,7 +23,7 @@ KINEMATIC_SECONDS = 10.0
 
 
 def run_matrix_entry(args):
-    controller, axis, case, opts = args
+    controller, axis, case, opts, keep = args
     t0 = time.perf_counter()
     layer = scn.thesis_preset(controller, axis, case, white_std=opts["white_std"], white_bandwidth=opts["white_bandwidth"],
                               seed=opts["seed"], duration=opts["duration"])
@@ -31,7 +31,7 @@ def run_matrix_entry(args):
     s = result.trajectory.axis(axis)
     signals = {k: s[k] for k in ("position", "velocity", "angle", "rate", "force_command", "reference")}
     signals["t"] = result.trajectory.t
-    return (controller, axis, case), result.metrics[axis], signals, time.perf_counter() - t0
+    return (controller, axis, case), result.metrics[axis], signals, result.trajectory if keep else None, time.perf_counter() - t0
 
 
 def _kinematic(out_dir: Path):
@@ -59,22 +59,24 @@ def _figure(args):
 
 
 def reproduce(out_dir, *, jobs=None, white_std=scn.WHITE_STD, white_bandwidth=scn.WHITE_BANDWIDTH, seed=0,
-              duration=30.0, controllers=None, progress=True) -> dict:
+              duration=30.0, controllers=None, progress=True, keep_trajectories=False) -> dict:
     """Run the matrix and write report.md, metrics.json and PNGs into ``out_dir``."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     jobs = jobs or os.cpu_count() or 1
     names = controllers or (*scn.THESIS_CONTROLLERS, *scn.EXTRA_CONTROLLERS)
     opts = {"white_std": white_std, "white_bandwidth": white_bandwidth, "seed": seed, "duration": duration}
-    tasks = [(c, a, case, opts) for case in scn.THESIS_CASES for a in ("x", "y") for c in names]
-    metrics, signals = {}, {}
+    tasks = [(c, a, case, opts, keep_trajectories) for case in scn.THESIS_CASES for a in ("x", "y") for c in names]
+    metrics, signals, trajectories = {}, {}, {}
     t0 = time.perf_counter()
     with cf.ProcessPoolExecutor(max_workers=jobs) as pool:
         kin = pool.submit(_kinematic, out_dir)
         futures = [pool.submit(run_matrix_entry, t) for t in tasks]
         for done, fut in enumerate(cf.as_completed(futures), 1):
-            key, m, sig, sec = fut.result()
+            key, m, sig, traj, sec = fut.result()
             metrics[key], signals[key] = m, sig
+            if traj is not None:
+                trajectories[key] = traj
             if progress:
                 end = "" if sys.stderr.isatty() else "\n"
                 print(f"\r[{done:2d}/{len(tasks)}] {'/'.join(key):28s} {sec:5.2f} s", end=end, file=sys.stderr, flush=True)
@@ -96,4 +98,4 @@ def reproduce(out_dir, *, jobs=None, white_std=scn.WHITE_STD, white_bandwidth=sc
     write_text(out_dir / "report.md", render_report(metrics, names, kinematic, opts))
     if progress:
         print(f"wrote {out_dir}/report.md, metrics.json and {len(figs) + 2} plots in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
-    return {"metrics": flat, "kinematic": kinematic}
+    return {"metrics": flat, "kinematic": kinematic, "trajectories": trajectories}

@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 from . import thesis
-from .plots import LABELS
-from .report import fmt
+from .report import LABELS, fmt
 
 _COLUMNS = {
     "none": ("rise_time", "settling_time", "overshoot", "mse"),

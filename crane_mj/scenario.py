@@ -172,6 +172,19 @@ def _check_consistency(sc: dict) -> None:
         )
 
 
+def with_controller(sc: dict, name: str) -> dict:
+    """A copy of a resolved scenario with controller ``name`` at its default
+    options (the design axis and design payload are kept)."""
+    if name == sc["controller"]["name"]:
+        return sc
+    if name not in CONTROLLERS:
+        raise UsageError(f"unknown controller {name!r}; allowed: {', '.join(CONTROLLERS)}")
+    out = copy.deepcopy(sc)
+    keep = {k: sc["controller"][k] for k in _CONTROLLER_KEYS}
+    out["controller"] = {**defaults()["controller"], **keep, "name": name}
+    return out
+
+
 def controller_options(sc: dict) -> dict:
     """The chosen controller's design options that the scenario sets."""
     return {k: v for k, v in sc["controller"].items() if k not in _CONTROLLER_KEYS and v is not None}
