@@ -62,7 +62,7 @@
           <geom name="spreader" type="box" size="3.0 1.2 0.1" pos="0 0 -8.6" rgba="0.2 0.2 0.2 1"/>
           <geom name="container" type="box" size="3.03 1.22 1.295" pos="0 0 -10" rgba="0.70 0.15 0.12 1"/>
           <site name="payload" pos="0 0 -10" size="0.2" rgba="0 1 0 1"/>
-          <camera name="follow" mode="trackcom" pos="-22 -22 4" xyaxes="0.707 -0.707 0.000 0.090 0.090 0.992"/>
+          <camera name="follow" mode="trackcom" pos="-22 -22 -6" xyaxes="0.707 -0.707 0.000 0.090 0.090 0.992"/>
         </body>
       </body>
     </body>

@@ -21,6 +21,7 @@ AXIS_ACTUATORS = {"x": "drive_x", "y": "drive_y"}
 # mass (a 20 ft container, 2.59 m tall, with a spreader on top).
 _CONTAINER_HALF_HEIGHT = 1.295
 _SPREADER_GAP = 1.4
+_FOLLOW_HEIGHT = 4.0
 
 _INTEGRATORS = {
     "RK4": mujoco.mjtIntegrator.mjINT_RK4,
@@ -51,6 +52,8 @@ def apply_params(spec: mujoco.MjSpec, params: CraneParams) -> mujoco.MjSpec:
     spec.geom("spreader").pos = [0.0, 0.0, -length + _SPREADER_GAP]
     rope_end = -max(length - _SPREADER_GAP, 0.05)
     spec.geom("rope").fromto = [0.0, 0.0, 0.0, 0.0, 0.0, rope_end]
+    # The follow camera sits 22 m off and 4 m above the payload, whatever the rope.
+    spec.camera("follow").pos = [-22.0, -22.0, -length + _FOLLOW_HEIGHT]
     spec.option.timestep = params.timestep
     spec.option.integrator = _INTEGRATORS[params.integrator]
     spec.option.gravity = [0.0, 0.0, -params.gravity]
