@@ -11,6 +11,8 @@ import inspect
 from .base import Controller
 from .lqr import LQR, lqr, lqr_gain
 from .pid import LQRPID, PIDGains, THESIS_PID, lqr_pid
+from .schedule import GainScheduled
+from .servo import PositionServo, servo
 from .smc import (
     BoundaryLayerSMC,
     SlidingMode,
@@ -30,6 +32,7 @@ DESIGNS = {
     "lqr-smc": lqr_smc,
     "smc-boundary": smc_boundary,
     "smc-twisting": smc_twisting,
+    "servo": servo,
 }
 
 
@@ -51,7 +54,7 @@ def design(name: str, A, B, **options) -> Controller:
 
 
 __all__ = [
-    "BoundaryLayerSMC", "Controller", "DESIGNS", "LQR", "LQRPID", "PIDGains", "SlidingMode", "SuperTwistingSMC",
+    "BoundaryLayerSMC", "Controller", "DESIGNS", "GainScheduled", "PositionServo", "servo", "LQR", "LQRPID", "PIDGains", "SlidingMode", "SuperTwistingSMC",
     "THESIS_PID", "design", "design_options", "lqr", "lqr_gain", "lqr_pid", "lqr_smc", "regular_form",
     "sliding_poles", "sliding_surface", "smc_boundary", "smc_twisting",
 ]

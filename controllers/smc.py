@@ -166,14 +166,22 @@ class SuperTwistingSMC(_SlidingBase):
     sigma' = nu by backward Euler, which has a closed form, and applies the nu
     that lands on it; on the design model it rests exactly on sigma = 0 with no
     numerical chattering. "explicit" gives the textbook forward-Euler law.
+
+    ``horizon`` (s, default 0.05): the implicit law lands on its prediction
+    after this time instead of after one tick. At one tick its gain near
+    sigma = 0 is 1/h = 1000 1/s, which a drive lag of tens of milliseconds (or
+    the y plant under the x-axis design, whose S B is six times larger) turns
+    into a limit cycle; 50 ms keeps the gain at 20 1/s, still far faster than
+    the sliding dynamics (poles near 0.5 rad/s). None means one tick.
     """
 
     name = "smc-twisting"
 
-    def __init__(self, A, B, S, *, k1=1.5, k2=1.1, discretization="implicit"):
+    def __init__(self, A, B, S, *, k1=1.5, k2=1.1, discretization="implicit", horizon=0.05):
         super().__init__(A, B, S)
         self.k1 = check_positive(k1, "k1")
         self.k2 = check_positive(k2, "k2")
+        self.horizon = None if horizon is None else check_positive(horizon, "horizon")
         if discretization not in ("implicit", "explicit"):
             raise ValueError(f"discretization must be 'implicit' or 'explicit', got {discretization!r}")
         self.discretization = discretization
@@ -197,9 +205,12 @@ class SuperTwistingSMC(_SlidingBase):
             nu = -self.k1 * math.sqrt(abs(sigma)) * sgn + self._z
             self._z -= self.k2 * sgn * (h or 0.0)
             return ueq + self._inv_sb * nu
-        # Backward Euler of sigma' = -k1 |sigma|^.5 sgn + z, z' = -k2 sgn:
-        # s + h k1 |s|^.5 sgn(s) + h^2 k2 sgn(s) = a, with a = sigma + h z.
+        # Backward Euler of sigma' = -k1 |sigma|^.5 sgn + z, z' = -k2 sgn over
+        # the prediction horizon H (the tick h unless set longer):
+        # s + H k1 |s|^.5 sgn(s) + H^2 k2 sgn(s) = a, with a = sigma + H z.
         k1, k2, z = self.k1, self.k2, self._z
+        tick = h
+        h = self.horizon or tick
         a = sigma + h * z
         dead = h * h * k2
         if abs(a) <= dead:
@@ -209,7 +220,7 @@ class SuperTwistingSMC(_SlidingBase):
             c = abs(a) - dead
             q = 0.5 * (-h * k1 + math.sqrt(h * h * k1 * k1 + 4.0 * c))
             s_next = sgn * q * q
-        self._z = z - h * k2 * sgn
+        self._z = z - tick * k2 * sgn
         nu = (s_next - sigma) / h
         return ueq + self._inv_sb * nu
 
@@ -226,7 +237,7 @@ def smc_boundary(A, B, *, Qs=THESIS_QS, eta0=1.0, eta1=0.0, phi=0.01) -> Boundar
     return BoundaryLayerSMC(A, B, S, eta0=eta0, eta1=eta1, phi=phi)
 
 
-def smc_twisting(A, B, *, Qs=THESIS_QS, k1=1.5, k2=1.1, discretization="implicit") -> SuperTwistingSMC:
+def smc_twisting(A, B, *, Qs=THESIS_QS, k1=1.5, k2=1.1, discretization="implicit", horizon=0.05) -> SuperTwistingSMC:
     """Super-twisting SMC on the thesis's LQR surface."""
     _, _, S = sliding_surface(A, B, Qs=Qs)
-    return SuperTwistingSMC(A, B, S, k1=k1, k2=k2, discretization=discretization)
+    return SuperTwistingSMC(A, B, S, k1=k1, k2=k2, discretization=discretization, horizon=horizon)

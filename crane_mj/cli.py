@@ -243,6 +243,23 @@ def _cmd_reproduce(args) -> int:
     return 0
 
 
+def _add_compare(sub):
+    p = sub.add_parser("compare", help="every controller on one scenario, with and without input shaping")
+    p.add_argument("scenario", metavar="SCENARIO.toml", help="scenario file")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help="override one scenario key")
+    p.add_argument("--out", default="results/compare", metavar="DIR", help="output folder (default results/compare)")
+    p.add_argument("--shaper", choices=("zv", "zvd", "ei"), help="the shaper to compare against none (default: the scenario's, else zvd)")
+    p.add_argument("--jobs", type=_positive(int), default=None, metavar="N", help="parallel processes (default: all cores)")
+    p.set_defaults(func=_cmd_compare, preset=None)
+
+
+def _cmd_compare(args) -> int:
+    from .compare import compare
+
+    compare(resolve_scenario(args), args.out, jobs=args.jobs, shaper=args.shaper)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="crane-mj", description="MuJoCo gantry crane: anti-sway control on nonlinear 3D physics")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -250,6 +267,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_run(sub)
     _add_reproduce(sub)
     _add_render(sub)
+    _add_compare(sub)
     return parser
 
 

@@ -11,13 +11,16 @@ from .params import AXES, CraneParams
 DESIGN_AXES = ("x", "own")
 
 
-def design_controllers(name: str, params: CraneParams, *, design_axis: str = "x", axes=AXES, options=None) -> dict:
+def design_controllers(name: str, params: CraneParams, *, design_axis: str = "x", axes=AXES, options=None,
+                       schedule_lengths=None) -> dict:
     """{axis: Controller} for controller ``name`` ('none' gives no controllers).
 
     ``design_axis="x"`` designs once on the x-axis model (M = bridge +
     trolley) and uses that design unchanged on y, as the thesis does;
     ``"own"`` designs each axis on its own model. ``params`` is the crane the
     designer believes in (it may differ from the simulated plant).
+    ``schedule_lengths`` (m): design on each of these rope lengths and blend
+    the forces at the current length (:class:`controllers.GainScheduled`).
     """
     if design_axis not in DESIGN_AXES:
         raise ValueError(f"design_axis must be 'x' or 'own', got {design_axis!r}")
@@ -26,6 +29,11 @@ def design_controllers(name: str, params: CraneParams, *, design_axis: str = "x"
     options = dict(options or {})
     out = {}
     for axis in axes:
-        A, B = axis_matrices(params, "x" if design_axis == "x" else axis)
-        out[axis] = ctl.design(name, A, B, **options)
+        model_axis = "x" if design_axis == "x" else axis
+        if schedule_lengths:
+            designs = [ctl.design(name, *axis_matrices(params.replace(rope_length=l), model_axis), **options)
+                       for l in schedule_lengths]
+            out[axis] = ctl.GainScheduled(schedule_lengths, designs)
+        else:
+            out[axis] = ctl.design(name, *axis_matrices(params, model_axis), **options)
     return out

@@ -112,5 +112,41 @@ def trajectory_metrics(traj) -> dict[str, dict]:
     out = {}
     for axis in ("x", "y"):
         s = traj.axis(axis)
-        out[axis] = axis_metrics(traj.t, s["position"], s["reference"], s["angle"], s["force_command"], s["velocity"])
+        # Effort is what the drive delivers (the command itself for ideal drives).
+        force = s["force_command"] if traj.force_drive is None else traj.force_drive[:, ("x", "y").index(axis)]
+        out[axis] = axis_metrics(traj.t, s["position"], s["reference"], s["angle"], force, s["velocity"])
     return out
+
+
+#: The tolerance crane buyers specify for positioning the payload (m).
+PAYLOAD_BAND = 0.05
+#: Below this trolley/bridge speed (m/s) the travel counts as stopped.
+STOP_SPEED = 0.02
+
+
+def payload_metrics(traj, nominal_length: float) -> dict:
+    """What a crane buyer specifies, at the payload itself.
+
+    time_to_50mm: s after which the payload's horizontal position stays within
+    50 mm of the final set point (both axes together); stop_time: s after which
+    the bridge and trolley stay slower than 2 cm/s; residual_sway_mm: largest
+    horizontal offset of the payload from the trolley after stop_time (mm);
+    max_sway_mm: over the whole run. None where it never happens.
+    """
+    t = traj.t
+    offset = traj.payload_offset(nominal_length)
+    trolley = traj.state[:, [0, 4]]
+    target = traj.reference[-1]
+    distance = np.hypot(*(trolley + offset - target).T)
+    out_idx = np.nonzero(distance > PAYLOAD_BAND)[0]
+    t50 = 0.0 if not len(out_idx) else (None if out_idx[-1] + 1 >= len(t) else float(t[out_idx[-1] + 1]))
+    speed = np.hypot(traj.state[:, 1], traj.state[:, 5])
+    moving = np.nonzero(speed > STOP_SPEED)[0]
+    stop = 0.0 if not len(moving) else (None if moving[-1] + 1 >= len(t) else float(t[moving[-1] + 1]))
+    sway = np.hypot(*offset.T) * 1e3
+    return {
+        "time_to_50mm": t50,
+        "stop_time": stop,
+        "residual_sway_mm": None if stop is None else float(sway[t >= stop].max()),
+        "max_sway_mm": float(sway.max()),
+    }

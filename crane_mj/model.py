@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import mujoco
@@ -60,10 +61,77 @@ def apply_params(spec: mujoco.MjSpec, params: CraneParams) -> mujoco.MjSpec:
     return spec
 
 
-def build_model(params: CraneParams | None = None, *, spec: mujoco.MjSpec | None = None) -> mujoco.MjModel:
-    """Compile the crane for ``params`` (Table 3.1 defaults when None)."""
+@dataclasses.dataclass(frozen=True)
+class PlantOptions:
+    """What a real crane adds to the thesis's ideal one (all off by default).
+
+    force_limits: {axis: N} written to the motors' ctrlrange and forcerange.
+    viscous: {axis: N s/m} slide damping; coulomb: {axis: N} slide frictionloss.
+    hoist: add a slide joint along the rope (``hoist``, positive = longer
+    rope) with its motor ``drive_hoist``; the payload moves to a child body.
+    """
+
+    force_limits: dict = dataclasses.field(default_factory=dict)
+    viscous: dict = dataclasses.field(default_factory=dict)
+    coulomb: dict = dataclasses.field(default_factory=dict)
+    hoist: bool = False
+
+
+def _apply_plant(spec: mujoco.MjSpec, plant: PlantOptions, params: CraneParams) -> None:
+    for axis, force in plant.force_limits.items():
+        act = spec.actuator(AXIS_ACTUATORS[axis])
+        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        act.ctrlrange = [-force, force]
+        act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        act.forcerange = [-force, force]
+    for axis, c in plant.viscous.items():
+        spec.joint(AXIS_JOINTS[axis][0]).damping = [c, 0.0, 0.0]  # MuJoCo 4: linear term first
+    for axis, f in plant.coulomb.items():
+        spec.joint(AXIS_JOINTS[axis][0]).frictionloss = f
+    if plant.hoist:
+        _add_hoist(spec, params)
+
+
+def _add_hoist(spec: mujoco.MjSpec, params: CraneParams) -> None:
+    """Move the point mass and its visuals onto a body that slides along the rope."""
+    length = params.rope_length
+    rope_body = spec.body("payload")
+    load = rope_body.add_body(name="load", pos=[0.0, 0.0, -length])
+    load.add_joint(name="hoist", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0.0, 0.0, -1.0])
+    load.mass = params.payload_mass
+    load.ipos = [0.0, 0.0, 0.0]
+    load.inertia = [1e-6, 1e-6, 1e-6]
+    load.explicitinertial = True
+    # The rope body keeps a negligible mass (MuJoCo needs one on a moving body).
+    rope_body.mass = 1e-6
+    rope_body.ipos = [0.0, 0.0, 0.0]
+    rope_body.inertia = [1e-9, 1e-9, 1e-9]
+    for name in ("container", "spreader", "rope"):
+        g = spec.geom(name)
+        kind, size, rgba, pos = g.type, list(g.size), list(g.rgba), list(g.pos)
+        spec.delete(g)
+        if name != "rope":
+            load.add_geom(name=name, type=kind, size=size, rgba=rgba, pos=[pos[0], pos[1], pos[2] + length],
+                          contype=0, conaffinity=0, density=0, group=1)
+    spec.delete(spec.site("payload"))
+    load.add_site(name="payload", pos=[0.0, 0.0, 0.0], size=[0.2, 0.2, 0.2], rgba=[0, 1, 0, 1])
+    load.add_site(name="hook", pos=[0.0, 0.0, _SPREADER_GAP], size=[0.05, 0.05, 0.05])
+    # The rope is drawn as a tendon from the pivot to the hook; it has no
+    # stiffness, limit or actuator, so it changes no dynamics.
+    rope = spec.add_tendon(name="rope", width=0.04, rgba=[0.1, 0.1, 0.1, 1])
+    rope.wrap_site("pivot")
+    rope.wrap_site("hook")
+    spec.add_actuator(name="drive_hoist", target="hoist", trntype=mujoco.mjtTrn.mjTRN_JOINT, gear=[1, 0, 0, 0, 0, 0])
+
+
+def build_model(params: CraneParams | None = None, *, plant: PlantOptions | None = None,
+                spec: mujoco.MjSpec | None = None) -> mujoco.MjModel:
+    """Compile the crane for ``params`` (Table 3.1 defaults when None) and,
+    optionally, the real-crane additions of ``plant``."""
     params = params or CraneParams()
     spec = apply_params(spec or load_spec(), params)
+    if plant is not None:
+        _apply_plant(spec, plant, params)
     return spec.compile()
 
 

@@ -94,9 +94,8 @@ def render_report(metrics, names, kinematic, opts) -> str:
                 f"{tv / m('smc-boundary', 'x', 'none', 'u_total_variation'):.0f}x and "
                 f"{tv / m('smc-twisting', 'x', 'none', 'u_total_variation'):.0f}x with MSE within "
                 f"{100 * max(abs(m(v, 'x', 'none', 'mse') / m('lqr-smc', 'x', 'none', 'mse') - 1) for v in ('smc-boundary', 'smc-twisting')):.1f} %. "
-                f"On y with the x-axis design the super-twisting law's gain is effectively six times too high for its implicit "
-                f"discretisation and it chatters more ({fmt(m('smc-twisting', 'y', 'none', 'u_total_variation'))} N/s); designed on "
-                "the y model (`controller.design_axis = \"own\"`) it does not.", ""]
+                f"On y, with the x-axis design, the cuts are {m('lqr-smc', 'y', 'none', 'u_total_variation') / m('smc-boundary', 'y', 'none', 'u_total_variation'):.0f}x "
+                f"and {m('lqr-smc', 'y', 'none', 'u_total_variation') / m('smc-twisting', 'y', 'none', 'u_total_variation'):.0f}x.", ""]
 
     out += ["## 2. White noise in the input path", "", _table(metrics, names, "white"), ""]
     out += [f"The thesis does not state the noise intensity. We use Gaussian noise of standard deviation "

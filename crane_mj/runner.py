@@ -48,6 +48,21 @@ class Trajectory:
     force_applied: np.ndarray
     sigma: np.ndarray
     payload_force: np.ndarray
+    #: (n,) rope length in m when it changes (hoisting), else None.
+    rope_length: np.ndarray | None = None
+    #: (n, 2) force the drives deliver before the matched disturbance, N
+    #: (None: ideal drives, the same as force_command).
+    force_drive: np.ndarray | None = None
+
+    def rope_lengths(self, nominal: float) -> np.ndarray:
+        """(n,) rope length, m: the recorded one, or ``nominal`` throughout."""
+        return np.full(len(self.t), nominal) if self.rope_length is None else self.rope_length
+
+    def payload_offset(self, nominal_length: float) -> np.ndarray:
+        """(n, 2) horizontal position of the payload relative to the trolley, m (eq. 3.1)."""
+        l = self.rope_lengths(nominal_length)
+        tx, ty = self.state[:, 2], self.state[:, 6]
+        return np.column_stack([l * np.sin(tx), l * np.cos(tx) * np.sin(ty)])
 
     def axis(self, axis: str) -> dict[str, np.ndarray]:
         """Signals of one axis: position, velocity, angle, rate, reference, forces, sigma."""
@@ -79,6 +94,7 @@ def run_closed_loop(
     payload_force=None,
     initial=None,
     data: mujoco.MjData | None = None,
+    extras=None,
 ) -> Trajectory:
     """Run the crane in closed loop for ``duration`` s.
 
@@ -96,6 +112,9 @@ def run_closed_loop(
     payload_force : (samples, 3) N applied to the payload in world axes, or None.
     initial : generalised state [x, y, theta_x, theta_y, rates...], or None
         for rest at the origin.
+    extras : :class:`crane_mj.runner_ext.Extras` (drives, wind, hoisting,
+        gain scheduling), or None for the thesis's ideal crane. With extras
+        the loop is the slower general one of :mod:`crane_mj.runner_ext`.
 
     Raises
     ------
@@ -129,6 +148,11 @@ def run_closed_loop(
             c.reset()
 
     cx, cy = controllers.get("x"), controllers.get("y")
+    if extras is not None and not extras.is_empty():
+        from .runner_ext import run_extended
+
+        return run_extended(model, d, crane, cx, cy, extras, n=n, dt=dt, ratio=ratio, references=references,
+                            matched_disturbance=matched_disturbance, payload_force=payload_force)
     rx = _per_step(references.get("x", 0.0), samples, "reference x")
     ry = _per_step(references.get("y", 0.0), samples, "reference y")
     wx = _per_step(matched_disturbance.get("x", 0.0), samples, "disturbance x")

@@ -32,7 +32,13 @@ SCHEMA = {
         "timestep": ("num", 0.001, "pos"),
         "control_period": ("num", None, "pos"),
     },
-    "reference": {"x": ("num", 1.0, "any"), "y": ("num", 0.0, "any")},
+    "reference": {
+        "x": ("num", 1.0, "any"), "y": ("num", 0.0, "any"),
+        # Beyond the thesis: later set points [[t, x, y], ...] and the shape of each move.
+        "waypoints": ("waypoints", [], None),
+        "profile": ("str", "step", ("step", "smooth", "trapezoid")),
+        "smooth_time": ("num", 10.0, "pos"),
+    },
     "initial": {
         "x": ("num", 0.0, "any"), "y": ("num", 0.0, "any"),
         "x_dot": ("num", 0.0, "any"), "y_dot": ("num", 0.0, "any"),
@@ -47,7 +53,10 @@ SCHEMA = {
         "Q": ("vec4", None, "nonneg"), "R": ("num", None, "pos"), "Qs": ("vec4", None, "pos"),
         "eta0": ("num", None, "pos"), "eta1": ("num", None, "nonneg"), "phi": ("num", None, "pos"),
         "k1": ("num", None, "pos"), "k2": ("num", None, "pos"),
-        "discretization": ("str", None, ("implicit", "explicit")),
+        "discretization": ("str", None, ("implicit", "explicit")), "horizon": ("num", None, "pos"),
+        "bandwidth": ("num", None, "pos"), "damping": ("num", None, "pos"),
+        "schedule": ("str", "off", ("off", "rope")),
+        "schedule_lengths": ("numlist", [3.0, 5.0, 7.5, 10.0, 14.0, 20.0], "pos"),
     },
     "disturbance": {
         "kind": ("str", "none", DISTURBANCE_KINDS),
@@ -62,9 +71,23 @@ SCHEMA = {
         "payload_force_x": ("num", 0.0, "any"),
         "payload_force_y": ("num", 0.0, "any"),
     },
+    # ---- beyond the thesis: all off by default ----
+    **{f"drive_{axis}": {
+        "force_limit": ("num", None, "pos"), "speed_limit": ("num", None, "pos"), "accel_limit": ("num", None, "pos"),
+        "lag": ("str", "none", ("none", "first", "second")), "time_constant": ("num", 0.1, "pos"),
+        "natural_frequency": ("num", 10.0, "pos"), "damping_ratio": ("num", 0.7, "pos"), "delay": ("num", 0.0, "nonneg"),
+    } for axis in ("x", "y")},
+    "friction": {"viscous_x": ("num", 0.0, "nonneg"), "viscous_y": ("num", 0.0, "nonneg"),
+                 "coulomb_x": ("num", 0.0, "nonneg"), "coulomb_y": ("num", 0.0, "nonneg")},
+    "hoist": {"target_length": ("num", None, "pos"), "start": ("num", 0.0, "nonneg"), "speed_limit": ("num", 0.5, "pos"),
+              "accel_limit": ("num", 0.2, "pos"), "force_limit": ("num", None, "pos")},
+    "wind": {"speed": ("num", 0.0, "any"), "direction_deg": ("num", 0.0, "any"), "gust_speed": ("num", 0.0, "any"),
+             "gust_start": ("num", 0.0, "nonneg"), "gust_duration": ("num", 10.0, "pos"),
+             "drag_coefficient": ("num", 1.1, "pos"), "area": ("num", 15.7, "pos"), "air_density": ("num", 1.225, "pos")},
+    "shaping": {"shaper": ("str", "none", ("none", "zv", "zvd", "ei")), "vtol": ("num", 0.05, "pos")},
 }
 
-_CONTROLLER_KEYS = ("name", "design_axis", "design_payload_mass")
+_CONTROLLER_KEYS = ("name", "design_axis", "design_payload_mass", "schedule", "schedule_lengths")
 
 
 def defaults() -> dict:
@@ -96,6 +119,21 @@ def _check_value(section, key, value):
         if not isinstance(value, list) or not value or any(a not in ("x", "y") for a in value) or len(set(value)) != len(value):
             raise UsageError(f"{name} must be a list of distinct axes from x, y (or 'both'), got {value!r}")
         return list(value)
+    if kind == "waypoints":
+        if not isinstance(value, list) or not all(isinstance(w, list) and len(w) == 3 for w in value):
+            raise UsageError(f"{name} must be a list of [t, x, y] triples, got {value!r}")
+        points = [[_check_number(name, v, "any", "num") for v in w] for w in value]
+        times = [p[0] for p in points]
+        if any(t <= 0 for t in times) or any(b <= a for a, b in zip(times, times[1:])):
+            raise UsageError(f"{name} times must be positive and increasing, got {times}")
+        return points
+    if kind == "numlist":
+        if not isinstance(value, list) or len(value) < 2:
+            raise UsageError(f"{name} must be a list of at least 2 numbers, got {value!r}")
+        values = [_check_number(name, v, rule, "num") for v in value]
+        if any(b <= a for a, b in zip(values, values[1:])):
+            raise UsageError(f"{name} must increase, got {values}")
+        return values
     if kind == "vec4":
         if not isinstance(value, list) or len(value) != 4:
             raise UsageError(f"{name} must be a list of 4 numbers (the diagonal), got {value!r}")
@@ -165,6 +203,14 @@ def _check_consistency(sc: dict) -> None:
             raise UsageError(
                 f"controller.{key} is not an option of controller {name!r}; its options: {', '.join(allowed) or 'none'}"
             )
+    ref = sc["reference"]
+    for k, axis in enumerate(("x", "y")):
+        moves = ref[axis] != sc["initial"][axis] or any(w[1 + k] != ref[axis] for w in ref["waypoints"])
+        drive = sc[f"drive_{axis}"]
+        if ref["profile"] == "trapezoid" and moves and (drive["speed_limit"] is None or drive["accel_limit"] is None):
+            raise UsageError(f"reference.profile = \"trapezoid\" needs drive_{axis}.speed_limit and drive_{axis}.accel_limit")
+    if sc["controller"]["schedule"] == "rope" and name == "none":
+        raise UsageError("controller.schedule = \"rope\" needs a controller")
     d = sc["disturbance"]
     if d["kind"] == "white" and d["bandwidth"] >= 0.5 / sim["timestep"]:
         raise UsageError(

@@ -92,7 +92,11 @@ def test_payload_mass_mismatch_and_payload_force_change_the_run():
 
 def test_defaults_are_the_thesis_x_lqr_run():
     sc = scn.resolve()
-    assert sc["controller"]["name"] == "lqr" and sc["reference"] == {"x": 1.0, "y": 0.0}
+    assert sc["controller"]["name"] == "lqr" and (sc["reference"]["x"], sc["reference"]["y"]) == (1.0, 0.0)
+    assert sc["reference"]["profile"] == "step" and sc["reference"]["waypoints"] == []
+    # Everything beyond the thesis is off.
+    assert all(v is None for v in (sc["drive_x"]["force_limit"], sc["drive_y"]["speed_limit"], sc["hoist"]["target_length"]))
+    assert sc["wind"]["speed"] == 0 and sc["shaping"]["shaper"] == "none" and sc["controller"]["schedule"] == "off"
     assert sc["sim"]["duration"] == 30.0 and sc["sim"]["timestep"] == 0.001
     assert sc["disturbance"]["kind"] == "none"
 
@@ -175,7 +179,7 @@ def test_run_end_to_end_per_controller(controller, tmp_path, capsys):
     assert "rise_time" in capsys.readouterr().out
     doc = json.loads(out_json.read_text())
     assert doc["scenario"]["controller"]["name"] == controller
-    assert set(doc["metrics"]) == {"x", "y"} and set(doc["metrics"]["x"]) == set(mt.METRIC_NAMES)
+    assert set(doc["metrics"]) == {"x", "y", "payload"} and set(doc["metrics"]["x"]) == set(mt.METRIC_NAMES)
     with out_csv.open() as f:
         rows = list(csv.reader(f))
     assert rows[0] == ["t", "x", "x_dot", "theta_x", "theta_x_dot", "y", "y_dot", "theta_y", "theta_y_dot", "u_x", "u_y"]

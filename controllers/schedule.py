@@ -1,0 +1,56 @@
+"""Gain scheduling over rope length: one design per grid length, their
+forces interpolated linearly at the current length."""
+
+from __future__ import annotations
+
+import bisect
+
+from .base import Controller
+
+
+class GainScheduled(Controller):
+    """Blend of controllers designed at ``lengths`` (m, increasing).
+
+    Before each call the runner sets ``rope_length`` (m). Every design is
+    stepped each tick, so stateful ones (integrators, super-twisting's z)
+    stay current when the length moves into their interval; outside the grid
+    the nearest design acts alone.
+    """
+
+    scheduled = True
+
+    def __init__(self, lengths, controllers):
+        lengths = [float(v) for v in lengths]
+        if len(lengths) != len(controllers) or len(lengths) < 2:
+            raise ValueError("gain scheduling needs at least two grid lengths, one design each")
+        if any(b <= a for a, b in zip(lengths, lengths[1:])):
+            raise ValueError(f"grid lengths must increase, got {lengths}")
+        self.lengths = lengths
+        self.controllers = list(controllers)
+        self.name = f"{controllers[0].name} (scheduled)"
+        self.has_sliding_variable = any(c.has_sliding_variable for c in controllers)
+        self.rope_length = lengths[0]
+        self.sigma = None
+
+    def reset(self):
+        for c in self.controllers:
+            c.reset()
+        self.sigma = None
+
+    def weights(self, length: float) -> tuple[int, float]:
+        """Index i and weight w: the force is (1 - w) u_i + w u_(i+1)."""
+        ls = self.lengths
+        if length <= ls[0]:
+            return 0, 0.0
+        if length >= ls[-1]:
+            return len(ls) - 2, 1.0
+        i = bisect.bisect_right(ls, length) - 1
+        return i, (length - ls[i]) / (ls[i + 1] - ls[i])
+
+    def __call__(self, t, s, r):
+        forces = [c(t, s, r) for c in self.controllers]
+        i, w = self.weights(self.rope_length)
+        if self.has_sliding_variable:
+            a, b = self.controllers[i].sigma, self.controllers[i + 1].sigma
+            self.sigma = None if a is None or b is None else (1 - w) * a + w * b
+        return (1 - w) * forces[i] + w * forces[i + 1]

@@ -1,0 +1,126 @@
+"""`crane-mj compare`: every controller on one scenario, with and without
+input shaping, reported as a crane buyer reads it."""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import scenario as scn
+from .io import write_json, write_text
+from .report import LABELS, fmt
+from .simulate import simulate
+
+COMPARED = ("servo", "lqr", "lqr-pid", "lqr-smc", "smc-boundary", "smc-twisting")
+
+
+def _run(args):
+    sc, name, shaper = args
+    one = scn.with_controller(sc, name)
+    one = {**one, "shaping": {**one["shaping"], "shaper": shaper}}
+    t0 = time.perf_counter()
+    result = simulate(one)
+    tr = result.trajectory
+    offset = tr.payload_offset(sc["crane"]["rope_length"])
+    keep = slice(None, None, 10)
+    signals = {"t": tr.t[keep], "x": tr.state[keep, 0], "y": tr.state[keep, 4], "sway_mm": 1e3 * np.hypot(*offset[keep].T),
+               "fx": (tr.force_drive if tr.force_drive is not None else tr.force_command)[keep, 0],
+               "fy": (tr.force_drive if tr.force_drive is not None else tr.force_command)[keep, 1],
+               "rope": tr.rope_lengths(sc["crane"]["rope_length"])[keep], "ref_x": tr.reference[keep, 0], "ref_y": tr.reference[keep, 1]}
+    return (name, shaper), result.metrics, signals, time.perf_counter() - t0
+
+
+def compare(sc: dict, out_dir, *, jobs=None, shaper=None, progress=True) -> dict:
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    shaped = shaper or (sc["shaping"]["shaper"] if sc["shaping"]["shaper"] != "none" else "zvd")
+    tasks = [(sc, name, s) for name in COMPARED for s in ("none", shaped)]
+    metrics, signals = {}, {}
+    t0 = time.perf_counter()
+    with cf.ProcessPoolExecutor(max_workers=jobs or os.cpu_count() or 1) as pool:
+        for done, fut in enumerate(cf.as_completed([pool.submit(_run, t) for t in tasks]), 1):
+            key, m, sig, sec = fut.result()
+            metrics[key], signals[key] = m, sig
+            if progress:
+                print(f"[{done:2d}/{len(tasks)}] {key[0]} shaper {key[1]}: {sec:.1f} s", file=sys.stderr, flush=True)
+    _plot(out_dir / "compare.png", signals, shaped)
+    flat = {f"{n}/{s}": m for (n, s), m in metrics.items()}
+    write_json(out_dir / "metrics.json", {"scenario": sc, "runs": flat})
+    write_text(out_dir / "report.md", _report(sc, metrics, shaped))
+    if progress:
+        print(f"wrote {out_dir}/report.md, metrics.json, compare.png in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    return flat
+
+
+def _report(sc, metrics, shaped) -> str:
+    lines = ["# Controller comparison", "",
+             "Every controller on the same scenario, without and with input shaping "
+             f"(`{shaped}`, tuned on the pendulum frequency of the planned rope length). "
+             "Figures at the payload: **time to 50 mm** is when the payload's horizontal position stays within "
+             "+/- 50 mm of the final set point; **residual sway** is the payload's largest offset from the trolley "
+             "after the travel stops (bridge and trolley below 2 cm/s). Forces are what the drives deliver. "
+             "The chattering index is the total variation of the force per second.", "",
+             "| controller | shaper | time to 50 mm s | stop s | residual sway mm | max sway mm | peak force x / y N | "
+             "energy x + y J | chattering x / y N/s |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for name in COMPARED:
+        for s in ("none", shaped):
+            m = metrics[(name, s)]
+            p = m["payload"]
+            lines.append(
+                f"| {LABELS.get(name, name)} | {s} | {fmt(p['time_to_50mm'])} | {fmt(p['stop_time'])} | "
+                f"{fmt(p['residual_sway_mm'])} | {fmt(p['max_sway_mm'])} | {fmt(m['x']['u_peak'])} / {fmt(m['y']['u_peak'])} | "
+                f"{fmt(m['x']['energy'] + m['y']['energy'])} | {fmt(m['x']['u_total_variation'])} / {fmt(m['y']['u_total_variation'])} |")
+    smc, bl = metrics[("lqr-smc", "none")], metrics[("smc-boundary", "none")]
+    lines += ["", f"Classic SMC chatters on the saturated drive: {fmt(smc['x']['u_total_variation'])} N/s on x against "
+              f"{fmt(bl['x']['u_total_variation'])} N/s for the boundary-layer law on the same surface.", "",
+              "Scenario (resolved):", "", "```", _toml_like(sc), "```", "", "![comparison](compare.png)", ""]
+    return "\n".join(lines)
+
+
+def _toml_like(sc) -> str:
+    out = []
+    for section, table in sc.items():
+        out.append(f"[{section}]")
+        out += [f"{k} = {v!r}" for k, v in table.items() if v is not None]
+    return "\n".join(out)
+
+
+def _plot(path, signals, shaped):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .io import atomic_path
+    from .plots import COLORS
+
+    fig, axes = plt.subplots(4, 2, figsize=(13, 12), constrained_layout=True, sharex=True)
+    for col, s in enumerate(("none", shaped)):
+        for name in COMPARED:
+            sig = signals[(name, s)]
+            kw = {"color": COLORS.get(name, "tab:gray"), "lw": 1.0, "label": LABELS.get(name, name)}
+            axes[0, col].plot(sig["t"], sig["x"], **kw)
+            axes[0, col].plot(sig["t"], sig["y"], ls="--", **{**kw, "label": None})
+            axes[1, col].plot(sig["t"], sig["sway_mm"], **kw)
+            axes[2, col].plot(sig["t"], sig["fx"], **kw)
+            axes[3, col].plot(sig["t"], sig["fy"], **kw)
+        axes[0, col].set_title(f"shaper: {s}")
+        axes[1, col].axhline(50, color="k", lw=0.6, ls=":")
+    for row, label in enumerate(("x (solid), y (dashed) [m]", "payload offset from trolley [mm]", "drive force x [N]", "drive force y [N]")):
+        axes[row, 0].set_ylabel(label)
+        for col in range(2):
+            axes[row, col].grid(alpha=0.3)
+    axes[1, 0].set_yscale("symlog", linthresh=50)
+    axes[1, 1].set_yscale("symlog", linthresh=50)
+    axes[0, 0].legend(fontsize=8)
+    for col in range(2):
+        axes[3, col].set_xlabel("t [s]")
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=80)
+    plt.close(fig)
