@@ -75,6 +75,23 @@ class Trajectory:
         }
 
 
+def _layout(model, crane, samples):
+    """Indices the loops need, and the [qpos] / [qvel] recording buffers.
+
+    Returns (qpos indices x, theta_x, y, theta_y), (dof indices, same order),
+    (actuator x, y), the columns that pick STATE_COLUMNS out of [qpos, qvel],
+    and the two buffers.
+    """
+    iqx, iqax = crane.axis_qpos_indices("x")
+    iqy, iqay = crane.axis_qpos_indices("y")
+    ivx, ivax = crane.axis_dof_indices("x")
+    ivy, ivay = crane.axis_dof_indices("y")
+    nq, nv = model.nq, model.nv
+    columns = [iqx, nq + ivx, iqax, nq + ivax, iqy, nq + ivy, iqay, nq + ivay]
+    return ((iqx, iqax, iqy, iqay), (ivx, ivax, ivy, ivay), (crane.actuator_index["x"], crane.actuator_index["y"]),
+            columns, np.full((samples, nq), np.nan), np.full((samples, nv), np.nan))
+
+
 def _per_step(value, n: int, name: str) -> list:
     """A scalar, or an array of n values, as a Python list of n floats."""
     arr = np.broadcast_to(np.asarray(value, dtype=float), (n,)) if np.ndim(value) == 0 else np.asarray(value, dtype=float)
@@ -164,17 +181,7 @@ def run_closed_loop(
             raise ValueError(f"payload_force must have shape ({samples}, 3), got {pf.shape}")
     payload_body = model.body("payload").id
 
-    iqx, iqax = crane.axis_qpos_indices("x")
-    iqy, iqay = crane.axis_qpos_indices("y")
-    ivx, ivax = crane.axis_dof_indices("x")
-    ivy, ivay = crane.axis_dof_indices("y")
-    iux, iuy = crane.actuator_index["x"], crane.actuator_index["y"]
-
-    nq, nv = model.nq, model.nv
-    # Rows are recorded as [qpos, qvel]; these pick STATE_COLUMNS out of them.
-    columns = [iqx, nq + ivx, iqax, nq + ivax, iqy, nq + ivy, iqay, nq + ivay]
-    rec_q = np.full((samples, nq), np.nan)
-    rec_v = np.full((samples, nv), np.nan)
+    (iqx, iqax, iqy, iqay), (ivx, ivax, ivy, ivay), (iux, iuy), columns, rec_q, rec_v = _layout(model, crane, samples)
     qpos, qvel, ctrl, xfrc = d.qpos, d.qvel, d.ctrl, d.xfrc_applied
     step = mujoco.mj_step
     nan = math.nan

@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 
 from .drive import Drive
-from .runner import _CHECK_EVERY, Trajectory, _check, _check_final, _per_step
+from .runner import _CHECK_EVERY, Trajectory, _check, _check_final, _layout, _per_step
 from .wind import WindSpec
 
 
@@ -75,15 +75,7 @@ def run_extended(model, d, crane, cx, cy, extras: Extras, *, n, dt, ratio, refer
     dx, dy = drives["x"], drives["y"]
     scheduled = [c for c in (cx, cy) if c is not None and getattr(c, "scheduled", False)]
 
-    iqx, iqax = crane.axis_qpos_indices("x")
-    iqy, iqay = crane.axis_qpos_indices("y")
-    ivx, ivax = crane.axis_dof_indices("x")
-    ivy, ivay = crane.axis_dof_indices("y")
-    iux, iuy = crane.actuator_index["x"], crane.actuator_index["y"]
-    nq, nv = model.nq, model.nv
-    columns = [iqx, nq + ivx, iqax, nq + ivax, iqy, nq + ivy, iqay, nq + ivay]
-    rec_q = np.full((samples, nq), np.nan)
-    rec_v = np.full((samples, nv), np.nan)
+    (iqx, iqax, iqy, iqay), (ivx, ivax, ivy, ivay), (iux, iuy), columns, rec_q, rec_v = _layout(model, crane, samples)
     rec_f = np.full((samples, 11), np.nan)  # command x y, drive x y, sigma x y, rope, wind force xyz, hoist force
     qpos, qvel, ctrl, xfrc = d.qpos, d.qvel, d.ctrl, d.xfrc_applied
     l0 = extras.rope_length
