@@ -77,7 +77,16 @@ def _report(sc, metrics, shaped) -> str:
                 f"{fmt(p['residual_sway_mm'])} | {fmt(p['max_sway_mm'])} | {fmt(m['x']['u_peak'])} / {fmt(m['y']['u_peak'])} | "
                 f"{fmt(m['x']['energy'] + m['y']['energy'])} | {fmt(m['x']['u_total_variation'])} / {fmt(m['y']['u_total_variation'])} |")
     smc, bl = metrics[("lqr-smc", "none")], metrics[("smc-boundary", "none")]
-    lines += ["", f"Classic SMC chatters on the saturated drive: {fmt(smc['x']['u_total_variation'])} N/s on x against "
+    sv, svs = metrics[("servo", "none")]["payload"], metrics[("servo", shaped)]["payload"]
+    fb = [n for n in COMPARED if n != "servo"]
+    lines += ["", f"Open loop (the servo, no sway feedback) the residual sway is {fmt(sv['residual_sway_mm'])} mm unshaped and "
+              f"{fmt(svs['residual_sway_mm'])} mm shaped: a shaper cancels the sway its own reference would excite, at the "
+              "frequency it was tuned for, and nothing else (a gust, the friction it does not know, a servo that lags). "
+              "With feedback, shaping lowers the largest sway during travel from "
+              f"{fmt(min(metrics[(n, 'none')]['payload']['max_sway_mm'] for n in fb))}-{fmt(max(metrics[(n, 'none')]['payload']['max_sway_mm'] for n in fb))} mm to "
+              f"{fmt(min(metrics[(n, shaped)]['payload']['max_sway_mm'] for n in fb))}-{fmt(max(metrics[(n, shaped)]['payload']['max_sway_mm'] for n in fb))} mm "
+              "at the cost of a later arrival.",
+              "", f"Classic SMC chatters on the saturated drive: {fmt(smc['x']['u_total_variation'])} N/s on x against "
               f"{fmt(bl['x']['u_total_variation'])} N/s for the boundary-layer law on the same surface.", "",
               "Scenario (resolved):", "", "```", _toml_like(sc), "```", "", "![comparison](compare.png)", ""]
     return "\n".join(lines)
@@ -104,7 +113,9 @@ def _plot(path, signals, shaped):
     for col, s in enumerate(("none", shaped)):
         for name in COMPARED:
             sig = signals[(name, s)]
-            kw = {"color": COLORS.get(name, "tab:gray"), "lw": 1.0, "label": LABELS.get(name, name)}
+            # Classic SMC's chattering force would hide the others: draw it underneath.
+            kw = {"color": COLORS.get(name, "tab:gray"), "lw": 1.0, "label": LABELS.get(name, name),
+                  "zorder": 1 if name == "lqr-smc" else 2}
             axes[0, col].plot(sig["t"], sig["x"], **kw)
             axes[0, col].plot(sig["t"], sig["y"], ls="--", **{**kw, "label": None})
             axes[1, col].plot(sig["t"], sig["sway_mm"], **kw)
