@@ -24,7 +24,23 @@ def _unit_move(t, start, profile, smooth_time, distance=None, speed=None, accel=
     return pos / distance
 
 
-def references(sc: dict, t: np.ndarray, rope_length_plan: np.ndarray, gravity: float) -> dict[str, np.ndarray]:
+def shaping_gravity(sc: dict, axis: str) -> float:
+    """The g of the shaper's sqrt(g / l), m/s^2.
+
+    "pendulum": g itself; the payload's frequency on a trolley that follows
+    its position reference (a stiff drive), whatever the payload's mass.
+    "coupled": g (1 + m_p / M), the frequency with the drive force held (the
+    thesis's sqrt(-A[3,2])), for a soft drive; it depends on the payload.
+    """
+    c = sc["crane"]
+    g = c["gravity"]
+    if sc["shaping"]["frequency"] == "pendulum":
+        return g
+    driven = c["bridge_mass"] + c["trolley_mass"] if axis == "x" else c["trolley_mass"]
+    return g * (1.0 + c["payload_mass"] / driven)
+
+
+def references(sc: dict, t: np.ndarray, rope_length_plan: np.ndarray) -> dict[str, np.ndarray]:
     """{"x": r(t), "y": r(t)} in m for a resolved scenario."""
     ref, ini = sc["reference"], sc["initial"]
     targets = [(0.0, ref["x"], ref["y"])] + [tuple(w) for w in ref["waypoints"]]
@@ -39,5 +55,6 @@ def references(sc: dict, t: np.ndarray, rope_length_plan: np.ndarray, gravity: f
                 r += delta * _unit_move(t, target[0], ref["profile"], ref["smooth_time"], delta,
                                         drive["speed_limit"], drive["accel_limit"])
             previous = target[1 + k]
-        out[axis] = shape(r, t[1] - t[0], sc["shaping"]["shaper"], rope_length_plan, gravity, sc["shaping"]["vtol"])
+        out[axis] = shape(r, t[1] - t[0], sc["shaping"]["shaper"], rope_length_plan, shaping_gravity(sc, axis),
+                          sc["shaping"]["vtol"])
     return out

@@ -84,7 +84,8 @@ SCHEMA = {
     "wind": {"speed": ("num", 0.0, "any"), "direction_deg": ("num", 0.0, "any"), "gust_speed": ("num", 0.0, "any"),
              "gust_start": ("num", 0.0, "nonneg"), "gust_duration": ("num", 10.0, "pos"),
              "drag_coefficient": ("num", 1.1, "pos"), "area": ("num", 15.7, "pos"), "air_density": ("num", 1.225, "pos")},
-    "shaping": {"shaper": ("str", "none", ("none", "zv", "zvd", "ei")), "vtol": ("num", 0.05, "pos")},
+    "shaping": {"shaper": ("str", "none", ("none", "zv", "zvd", "ei")), "vtol": ("num", 0.05, "pos"),
+                "frequency": ("str", "pendulum", ("pendulum", "coupled"))},
 }
 
 _CONTROLLER_KEYS = ("name", "design_axis", "design_payload_mass", "schedule", "schedule_lengths")

@@ -3,7 +3,8 @@ loop method industry uses: each reference change is split into impulses
 timed on the pendulum's half period, so that the sway they excite cancels.
 
 Tuned from the pendulum frequency sqrt(g / l) of the rope length planned at
-each instant (a hoisting crane re-tunes as it goes), undamped.
+each instant (a hoisting crane re-tunes as it goes), undamped; the scenario
+chooses g or the payload-dependent g (1 + m_p / M) (crane_mj.reference).
 """
 
 from __future__ import annotations

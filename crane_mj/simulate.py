@@ -88,7 +88,7 @@ def simulate(sc: dict, model=None) -> Result:
     n = int(round(sc["sim"]["duration"] / dt))
     t = np.arange(n + 1) * dt
     length, speed, accel = rope_length_plan(sc, t)
-    refs = references(sc, t, length, params.gravity)
+    refs = references(sc, t, length)
     drives = {}
     for axis in ("x", "y"):
         spec = drive_spec(sc, axis)

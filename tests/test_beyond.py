@@ -249,3 +249,16 @@ def test_compare_command(tmp_path):
         assert runs[f"{name}/none"]["payload"]["time_to_50mm"] is not None, name
     report = (out / "report.md").read_text()
     assert report.count("| servo |") == 2
+
+
+def test_coupled_shaping_frequency_depends_on_the_payload():
+    from crane_mj.reference import shaping_gravity
+
+    sc = scn.resolve(({"shaping": {"shaper": "zv", "frequency": "coupled"}}, "t"))
+    # sqrt(g (1 + m/M) / l) is the thesis's sqrt(-A[3,2]) on each axis.
+    from crane_mj.analytic import axis_matrices
+
+    for axis in ("x", "y"):
+        A, _ = axis_matrices(CraneParams(), axis)
+        assert shaping_gravity(sc, axis) / 10.0 == pytest.approx(-A[3, 2])
+    assert shaping_gravity(scn.resolve(({"shaping": {"shaper": "zv"}}, "t")), "x") == 9.81
