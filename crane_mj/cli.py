@@ -116,7 +116,7 @@ def _write_media(args, runs):
     if args.video:
         from .video import render_video
 
-        render_video(args.video, [(label, params, traj.t, traj.state[:, [0, 4, 2, 6]]) for _, label, params, traj in runs],
+        render_video(args.video, [(label, params, traj) for _, label, params, traj in runs],
                      size=args.size, fps=args.fps, camera=args.camera)
 
 
@@ -237,7 +237,7 @@ def _cmd_reproduce(args) -> int:
         if args.video:  # the controllers side by side on the headline case (x axis, no disturbance)
             from .video import render_video
 
-            runs = [(LABELS.get(c, c), params, tr.t, tr.state[:, [0, 4, 2, 6]]) for (c, axis, case), tr in trajs.items()
+            runs = [(LABELS.get(c, c), params, tr) for (c, axis, case), tr in trajs.items()
                     if axis == "x" and case == "none"]
             render_video(args.video, runs, size=args.size, fps=args.fps, camera=args.camera)
     return 0

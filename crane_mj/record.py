@@ -71,13 +71,13 @@ def _geoms(model: mujoco.MjModel, body: str):
     return boxes, cyl, lines
 
 
-def _log_body_geometry(rec, path, model, body, tint=None):
-    """Static geometry of ``body`` under ``path``; ``tint`` recolours its boxes."""
+def _log_body_geometry(rec, path, model, body):
+    """Static geometry of ``body`` under ``path``."""
     boxes, cyl, lines = _geoms(model, body)
     if boxes:
-        colors = [tint if tint is not None else b[3] for b in boxes]
         rec.log(f"{path}/boxes", rr.Boxes3D(centers=[b[0] for b in boxes], half_sizes=[b[1] for b in boxes],
-                                             quaternions=[b[2] for b in boxes], colors=colors, fill_mode="solid"), static=True)
+                                             quaternions=[b[2] for b in boxes], colors=[b[3] for b in boxes],
+                                             fill_mode="solid"), static=True)
     if cyl:
         rec.log(f"{path}/cylinders", rr.Cylinders3D(lengths=[2 * c[1][1] for c in cyl], radii=[c[1][0] for c in cyl],
                                                      centers=[c[0] for c in cyl], quaternions=[c[2] for c in cyl],
@@ -98,9 +98,16 @@ def _log_run(rec, group, name, params, traj, color):
     mujoco.mj_forward(model, data)
     root = f"/world/{group}{_slug(name)}"
     bridge, trolley, payload = f"{root}/bridge", f"{root}/bridge/trolley", f"{root}/bridge/trolley/payload"
-    for path, body in ((bridge, "bridge"), (trolley, "trolley"), (payload, "payload")):
-        # Each run's container takes the run's colour, so overlaid cranes can be told apart.
-        _log_body_geometry(rec, path, model, body, tint=color if body == "payload" else None)
+    for path, body in ((bridge, "bridge"), (trolley, "trolley")):
+        _log_body_geometry(rec, path, model, body)
+    # Each run's container takes the run's colour, so overlaid cranes can be
+    # told apart; container and rope sit on their own entities (hoisting moves them).
+    boxes, _, lines = _geoms(model, "payload")
+    rec.log(f"{payload}/load/boxes", rr.Boxes3D(centers=[b[0] for b in boxes], half_sizes=[b[1] for b in boxes],
+                                                 quaternions=[b[2] for b in boxes], colors=[color] * len(boxes),
+                                                 fill_mode="solid"), static=True)
+    rec.log(f"{payload}/rope/lines", rr.LineStrips3D([seg for seg, _ in lines], colors=[c for _, c in lines], radii=0.05),
+            static=True)
     t = traj.t
     stride = max(1, int(round(1.0 / (_POSE_RATE * (t[1] - t[0])))))
     sel = slice(None, None, stride)
@@ -113,9 +120,18 @@ def _log_run(rec, group, name, params, traj, color):
         translation=np.column_stack([zeros + trolley_pos[0], s[:, 4] + trolley_pos[1], zeros + trolley_pos[2]])))
     quats = payload_quaternions(s[:, 2], s[:, 6])
     rec.send_columns(payload, indexes=tc, columns=rr.Transform3D.columns(quaternion=quats))
+    if traj.rope_length is not None:
+        # Hoisting: the container slides along the rope and the rope stretches.
+        extra = traj.rope_length[sel] - params.rope_length
+        rec.send_columns(f"{payload}/load", indexes=tc,
+                         columns=rr.Transform3D.columns(translation=np.column_stack([zeros, zeros, -extra])))
+        drawn = params.rope_length - 1.4
+        stretch = (drawn + extra) / drawn
+        rec.send_columns(f"{payload}/rope", indexes=tc,
+                         columns=rr.Transform3D.columns(scale=np.column_stack([zeros + 1, zeros + 1, stretch])))
     # The payload's trail in world coordinates (eq. 3.1 from the pivot).
     pivot0 = data.site("pivot").xpos.copy()
-    l = params.rope_length
+    l = traj.rope_lengths(params.rope_length)
     full = traj.state
     trail = np.column_stack([
         full[:, 0] + l * np.sin(full[:, 2]) + pivot0[0],

@@ -31,5 +31,5 @@ def metrics_table(metrics: dict) -> str:
         lines.append(f"{name:20s} {_UNITS[name]:5s} {fmt(metrics['x'][name]):>12s} {fmt(metrics['y'][name]):>12s}")
     units = {"time_to_50mm": "s", "stop_time": "s", "residual_sway_mm": "mm", "max_sway_mm": "mm"}
     for name, value in metrics.get("payload", {}).items():
-        lines.append(f"payload {name:12s} {units.get(name, ''):5s} {fmt(value):>12s}")
+        lines.append(f"{'payload ' + name:20s} {units.get(name, ''):5s} {fmt(value):>12s}")
     return "\n".join(lines)

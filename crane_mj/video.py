@@ -81,16 +81,22 @@ def frame_indices(t: np.ndarray, fps: float) -> np.ndarray:
 
 
 def _render(path: str, runs: list, size, fps: float, camera: str) -> int:
-    """Render ``runs`` [(label, CraneParams, t, generalized states)] tiled."""
+    """Render ``runs`` [(label, CraneParams, Trajectory)] tiled."""
     import mujoco
 
-    from .model import CraneState, build_model
+    from .model import CraneState, PlantOptions, build_model
 
     width, height = size
     cols, rows, tw, th = _grid(len(runs), width, height)
     scenes = []
-    for label, params, t, states in runs:
-        model = build_model(params)
+    for label, params, traj in runs:
+        t = traj.t
+        # Columns x, y, theta_x, theta_y, and the extra rope length when hoisting.
+        states = traj.state[:, [0, 4, 2, 6]]
+        hoisting = traj.rope_length is not None
+        if hoisting:
+            states = np.column_stack([states, traj.rope_length - params.rope_length])
+        model = build_model(params, plant=PlantOptions(hoist=hoisting))
         model.vis.quality.offsamples = 0
         model.vis.global_.offwidth = max(model.vis.global_.offwidth, tw)
         model.vis.global_.offheight = max(model.vis.global_.offheight, th)
@@ -117,6 +123,8 @@ def _render(path: str, runs: list, size, fps: float, camera: str) -> int:
                     s = np.zeros(8)
                     s[:4] = states[k, :4]
                     crane.set_generalized(s)
+                    if states.shape[1] > 4:
+                        data.qpos[model.joint("hoist").qposadr[0]] = states[k, 4]
                     mujoco.mj_forward(model, data)
                     renderer.update_scene(data, camera=camera)
                     renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
@@ -170,7 +178,7 @@ def _render_in(backend: str, *args) -> int:
 def render_video(path, runs, *, size=(1280, 720), fps: float = 30.0, camera: str = "follow", backends=None) -> int:
     """Write an MP4 (H.264) or, for a .gif path, a GIF of ``runs`` side by side.
 
-    ``runs``: list of (label, CraneParams, t, generalized states (n, >=4)).
+    ``runs``: list of (label, CraneParams, Trajectory).
     Returns the number of frames. Raises :class:`RenderError` if no OpenGL
     backend works, ``UsageError`` for a bad camera or fps.
     """

@@ -27,7 +27,7 @@ def main(argv=None):
     sc = scn.resolve(({"sim": {"duration": args.seconds}, "controller": {"name": "lqr-smc"}}, "bench"))
     result = simulate(sc)
     traj = result.trajectory
-    runs = [("LQR-SMC", scn.crane_params(sc), traj.t, traj.state[:, [0, 4, 2, 6]])]
+    runs = [("LQR-SMC", scn.crane_params(sc), traj)]
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         frames = render_video(Path(tmp) / "bench.mp4", runs, size=parse_size(args.size), fps=args.fps, camera=args.camera)

@@ -59,7 +59,9 @@ def test_recording_holds_every_run_with_its_rows(tmp_path):
     for name in ("lqr", "lqr-smc"):
         for body in ("bridge", "bridge/trolley", "bridge/trolley/payload"):
             assert rows[f"/world/{name}/{body}"] == 101  # transforms at 50 Hz
-            assert f"/world/{name}/{body}/boxes" in static  # geometry once, static
+        for geometry in ("bridge/boxes", "bridge/trolley/boxes", "bridge/trolley/payload/load/boxes",
+                         "bridge/trolley/payload/rope/lines"):
+            assert f"/world/{name}/{geometry}" in static  # geometry once, static
         assert f"/world/{name}/trail" in static
         assert rows[f"/plots/force/{name}/u_x_command"] == samples  # forces at every physics step
         assert rows[f"/plots/position/{name}/x"] == 401  # smooth states at 200 Hz
@@ -127,7 +129,7 @@ def test_side_by_side_gif(tmp_path):
 
 def test_no_gl_backend_is_a_clear_error(tmp_path):
     sc, r = _run("lqr", duration=0.2)
-    runs = [("LQR", scn.crane_params(sc), r.trajectory.t, r.trajectory.state[:, [0, 4, 2, 6]])]
+    runs = [("LQR", scn.crane_params(sc), r.trajectory)]
     with pytest.raises(RenderError) as info:
         render_video(tmp_path / "x.mp4", runs, size=(64, 64), backends=("bogus",))
     msg = str(info.value)
@@ -152,3 +154,17 @@ def test_media_options_rejected_before_running(argv, needle, capsys, tmp_path, m
     assert main(argv) == 2
     assert needle in capsys.readouterr().err
     assert not list(tmp_path.iterdir())
+
+
+def test_hoisting_run_records_and_renders_the_changing_rope(tmp_path):
+    sc, r = _run("lqr", duration=6.0, hoist={"target_length": 6.0, "start": 0.5, "speed_limit": 1.0, "accel_limit": 0.5})
+    params = scn.crane_params(sc)
+    write_recording(tmp_path / "h.rrd", [("LQR", params, r.trajectory)])
+    rows, _ = _rows(tmp_path / "h.rrd")
+    assert rows["/world/LQR/bridge/trolley/payload/load"] == rows["/world/LQR/bridge/trolley/payload/rope"] == 301
+    path = tmp_path / "h.mp4"
+    assert render_video(path, [("LQR", params, r.trajectory)], size=(320, 176), fps=10, camera="overview") == 61
+    frames = iio.imread(path, index=None, plugin="FFMPEG")
+    # The container rises by 4 m: its red pixels move up the frame.
+    ys = [np.nonzero((f[..., 0] > 120) & (f[..., 1] < 80) & (f[..., 2] < 80))[0].mean() for f in (frames[0], frames[-1])]
+    assert ys[1] < ys[0] - 3
