@@ -6,8 +6,8 @@ GPU). If that backend cannot render here, osmesa is tried in a fresh process;
 if neither works, :class:`RenderError` says what failed and how to fix it.
 
 Frames are rendered only at video times (not every physics step). On software
-GL the expensive parts are switched off: shadows, reflections and
-multisampling (``offsamples = 0``).
+GL the expensive parts are switched off: shadows, reflections,
+multisampling (``offsamples = 0``) and the planes' lighting subdivision.
 """
 
 from __future__ import annotations
@@ -98,6 +98,7 @@ def _render(path: str, runs: list, size, fps: float, camera: str) -> int:
             states = np.column_stack([states, traj.rope_length - params.rope_length])
         model = build_model(params, plant=PlantOptions(hoist=hoisting))
         model.vis.quality.offsamples = 0
+        model.vis.quality.numquads = 1  # planes drawn as one quad: fine without shadows
         model.vis.global_.offwidth = max(model.vis.global_.offwidth, tw)
         model.vis.global_.offheight = max(model.vis.global_.offheight, th)
         data = mujoco.MjData(model)
@@ -125,7 +126,10 @@ def _render(path: str, runs: list, size, fps: float, camera: str) -> int:
                     crane.set_generalized(s)
                     if states.shape[1] > 4:
                         data.qpos[model.joint("hoist").qposadr[0]] = states[k, 4]
-                    mujoco.mj_forward(model, data)
+                    # Poses and the tracking camera's centre of mass only; no dynamics needed.
+                    mujoco.mj_kinematics(model, data)
+                    mujoco.mj_comPos(model, data)
+                    mujoco.mj_camlight(model, data)
                     renderer.update_scene(data, camera=camera)
                     renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
                     renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
