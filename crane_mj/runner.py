@@ -222,10 +222,7 @@ def run_closed_loop(
         if k % _CHECK_EVERY == _CHECK_EVERY - 1:
             _check(model, d, k + 1, dt, warnings_before, rec_q, rec_v, rec_f, columns)
 
-    _check(model, d, n, dt, warnings_before, rec_q, rec_v, rec_f, columns)
-    state = np.hstack([rec_q, rec_v])[:, columns]
-    command = rec_f[:, 0:2].copy()
-    _check_final(state, command, dt)
+    state, command = _finish(model, d, n, dt, warnings_before, rec_q, rec_v, rec_f, columns)
     return Trajectory(
         t=np.arange(samples) * dt,
         state=state,
@@ -261,6 +258,15 @@ def _check(model, d, steps, dt, warnings_before, rec_q, rec_v, rec_f, columns):
         f"largest |x|, |theta_x|, |y|, |theta_y| before it: {peak[0]:.3g} m, {peak[2]:.3g} rad, {peak[4]:.3g} m, {peak[6]:.3g} rad",
         time=first,
     )
+
+
+def _finish(model, d, n, dt, warnings_before, rec_q, rec_v, rec_f, columns):
+    """Last checks of a run; the state in STATE_COLUMNS order and the commands."""
+    _check(model, d, n, dt, warnings_before, rec_q, rec_v, rec_f, columns)
+    state = np.hstack([rec_q, rec_v])[:, columns]
+    command = rec_f[:, 0:2].copy()
+    _check_final(state, command, dt)
+    return state, command
 
 
 def _check_final(state, forces, dt):

@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 
 from .drive import Drive
-from .runner import _CHECK_EVERY, Trajectory, _check, _check_final, _layout, _per_step
+from .runner import _CHECK_EVERY, Trajectory, _check, _finish, _layout, _per_step
 from .wind import WindSpec
 
 
@@ -130,10 +130,7 @@ def run_extended(model, d, crane, cx, cy, extras: Extras, *, n, dt, ratio, refer
         mujoco.mj_step(model, d)
         if k % _CHECK_EVERY == _CHECK_EVERY - 1:
             _check(model, d, k + 1, dt, warnings_before, rec_q, rec_v, rec_f, columns)
-    _check(model, d, n, dt, warnings_before, rec_q, rec_v, rec_f, columns)
-    state = np.hstack([rec_q, rec_v])[:, columns]
-    command = rec_f[:, 0:2].copy()
-    _check_final(state, command, dt)
+    state, command = _finish(model, d, n, dt, warnings_before, rec_q, rec_v, rec_f, columns)
     drive = rec_f[:, 2:4].copy()
     return Trajectory(
         t=t_all, state=state, reference=np.column_stack([rx, ry]), force_command=command,
