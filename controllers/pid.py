@@ -3,29 +3,48 @@
 Structure (the thesis's block diagrams are lost; this is our reading). The
 LQR law u = K_0 e_0 + K_1 e_1 + K_2 e_2 + K_3 e_3 (e = x_ref - x) is read as
 a cascade: the position loop asks for a velocity, the velocity loop for a
-force, and the sway loops add their forces:
+force, and the sway loops add their forces. The position loop's integral acts
+beside the cascade, at force level through K_0:
 
-    v_ref = (K_0 / K_1) PID_0(r - x)
-    u     = K_1 PID_1(v_ref - x_dot) + K_2 PID_2(-theta) + K_3 PID_3(-theta_dot)
+    v_ref = (K_0 / K_1) (Kp_0 e_0 + D_0)                      e_0 = r - x
+    u     = K_1 PID_1(v_ref - x_dot) + K_0 Ki_0 int(w_0 e_0 dt)
+            + K_2 PID_2(-theta) + K_3 PID_3(-theta_dot)
     PID_i(e) = Kp e + Ki int(w_i e dt) + Kd N s/(s + N) e
 
 With Kp = 1 and Ki = Kd = 0 on every loop this is exactly the LQR, so the
-PID loops are visibly an augmentation of the LQR state feedback; with
-Table 3.2's proportional gains the position loop is 1.2 x 1.5 = 1.8 times
-stiffer while velocity damping rises only 1.5 times, which is what makes the
-response faster than the LQR's (on the linear model its rise time is the
-thesis's 6.333 s with the integrators off). Why a cascade rather than one PID
-in front of each LQR gain: there, the velocity loop's integral of (0 - x_dot)
-is a spring pulling the crane back to where it started, which stalls the
-step at 40 % of the way (tried, see the README). Set-point weights b and c
-are 1 in Table 3.2, so they do not appear.
+PID loops are visibly an augmentation of the LQR state feedback. With Table
+3.2's proportional gains the position loop is 1.2 x 1.5 = 1.8 times stiffer
+while velocity damping rises only 1.5 times, which is what makes the response
+faster than the LQR's (on the linear model its rise time is the thesis's
+6.333 s with the integrators off). The angle loop's integral is, for a
+pendulum, feedback of the payload's speed (int theta ~ -(x_dot + l theta_dot)
+/ g): it is what damps the overshoot (0.103 m without it, 0.042 m with it).
+
+Why these choices, each tried against the alternatives on the linear model
+(figures: x overshoot in m / x MSE; LQR 0.0544 / 0.0908):
+- One PID in front of each LQR gain: the velocity loop's integral of
+  (0 - x_dot) is a spring back to the start, which stalls the step at 40 %;
+  with that integral switched off it is slower than the LQR (0.028 / 0.104).
+- The position integral inside the cascade (into v_ref): the velocity loop's
+  integrator then integrates it again, a double integral of the position
+  error that winds up (0.055 / 0.082). Beside the cascade: 0.042 / 0.082.
+- Set-point weights b and c are 1 in Table 3.2, so they do not appear.
 
 Adaptive integrator (EnI): loop i integrates with weight
 w_i = max(0, 1 - |K_i e_i| / (EnI_i |K_0 dr|)), i.e. not at all while the
 force its error asks for exceeds EnI of the force the position step dr asks
 for, ramping to full weight as the error vanishes. Measuring every loop in
 force makes one rule serve loops whose references are zero. dr is the step
-from the position at the first call to r (1 m when that is zero).
+from the position at the first call to r (1 m when that is zero). An EnI of
+100 % (the sway loops in Table 3.2) switches the adaptation off: that loop
+integrates at full weight always. (Ramping those too gives 0.062 / 0.081;
+gating every loop on the position error instead gives 0.049 / 0.081 but a
+10 % undershoot.)
+
+Known behaviour: after the overshoot the velocity loop's integrator pulls
+the crane about 7 % back below the set point (the LQR: 0.3 %) before it
+settles, so the 2 % settling time is longer than the LQR's, as in the
+thesis (14.74 s against 13.98 s there; longer here).
 """
 
 from __future__ import annotations
@@ -84,20 +103,27 @@ class LQRPID(Controller):
         self._t_prev = None
         self._band = None
 
-    def _pid(self, i, e, dt):
+    def _integrate(self, i, e, dt):
+        """The EnI-weighted integral of loop i's error (see the module docstring)."""
         g = self.loops[i]
-        v = g.Kp * e
         if g.Ki:
-            w = 1.0 - abs(self.K[i] * e) / (g.EnI * self._band)
+            w = 1.0 if g.EnI >= 1.0 else 1.0 - abs(self.K[i] * e) / (g.EnI * self._band)
             if w > 0.0:
                 self._integral[i] += w * e * dt
-            v += g.Ki * self._integral[i]
-        if g.Kd:
-            # Kd N s/(s + N) by backward Euler: f' = N (e - f), D = Kd N (e - f).
-            f = (self._filter[i] + g.N * dt * e) / (1.0 + g.N * dt)
-            self._filter[i] = f
-            v += g.Kd * g.N * (e - f)
-        return v
+        return self._integral[i]
+
+    def _derivative(self, i, e, dt):
+        """Kd N s/(s + N) e by backward Euler: f' = N (e - f), D = Kd N (e - f)."""
+        g = self.loops[i]
+        if not g.Kd:
+            return 0.0
+        f = (self._filter[i] + g.N * dt * e) / (1.0 + g.N * dt)
+        self._filter[i] = f
+        return g.Kd * g.N * (e - f)
+
+    def _pid(self, i, e, dt):
+        g = self.loops[i]
+        return g.Kp * e + g.Ki * self._integrate(i, e, dt) + self._derivative(i, e, dt)
 
     def __call__(self, t, s, r):
         K = self.K
@@ -107,11 +133,17 @@ class LQRPID(Controller):
         else:
             dt = t - self._t_prev
         self._t_prev = t
-        v_ref = K[0] / K[1] * self._pid(0, r - s[0], dt)
-        errors = (v_ref - s[1], -s[2], -s[3])
-        if self._filter is None:  # start the derivative filters at rest: no kick
-            self._filter = [0.0, *errors]
-        return K[1] * self._pid(1, errors[0], dt) + K[2] * self._pid(2, errors[1], dt) + K[3] * self._pid(3, errors[2], dt)
+        e0, e2, e3 = r - s[0], -s[2], -s[3]
+        first = self._filter is None
+        if first:  # start the derivative filters at rest: no kick
+            self._filter = [e0, 0.0, e2, e3]
+        p0 = self.loops[0]
+        v_ref = K[0] / K[1] * (p0.Kp * e0 + self._derivative(0, e0, dt))
+        e1 = v_ref - s[1]
+        if first:
+            self._filter[1] = e1
+        u = K[0] * p0.Ki * self._integrate(0, e0, dt) + K[1] * self._pid(1, e1, dt)
+        return u + K[2] * self._pid(2, e2, dt) + K[3] * self._pid(3, e3, dt)
 
 
 def lqr_pid(A, B, *, Q=THESIS_Q, R=THESIS_R, loops=THESIS_PID) -> LQRPID:

@@ -14,7 +14,7 @@ import numpy as np
 SETTLING_BAND = 0.02
 
 METRIC_NAMES = (
-    "rise_time", "settling_time", "overshoot", "mse", "peak", "max_sway_deg", "residual_sway_deg",
+    "rise_time", "settling_time", "overshoot", "undershoot", "mse", "peak", "max_sway_deg", "residual_sway_deg",
     "u_peak", "u_rms", "u_total_variation", "energy",
 )
 
@@ -58,6 +58,21 @@ def overshoot(position, reference):
     return float(max(0.0, np.max((position - r) * direction)))
 
 
+def undershoot(position, reference):
+    """Largest fall back short of the final reference after first reaching it (m).
+
+    0 if the position never reaches the reference: a creeping approach has no
+    undershoot, only a long rise.
+    """
+    r, x0 = reference[-1], position[0]
+    direction = 1.0 if r >= x0 else -1.0
+    short = (r - position) * direction
+    reached = np.nonzero(short <= 0.0)[0]
+    if r == x0 or not len(reached):
+        return 0.0
+    return float(max(0.0, short[reached[0]:].max()))
+
+
 def mse(position, reference):
     """Mean of (r - x)^2 over all samples (m^2)."""
     return float(np.mean((np.asarray(reference) - np.asarray(position)) ** 2))
@@ -96,6 +111,7 @@ def axis_metrics(t, position, reference, angle, force, velocity) -> dict:
         "rise_time": rise_time(t, position, reference),
         "settling_time": ts,
         "overshoot": overshoot(position, reference),
+        "undershoot": undershoot(position, reference),
         "mse": mse(position, reference),
         "peak": peak(position),
         "max_sway_deg": float(sway.max()),

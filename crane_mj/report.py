@@ -9,7 +9,7 @@ LABELS = {"none": "no control", "lqr": "LQR", "lqr-pid": "LQR-PID", "lqr-smc": "
           "smc-boundary": "SMC boundary layer", "smc-twisting": "SMC super-twisting"}
 
 _UNITS = {
-    "rise_time": "s", "settling_time": "s", "overshoot": "m", "mse": "m^2", "peak": "m", "max_sway_deg": "deg",
+    "rise_time": "s", "settling_time": "s", "overshoot": "m", "undershoot": "m", "mse": "m^2", "peak": "m", "max_sway_deg": "deg",
     "residual_sway_deg": "deg", "u_peak": "N", "u_rms": "N", "u_total_variation": "N/s", "energy": "J",
 }
 

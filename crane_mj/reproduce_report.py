@@ -79,12 +79,19 @@ def render_report(metrics, names, kinematic, opts) -> str:
                     "the switching term and the equivalent control no longer cancel the plant exactly; on the linear model "
                     "the same run gives 0.0837 (spec section 4), as here.")
     if have("lqr-pid"):
+        pid_os, lqr_os = m("lqr-pid", "x", "none", "overshoot"), m("lqr", "x", "none", "overshoot")
         para.append(f"LQR-PID is our reading of a lost block diagram (a position -> velocity cascade in front of the LQR "
-                    f"gains, see `controllers/pid.py`). It keeps the thesis's ranking of MSE (x {fmt(m('lqr-pid', 'x', 'none', 'mse'))} "
-                    f"< LQR {fmt(m('lqr', 'x', 'none', 'mse'))}; y {fmt(m('lqr-pid', 'y', 'none', 'mse'))} < {fmt(m('lqr', 'y', 'none', 'mse'))}) "
-                    f"and a faster rise, but not its smaller overshoot on x ({fmt(m('lqr-pid', 'x', 'none', 'overshoot'))} m against "
-                    f"LQR's {fmt(m('lqr', 'x', 'none', 'overshoot'))} m) nor its exact figures: with Table 3.2's gains no structure we "
-                    "tried reproduced 0.0641.")
+                    f"gains, the position integral beside it, see `controllers/pid.py`). It keeps the thesis's ranking of MSE "
+                    f"(x {fmt(m('lqr-pid', 'x', 'none', 'mse'))} < LQR {fmt(m('lqr', 'x', 'none', 'mse'))}; "
+                    f"y {fmt(m('lqr-pid', 'y', 'none', 'mse'))} < {fmt(m('lqr', 'y', 'none', 'mse'))}) and a faster rise, "
+                    + (f"and its smaller overshoot on x ({fmt(pid_os)} m against LQR's {fmt(lqr_os)} m), "
+                       if pid_os < lqr_os else
+                       f"but not its smaller overshoot on x ({fmt(pid_os)} m against LQR's {fmt(lqr_os)} m), ")
+                    + "but not its exact figures: with Table 3.2's gains no structure we tried reproduced 0.0641. After "
+                    f"the overshoot ours swings back below the set point by {fmt(m('lqr-pid', 'x', 'none', 'undershoot'))} m "
+                    f"on x and {fmt(m('lqr-pid', 'y', 'none', 'undershoot'))} m on y (LQR: "
+                    f"{fmt(m('lqr', 'x', 'none', 'undershoot'))} m; the velocity loop's integral), so it settles later "
+                    "than the thesis's.")
     out += [" ".join(para), "", "Control effort and chattering index (total variation of the force per second):", "",
             _effort_table(metrics, names, "none"), ""]
     if have("lqr-smc") and have("smc-boundary") and have("smc-twisting"):

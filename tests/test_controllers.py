@@ -178,7 +178,8 @@ def test_chattering_free_variants_on_y_with_own_design(variant):
 @pytest.mark.parametrize("axis", ["x", "y"])
 def test_lqr_pid_keeps_the_thesis_ranking(axis):
     # Thesis section 4: LQR-PID stable on both axes, with a lower MSE than LQR
-    # with no disturbance and with the sinusoid.
+    # with no disturbance and with the sinusoid, a faster rise, and on x less
+    # overshoot.
     for w in (None, SINE):
         traj, pid = _run("lqr-pid", axis, w)
         _, lqr = _run("lqr", axis, w)
@@ -186,7 +187,11 @@ def test_lqr_pid_keeps_the_thesis_ranking(axis):
         tail = traj.axis(axis)["position"][traj.t > 25]
         assert np.abs(tail - 1.0).max() < 0.2  # converging, not drifting away
     _, pid = _run("lqr-pid", axis)
-    assert pid["settling_time"] is not None and abs(pid["overshoot"]) < 0.1
+    _, lqr = _run("lqr", axis)
+    assert pid["settling_time"] is not None
+    assert pid["rise_time"] < lqr["rise_time"]  # thesis: 6.333 s < 7.512 s (x), 5.988 s < 15.047 s (y)
+    if axis == "x":  # thesis: 0.0215 m < 0.0544 m; on y it reports more overshoot than LQR (0.0290 > 0.0046)
+        assert pid["overshoot"] < lqr["overshoot"]
 
 
 def test_control_period_must_be_a_multiple_of_the_step():

@@ -25,7 +25,12 @@ def test_metrics_of_a_known_signal():
     assert mt.rise_time(t, x, r) == pytest.approx(5.0)
     assert mt.settling_time(t, x, r) == pytest.approx(7.0)  # leaves the 2 % band for good at 7 s
     assert mt.overshoot(x, r) == pytest.approx(0.1)
+    assert mt.undershoot(x, r) == 0.0
     assert mt.peak(x) == pytest.approx(1.1)
+    # Reaches 1 at t = 5 s, swings back to 0.93 at t = 8 s, ends at 1.
+    y = np.interp(t, [0, 5, 6, 8, 10], [0, 1, 1.05, 0.93, 1])
+    assert mt.overshoot(y, r) == pytest.approx(0.05)
+    assert mt.undershoot(y, r) == pytest.approx(0.07)
     assert mt.mse(np.zeros(4), np.array([1.0, 1.0, 3.0, 1.0])) == pytest.approx(3.0)
 
 
@@ -35,6 +40,7 @@ def test_rise_and_settling_none_when_never_reached():
     assert mt.rise_time(t, x, np.ones_like(t)) is None
     assert mt.settling_time(t, x, np.ones_like(t)) is None
     assert mt.overshoot(x, np.ones_like(t)) == 0.0
+    assert mt.undershoot(x, np.ones_like(t)) == 0.0  # never reached: a long rise, not an undershoot
 
 
 def test_negative_step_metrics():
@@ -43,6 +49,7 @@ def test_negative_step_metrics():
     r = -np.ones_like(t)
     assert mt.rise_time(t, x, r) == pytest.approx(1 / 1.2, abs=1e-3)
     assert mt.overshoot(x, r) == pytest.approx(0.2)
+    assert mt.undershoot(x, r) == 0.0
 
 
 def test_effort_metrics():
