@@ -115,7 +115,13 @@ class SlidingMode(_SlidingBase):
         x, v, a, w = s
         sigma = s0 * (x - r) + s1 * v + s2 * a + s3 * w
         self.sigma = sigma
-        return g0 * x + g1 * v + g2 * a + g3 * w - k * ((sigma > 0) - (sigma < 0))
+        u = g0 * x + g1 * v + g2 * a + g3 * w
+        # - k sign(sigma), with sign(0) = 0, by branches (cheaper than bool arithmetic)
+        if sigma > 0.0:
+            return u - k
+        if sigma < 0.0:
+            return u + k
+        return u
 
 
 class BoundaryLayerSMC(SlidingMode):

@@ -2,8 +2,9 @@
 
 Every control tick the runner reads each axis's state by name, calls that
 axis's controller, holds the force (zero-order hold) on the axis's motor with
-any matched disturbance added, and steps MuJoCo. The whole trajectory is kept
-in flat arrays and reshaped once at the end.
+any matched disturbance added, and steps MuJoCo. The trajectory is gathered
+in a flat list and moved into numpy arrays every few hundred steps, when the
+run is also checked for divergence.
 """
 
 from __future__ import annotations
@@ -182,45 +183,69 @@ def run_closed_loop(
     payload_body = model.body("payload").id
 
     (iqx, iqax, iqy, iqay), (ivx, ivax, ivy, ivay), (iux, iuy), columns, rec_q, rec_v = _layout(model, crane, samples)
+    nq, nv = model.nq, model.nv
     qpos, qvel, ctrl, xfrc = d.qpos, d.qvel, d.ctrl, d.xfrc_applied
     step = mujoco.mj_step
     nan = math.nan
     ux = uy = 0.0
-    sx = sy = None
-    warnings_before = sum(w.number for w in d.warning)
+    sx = sy = nan
+    warnings_before = int(d.warning.number.sum())
+    # Bound methods, looked up once: calling them skips the instance's __call__ lookup.
+    fx = None if cx is None else cx.__call__
+    fy = None if cy is None else cy.__call__
 
     tick = ratio == 1
     # Sliding variables are recorded only when a controller has one.
-    with_sigma = any(c is not None and c.has_sliding_variable for c in (cx, cy))
-    rec_f = np.full((samples, 4 if with_sigma else 2), np.nan)
-    for k in range(samples):
-        q = qpos.tolist()
-        v = qvel.tolist()
-        if tick or k % ratio == 0:
-            t = k * dt
-            if cx is not None:
-                ux = cx(t, (q[iqx], v[ivx], q[iqax], v[ivax]), rx[k])
-                sx = cx.sigma
-            if cy is not None:
-                uy = cy(t, (q[iqy], v[ivy], q[iqay], v[ivay]), ry[k])
-                sy = cy.sigma
-        ax = ux + wx[k]
-        ay = uy + wy[k]
-        ctrl[iux] = ax
-        ctrl[iuy] = ay
-        rec_q[k] = qpos
-        rec_v[k] = qvel
-        if with_sigma:
-            rec_f[k] = (ux, uy, nan if sx is None else sx, nan if sy is None else sy)
-        else:
-            rec_f[k] = (ux, uy)
-        if k == n:
-            break
-        if pf is not None:
-            xfrc[payload_body, :3] = pf[k]
-        step(model, d)
-        if k % _CHECK_EVERY == _CHECK_EVERY - 1:
-            _check(model, d, k + 1, dt, warnings_before, rec_q, rec_v, rec_f, columns)
+    gx, gy = (c if c is not None and c.has_sliding_variable else None for c in (cx, cy))
+    with_sigma = gx is not None or gy is not None
+    nf = 4 if with_sigma else 2
+    rec_f = np.full((samples, nf), np.nan)
+
+    # The hot loop. Per step it costs two list copies of the state, the two
+    # controller calls, two ctrl writes and three list extends: the samples
+    # gather in a flat Python list (cheaper per step than numpy row writes)
+    # and are moved into the arrays, and checked, once per _CHECK_EVERY steps.
+    # The last sample (t = duration) is recorded with its control tick but
+    # not stepped.
+    width = nq + nv + nf
+    start = 0
+    while start < samples:
+        stop = min(start + _CHECK_EVERY, samples)
+        buf = []
+        put = buf.extend
+        for k in range(start, stop):
+            q = qpos.tolist()
+            v = qvel.tolist()
+            if tick or k % ratio == 0:
+                t = k * dt
+                if fx is not None:
+                    ux = fx(t, (q[iqx], v[ivx], q[iqax], v[ivax]), rx[k])
+                if fy is not None:
+                    uy = fy(t, (q[iqy], v[ivy], q[iqay], v[ivay]), ry[k])
+                if with_sigma:
+                    sx = gx.sigma if gx is not None else nan
+                    sy = gy.sigma if gy is not None else nan
+                    if sx is None:
+                        sx = nan
+                    if sy is None:
+                        sy = nan
+            ctrl[iux] = ux + wx[k]
+            ctrl[iuy] = uy + wy[k]
+            put(q)
+            put(v)
+            put((ux, uy, sx, sy) if with_sigma else (ux, uy))
+            if k == n:
+                break
+            if pf is not None:
+                xfrc[payload_body, :3] = pf[k]
+            step(model, d)
+        block = np.fromiter(buf, float, (stop - start) * width).reshape(-1, width)
+        rec_q[start:stop] = block[:, :nq]
+        rec_v[start:stop] = block[:, nq : nq + nv]
+        rec_f[start:stop] = block[:, nq + nv :]
+        if stop <= n:
+            _check(model, d, stop, dt, warnings_before, rec_q, rec_v, rec_f, columns)
+        start = stop
 
     state, command = _finish(model, d, n, dt, warnings_before, rec_q, rec_v, rec_f, columns)
     return Trajectory(
@@ -239,7 +264,7 @@ _WARNING_NAMES = {int(v): k for k, v in mujoco.mjtWarning.__members__.items() if
 
 def _check(model, d, steps, dt, warnings_before, rec_q, rec_v, rec_f, columns):
     """Raise DivergenceError if MuJoCo warned, reset itself, or the state blew up."""
-    total = sum(w.number for w in d.warning)
+    total = int(d.warning.number.sum())
     expected_time = steps * dt
     if total == warnings_before and abs(d.time - expected_time) < 0.5 * dt and np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all():
         return
@@ -247,7 +272,7 @@ def _check(model, d, steps, dt, warnings_before, rec_q, rec_v, rec_f, columns):
     forces = rec_f[:steps, :2]
     bad = np.nonzero(~np.isfinite(state).all(axis=1) | ~np.isfinite(forces).all(axis=1))[0]
     first = (bad[0] if len(bad) else len(state)) * dt
-    kinds = [f"{_WARNING_NAMES.get(i, i)} (x{w.number})" for i, w in enumerate(d.warning) if w.number]
+    kinds = [f"{_WARNING_NAMES.get(i, i)} (x{c})" for i, c in enumerate(d.warning.number.tolist()) if c]
     why = "MuJoCo warned: " + ", ".join(kinds) if kinds else "the state became non-finite"
     if len(bad) and not kinds:
         why = "a controller or the state produced a non-finite value"

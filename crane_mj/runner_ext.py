@@ -81,7 +81,7 @@ def run_extended(model, d, crane, cx, cy, extras: Extras, *, n, dt, ratio, refer
     l0 = extras.rope_length
     ux = uy = 0.0
     sx = sy = math.nan
-    warnings_before = sum(w.number for w in d.warning)
+    warnings_before = int(d.warning.number.sum())
     for k in range(samples):
         q = qpos.tolist()
         v = qvel.tolist()
