@@ -3,12 +3,13 @@
 Every control tick the runner reads each axis's state by name, calls that
 axis's controller, holds the force (zero-order hold) on the axis's motor with
 any matched disturbance added, and steps MuJoCo. The trajectory is gathered
-in a flat list and moved into numpy arrays every few hundred steps, when the
-run is also checked for divergence.
+in a flat array of doubles and moved into numpy arrays every few hundred
+steps, when the run is also checked for divergence.
 """
 
 from __future__ import annotations
 
+import array
 import dataclasses
 import math
 
@@ -202,17 +203,18 @@ def run_closed_loop(
     rec_f = np.full((samples, nf), np.nan)
 
     # The hot loop. Per step it costs two list copies of the state, the two
-    # controller calls, two ctrl writes and three list extends: the samples
-    # gather in a flat Python list (cheaper per step than numpy row writes)
-    # and are moved into the arrays, and checked, once per _CHECK_EVERY steps.
+    # controller calls, two ctrl writes and three appends to a flat C array of
+    # doubles (array.array: cheaper per step than numpy row writes, and no
+    # Python objects kept), which is moved into the numpy arrays, and
+    # checked, once per _CHECK_EVERY steps.
     # The last sample (t = duration) is recorded with its control tick but
     # not stepped.
     width = nq + nv + nf
     start = 0
     while start < samples:
         stop = min(start + _CHECK_EVERY, samples)
-        buf = []
-        put = buf.extend
+        buf = array.array("d")
+        put = buf.fromlist
         for k in range(start, stop):
             q = qpos.tolist()
             v = qvel.tolist()
@@ -233,13 +235,13 @@ def run_closed_loop(
             ctrl[iuy] = uy + wy[k]
             put(q)
             put(v)
-            put((ux, uy, sx, sy) if with_sigma else (ux, uy))
+            put([ux, uy, sx, sy] if with_sigma else [ux, uy])
             if k == n:
                 break
             if pf is not None:
                 xfrc[payload_body, :3] = pf[k]
             step(model, d)
-        block = np.fromiter(buf, float, (stop - start) * width).reshape(-1, width)
+        block = np.frombuffer(buf, float).reshape(-1, width)
         rec_q[start:stop] = block[:, :nq]
         rec_v[start:stop] = block[:, nq : nq + nv]
         rec_f[start:stop] = block[:, nq + nv :]
