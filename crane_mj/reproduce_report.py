@@ -116,7 +116,8 @@ def render_report(metrics, names, kinematic, opts) -> str:
             "stronger low-frequency noise than ours, so compare the ordering (LQR worst, then LQR-PID, SMC at its "
             "no-disturbance value), not the absolute LQR and LQR-PID numbers"
             + (f"; here LQR's MSE rises by {m('lqr', 'x', 'white', 'mse') - m('lqr', 'x', 'none', 'mse'):+.4f} and SMC's by "
-               f"{m('lqr-smc', 'x', 'white', 'mse') - m('lqr-smc', 'x', 'none', 'mse'):+.4f}." if have("lqr") and have("lqr-smc") else "."), "",
+               f"{m('lqr-smc', 'x', 'white', 'mse') - m('lqr-smc', 'x', 'none', 'mse'):+.4f}." if have("lqr") and have("lqr-smc") else ".")
+            + _pid_below_smc(m, have), "",
             _effort_table(metrics, names, "white"), ""]
 
     out += ["## 3. Sinusoid 1e4 N, 0.05 Hz in the input path", "", _table(metrics, names, "sine"), ""]
@@ -146,3 +147,18 @@ def render_report(metrics, names, kinematic, opts) -> str:
             out.append(f"![{case} {axis}]({case}_{axis}.png)")
     out.append("")
     return "\n".join(out)
+
+
+def _pid_below_smc(m, have) -> str:
+    """A sentence for each axis where LQR-PID's white-noise MSE is below SMC's (the thesis has it above)."""
+    if not (have("lqr-pid") and have("lqr-smc")):
+        return ""
+    out = ""
+    for a in "xy":
+        pid, smc = m("lqr-pid", a, "white", "mse"), m("lqr-smc", a, "white", "mse")
+        if pid < smc:
+            out += (f" On {a} LQR-PID's MSE ({fmt(pid)}) stays below SMC's ({fmt(smc)}), unlike the thesis's: without "
+                    f"noise it is already lower ({fmt(m('lqr-pid', a, 'none', 'mse'))} against "
+                    f"{fmt(m('lqr-smc', a, 'none', 'mse'))}), and our noise raises it by only "
+                    f"{pid - m('lqr-pid', a, 'none', 'mse'):+.4f}.")
+    return out
