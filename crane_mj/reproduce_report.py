@@ -87,7 +87,7 @@ def render_report(metrics, names, kinematic, opts) -> str:
                     + (f"and its smaller overshoot on x ({fmt(pid_os)} m against LQR's {fmt(lqr_os)} m), "
                        if pid_os < lqr_os else
                        f"but not its smaller overshoot on x ({fmt(pid_os)} m against LQR's {fmt(lqr_os)} m), ")
-                    + "but not its exact figures: with Table 3.2's gains no structure we tried reproduced 0.0641. After "
+                    + "though not its exact figures: with Table 3.2's gains no structure we tried reproduced 0.0641. After "
                     f"the overshoot ours swings back below the set point by {fmt(m('lqr-pid', 'x', 'none', 'undershoot'))} m "
                     f"on x and {fmt(m('lqr-pid', 'y', 'none', 'undershoot'))} m on y (LQR: "
                     f"{fmt(m('lqr', 'x', 'none', 'undershoot'))} m; the velocity loop's integral), so it settles later "

@@ -180,14 +180,12 @@ def test_lqr_pid_keeps_the_thesis_ranking(axis):
     # Thesis section 4: LQR-PID stable on both axes, with a lower MSE than LQR
     # with no disturbance and with the sinusoid, a faster rise, and on x less
     # overshoot.
-    for w in (None, SINE):
+    for w in (SINE, None):  # the undisturbed runs are left in pid and lqr for the checks below
         traj, pid = _run("lqr-pid", axis, w)
         _, lqr = _run("lqr", axis, w)
         assert pid["mse"] < lqr["mse"]
         tail = traj.axis(axis)["position"][traj.t > 25]
         assert np.abs(tail - 1.0).max() < 0.2  # converging, not drifting away
-    _, pid = _run("lqr-pid", axis)
-    _, lqr = _run("lqr", axis)
     assert pid["settling_time"] is not None
     assert pid["rise_time"] < lqr["rise_time"]  # thesis: 6.333 s < 7.512 s (x), 5.988 s < 15.047 s (y)
     if axis == "x":  # thesis: 0.0215 m < 0.0544 m; on y it reports more overshoot than LQR (0.0290 > 0.0046)
