@@ -73,15 +73,21 @@
     <motor name="drive_y" joint="trolley_y" gear="1"/>
   </actuator>
 
+  <!-- Sensors are the trajectory's columns: the closed loop records
+       sensordata after each step, which MuJoCo computes at the step's start
+       (its first RK4 stage), so a row is the state, the payload site and the
+       force MuJoCo applied, all at one sample time. -->
   <sensor>
     <jointpos name="x" joint="bridge_x"/>
     <jointvel name="x_dot" joint="bridge_x"/>
-    <jointpos name="y" joint="trolley_y"/>
-    <jointvel name="y_dot" joint="trolley_y"/>
     <jointpos name="theta_x" joint="sway_x"/>
     <jointvel name="theta_x_dot" joint="sway_x"/>
+    <jointpos name="y" joint="trolley_y"/>
+    <jointvel name="y_dot" joint="trolley_y"/>
     <jointpos name="theta_y" joint="sway_y"/>
     <jointvel name="theta_y_dot" joint="sway_y"/>
-    <framepos name="payload_pos" objtype="site" objname="payload"/>
+    <framepos name="payload" objtype="site" objname="payload"/>
+    <actuatorfrc name="u_x" actuator="drive_x"/>
+    <actuatorfrc name="u_y" actuator="drive_y"/>
   </sensor>
 </mujoco>

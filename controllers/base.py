@@ -10,10 +10,12 @@ STATE_SIZE = 4  # [position m, velocity m/s, angle rad, angular velocity rad/s]
 class Controller:
     """A single-axis controller designed from a linear model (A, B).
 
-    Called once per control tick as ``force = controller(t, state, reference)``
-    with ``t`` in s, ``state`` = [position m, velocity m/s, angle rad,
-    angular velocity rad/s] and ``reference`` the position set point in m;
-    returns the drive force in N. Controllers with ``has_sliding_variable``
+    Called once per control tick as
+    ``force = controller(t, state, reference, rope_length)`` with ``t`` in s,
+    ``state`` = [position m, velocity m/s, angle rad, angular velocity
+    rad/s], ``reference`` the position set point in m and ``rope_length`` the
+    current rope length in m (None where it is not known); returns the drive
+    force in N. Controllers with ``has_sliding_variable``
     keep the last sliding variable in ``sigma``. Stateful controllers clear their
     memory in :meth:`reset`.
     """
@@ -23,7 +25,7 @@ class Controller:
     has_sliding_variable = False
     sigma = None
 
-    def __call__(self, t: float, state, reference: float) -> float:  # pragma: no cover - interface
+    def __call__(self, t: float, state, reference: float, rope_length: float | None = None) -> float:  # pragma: no cover - interface
         raise NotImplementedError
 
     def reset(self) -> None:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import control as ct
 import numpy as np
 
 from .base import Controller, check_model, check_positive, check_weight
@@ -22,7 +21,7 @@ class LQR(Controller):
         self.poles = poles
         self._k = tuple(float(k) for k in self.K)
 
-    def __call__(self, t, s, r):
+    def __call__(self, t, s, r, l=None):
         k0, k1, k2, k3 = self._k
         return -(k0 * (s[0] - r) + k1 * s[1] + k2 * s[2] + k3 * s[3])
 
@@ -32,6 +31,8 @@ def lqr_gain(A, B, *, Q=THESIS_Q, R=THESIS_R):
     A, B = check_model(A, B)
     Q = check_weight(Q, "Q")
     R = check_positive(R, "R")
+    import control as ct  # imported here: python-control takes most of a second to import
+
     K, _, poles = ct.lqr(A, B, Q, R)
     return np.asarray(K).reshape(-1), np.asarray(poles)
 

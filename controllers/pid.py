@@ -125,7 +125,7 @@ class LQRPID(Controller):
         g = self.loops[i]
         return g.Kp * e + g.Ki * self._integrate(i, e, dt) + self._derivative(i, e, dt)
 
-    def __call__(self, t, s, r):
+    def __call__(self, t, s, r, l=None):
         K = self.K
         if self._t_prev is None:
             self._band = abs(K[0]) * (abs(r - s[0]) or 1.0)

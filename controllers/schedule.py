@@ -11,13 +11,11 @@ from .base import Controller
 class GainScheduled(Controller):
     """Blend of controllers designed at ``lengths`` (m, increasing).
 
-    Before each call the runner sets ``rope_length`` (m). Every design is
-    stepped each tick, so stateful ones (integrators, super-twisting's z)
+    The rope length (m) comes with each call, as the closed loop passes it to
+    every controller. Every design is stepped each tick, so stateful ones (integrators, super-twisting's z)
     stay current when the length moves into their interval; outside the grid
     the nearest design acts alone.
     """
-
-    scheduled = True
 
     def __init__(self, lengths, controllers):
         lengths = [float(v) for v in lengths]
@@ -29,7 +27,6 @@ class GainScheduled(Controller):
         self.controllers = list(controllers)
         self.name = f"{controllers[0].name} (scheduled)"
         self.has_sliding_variable = any(c.has_sliding_variable for c in controllers)
-        self.rope_length = lengths[0]
         self.sigma = None
 
     def reset(self):
@@ -47,9 +44,11 @@ class GainScheduled(Controller):
         i = bisect.bisect_right(ls, length) - 1
         return i, (length - ls[i]) / (ls[i + 1] - ls[i])
 
-    def __call__(self, t, s, r):
-        forces = [c(t, s, r) for c in self.controllers]
-        i, w = self.weights(self.rope_length)
+    def __call__(self, t, s, r, l=None):
+        if l is None:
+            raise ValueError("a gain-scheduled controller needs the rope length with each call")
+        forces = [c(t, s, r, l) for c in self.controllers]
+        i, w = self.weights(l)
         if self.has_sliding_variable:
             a, b = self.controllers[i].sigma, self.controllers[i + 1].sigma
             self.sigma = None if a is None or b is None else (1 - w) * a + w * b

@@ -16,7 +16,7 @@ class PositionServo(Controller):
         self._kp = mass * bandwidth**2
         self._kd = mass * 2.0 * damping * bandwidth
 
-    def __call__(self, t, s, r):
+    def __call__(self, t, s, r, l=None):
         return self._kp * (r - s[0]) - self._kd * s[1]
 
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.linalg
 
 from .base import Controller, check_model, check_positive, check_weight
 
@@ -52,6 +51,8 @@ def sliding_surface(A, B, *, Qs=THESIS_QS, S2: float = 1.0):
     Qhat = Q11 - Q12 @ Q22inv @ Q12.T
     Ahat = A11 - A12 @ Q22inv @ Q12.T
     # A^T P + P A^ - P A12 Q22^-1 A12^T P + Q^ = 0 (step 3; eq. 2.36 corrected)
+    import scipy.linalg
+
     P = scipy.linalg.solve_continuous_are(Ahat, A12, Qhat, Q22)
     M = Q22inv @ (Q12.T + A12.T @ P)
     S = S2 * np.hstack([M, np.ones((1, 1))]) @ T
@@ -110,7 +111,7 @@ class SlidingMode(_SlidingBase):
         # Everything the per-tick law needs, in one tuple (one attribute lookup).
         self._law = (*self._s, *self._g, self._k)
 
-    def __call__(self, t, s, r):
+    def __call__(self, t, s, r, l=None):
         s0, s1, s2, s3, g0, g1, g2, g3, k = self._law
         x, v, a, w = s
         sigma = s0 * (x - r) + s1 * v + s2 * a + s3 * w
@@ -142,7 +143,7 @@ class BoundaryLayerSMC(SlidingMode):
         self.phi = check_positive(phi, "phi")
         self._law = (*self._law, 1.0 / self.phi)
 
-    def __call__(self, t, s, r):
+    def __call__(self, t, s, r, l=None):
         s0, s1, s2, s3, g0, g1, g2, g3, k, inv_phi = self._law
         x, v, a, w = s
         sigma = s0 * (x - r) + s1 * v + s2 * a + s3 * w
@@ -200,7 +201,7 @@ class SuperTwistingSMC(_SlidingBase):
         self._t_prev = None
         self._h = None
 
-    def __call__(self, t, s, r):
+    def __call__(self, t, s, r, l=None):
         sigma, ueq = self._sigma_and_equivalent(s, r)
         if self._t_prev is not None:
             self._h = t - self._t_prev

@@ -8,9 +8,14 @@ class UsageError(ValueError):
 class DivergenceError(RuntimeError):
     """The simulation stopped producing a meaningful state: exit status 3.
 
-    ``time`` is the simulation time in s at which it was detected.
+    ``time`` is the simulation time in s of the first bad sample.
     """
 
     def __init__(self, message: str, time: float):
         super().__init__(message)
         self.time = time
+
+    def __reduce__(self):
+        # Rebuilt with both arguments in another process (a worker's error
+        # reaches the parent through pickle).
+        return (type(self), (str(self), self.time))

@@ -10,8 +10,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from .model import AXIS_JOINTS, AXIS_ACTUATORS
-from .params import AXES
+from .model import AXIS_ACTUATORS, AXIS_JOINTS
+from ..scenario import AXES
 
 
 def qacc_jacobians(model: mujoco.MjModel, qpos=None, eps: float = 1e-6, ctrl_eps: float = 1.0):

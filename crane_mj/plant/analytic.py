@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .params import CraneParams, check_axis
+from ..scenario import CraneParams, check_axis
 
 
 def axis_matrices(params: CraneParams, axis: str) -> tuple[np.ndarray, np.ndarray]:
@@ -42,11 +42,17 @@ def pendulum_frequency(params: CraneParams, axis: str) -> float:
     return float(np.sqrt(-A[3, 2]))
 
 
+def payload_offset(rope_length, theta_x, theta_y):
+    """Payload position relative to the pivot, thesis eq. 3.1 (m): the one
+    place the formula is written. Takes scalars or arrays."""
+    l, a, b = rope_length, theta_x, theta_y
+    return np.stack([l * np.sin(a), l * np.cos(a) * np.sin(b), -l * np.cos(a) * np.cos(b)])
+
+
 def payload_position(params: CraneParams, s) -> np.ndarray:
-    """Payload position relative to the world pivot origin, eq. 3.1 (m)."""
-    x, y, a, b = s[0], s[1], s[2], s[3]
-    l = params.rope_length
-    return np.array([x + l * np.sin(a), y + l * np.cos(a) * np.sin(b), -l * np.cos(a) * np.cos(b)])
+    """Payload position relative to the world pivot origin (m): the slides
+    [x, y, 0] plus eq. 3.1, for the generalised state ``s``."""
+    return np.array([s[0], s[1], 0.0]) + payload_offset(params.rope_length, s[2], s[3])
 
 
 def _jacobian_and_bias(l, a, b, da, db):

@@ -1,12 +1,11 @@
-"""Design each axis's controller on the analytic model (the stage between the
-parameters and the closed loop)."""
+"""Design each axis's controller on the analytic model (the stage between
+the scenario and the closed loop)."""
 
 from __future__ import annotations
 
-import controllers as ctl
-
-from .analytic import axis_matrices
-from .params import AXES, CraneParams
+from .. import controllers as ctl
+from ..plant.analytic import axis_matrices
+from ..scenario import AXES, CraneParams
 
 DESIGN_AXES = ("x", "own")
 
@@ -20,7 +19,7 @@ def design_controllers(name: str, params: CraneParams, *, design_axis: str = "x"
     ``"own"`` designs each axis on its own model. ``params`` is the crane the
     designer believes in (it may differ from the simulated plant).
     ``schedule_lengths`` (m): design on each of these rope lengths and blend
-    the forces at the current length (:class:`controllers.GainScheduled`).
+    the forces at the current length (:class:`crane_mj.controllers.GainScheduled`).
     """
     if design_axis not in DESIGN_AXES:
         raise ValueError(f"design_axis must be 'x' or 'own', got {design_axis!r}")

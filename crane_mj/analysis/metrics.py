@@ -124,13 +124,14 @@ def axis_metrics(t, position, reference, angle, force, velocity) -> dict:
 
 
 def trajectory_metrics(traj) -> dict[str, dict]:
-    """{"x": {...}, "y": {...}} for a :class:`crane_mj.runner.Trajectory`."""
+    """{"x": {...}, "y": {...}} for a :class:`crane_mj.sim.Trajectory`.
+
+    Effort is the force the drive delivered for the controller (the command
+    itself for the thesis's ideal drive)."""
     out = {}
     for axis in ("x", "y"):
         s = traj.axis(axis)
-        # Effort is what the drive delivers (the command itself for ideal drives).
-        force = s["force_command"] if traj.force_drive is None else traj.force_drive[:, ("x", "y").index(axis)]
-        out[axis] = axis_metrics(traj.t, s["position"], s["reference"], s["angle"], force, s["velocity"])
+        out[axis] = axis_metrics(traj.t, s["position"], s["reference"], s["angle"], traj.drive_force(axis), s["velocity"])
     return out
 
 
@@ -140,8 +141,16 @@ PAYLOAD_BAND = 0.05
 STOP_SPEED = 0.02
 
 
-def payload_metrics(traj, nominal_length: float) -> dict:
-    """What a crane buyer specifies, at the payload itself.
+def _last_entry(t, outside) -> float | None:
+    """Time after which ``outside`` stays False: 0 if never True, None if True at the end."""
+    idx = np.nonzero(outside)[0]
+    if not len(idx):
+        return 0.0
+    return None if idx[-1] + 1 >= len(t) else float(t[idx[-1] + 1])
+
+
+def payload_metrics(traj) -> dict:
+    """What a crane buyer specifies, at the payload itself (MuJoCo's payload site).
 
     time_to_50mm: s after which the payload's horizontal position stays within
     50 mm of the final set point (both axes together); stop_time: s after which
@@ -149,20 +158,22 @@ def payload_metrics(traj, nominal_length: float) -> dict:
     horizontal offset of the payload from the trolley after stop_time (mm);
     max_sway_mm: over the whole run. None where it never happens.
     """
-    t = traj.t
-    offset = traj.payload_offset(nominal_length)
-    trolley = traj.state[:, [0, 4]]
-    target = traj.reference[-1]
-    distance = np.hypot(*(trolley + offset - target).T)
-    out_idx = np.nonzero(distance > PAYLOAD_BAND)[0]
-    t50 = 0.0 if not len(out_idx) else (None if out_idx[-1] + 1 >= len(t) else float(t[out_idx[-1] + 1]))
-    speed = np.hypot(traj.state[:, 1], traj.state[:, 5])
-    moving = np.nonzero(speed > STOP_SPEED)[0]
-    stop = 0.0 if not len(moving) else (None if moving[-1] + 1 >= len(t) else float(t[moving[-1] + 1]))
-    sway = np.hypot(*offset.T) * 1e3
+    t, c = traj.t, traj.columns
+    target_x, target_y = c["ref_x"][-1], c["ref_y"][-1]
+    px, py = c["payload_x"] - traj.pivot[0], c["payload_y"] - traj.pivot[1]
+    t50 = _last_entry(t, np.hypot(px - target_x, py - target_y) > PAYLOAD_BAND)
+    stop = _last_entry(t, np.hypot(c["x_dot"], c["y_dot"]) > STOP_SPEED)
+    sway = np.hypot(c["payload_dx"], c["payload_dy"]) * 1e3
     return {
         "time_to_50mm": t50,
         "stop_time": stop,
         "residual_sway_mm": None if stop is None else float(sway[t >= stop].max()),
         "max_sway_mm": float(sway.max()),
     }
+
+
+def run_metrics(traj) -> dict:
+    """Per-axis metrics and, under "payload", the buyer's figures."""
+    out = trajectory_metrics(traj)
+    out["payload"] = payload_metrics(traj)
+    return out

@@ -1,0 +1,237 @@
+"""Compile the crane's MJCF for a plant through MjSpec, and read its state by name."""
+
+from __future__ import annotations
+
+import importlib.resources
+
+import mujoco
+import numpy as np
+
+from ..scenario import check_axis
+from .plant import Plant, delay_samples
+
+SCENE_XML = "scene.xml"
+
+#: Joint names per axis: (slide, sway hinge).
+AXIS_JOINTS = {"x": ("bridge_x", "sway_x"), "y": ("trolley_y", "sway_y")}
+#: Motor actuator per axis.
+AXIS_ACTUATORS = {"x": "drive_x", "y": "drive_y"}
+#: Generalised coordinates in the order of crane_mj.plant.analytic.
+GENERALIZED_JOINTS = ("bridge_x", "trolley_y", "sway_x", "sway_y")
+
+# Vertical layout of the hanging visuals relative to the payload's centre of
+# mass (a 20 ft container, 2.59 m tall, with a spreader on top).
+SPREADER_GAP = 1.4
+_FOLLOW_HEIGHT = 4.0
+# The sphere that carries the wind drag: its radius only sets MuJoCo's
+# projected area (the drag coefficient is scaled to it) and an added mass of
+# 1/2 rho V (0.3 kg in air for 0.5 m, against a 16 t payload).
+SAIL_RADIUS = 0.5
+
+_INTEGRATORS = {
+    "RK4": mujoco.mjtIntegrator.mjINT_RK4,
+    "Euler": mujoco.mjtIntegrator.mjINT_EULER,
+    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+}
+
+
+def load_spec() -> mujoco.MjSpec:
+    """The crane scene as an editable MjSpec (the one asset file, unchanged)."""
+    path = importlib.resources.files("crane_mj.assets") / SCENE_XML
+    with importlib.resources.as_file(path) as p:
+        if not p.is_file():
+            raise FileNotFoundError(f"crane model not found at {p}; reinstall crane-mj (pip install .)")
+        return mujoco.MjSpec.from_file(str(p))
+
+
+def _apply_crane(spec: mujoco.MjSpec, plant: Plant) -> None:
+    c = plant.crane
+    spec.body("bridge").mass = c.bridge_mass
+    spec.body("trolley").mass = c.trolley_mass
+    payload = spec.body("payload")
+    payload.mass = c.payload_mass
+    length = c.rope_length
+    payload.ipos = [0.0, 0.0, -length]
+    spec.site("payload").pos = [0.0, 0.0, -length]
+    spec.geom("container").pos = [0.0, 0.0, -length]
+    spec.geom("spreader").pos = [0.0, 0.0, -length + SPREADER_GAP]
+    spec.geom("rope").fromto = [0.0, 0.0, 0.0, 0.0, 0.0, -max(length - SPREADER_GAP, 0.05)]
+    # The follow camera sits 22 m off and 4 m above the payload, whatever the rope.
+    spec.camera("follow").pos = [-22.0, -22.0, -length + _FOLLOW_HEIGHT]
+    spec.option.timestep = plant.timestep
+    spec.option.integrator = _INTEGRATORS[plant.integrator]
+    spec.option.gravity = [0.0, 0.0, -c.gravity]
+
+
+def _apply_motors(spec: mujoco.MjSpec, plant: Plant) -> None:
+    for axis in ("x", "y"):
+        m = plant.motor(axis)
+        act = spec.actuator(AXIS_ACTUATORS[axis])
+        if m.force_limit is not None:
+            act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+            act.ctrlrange = [-m.force_limit, m.force_limit]
+            act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+            act.forcerange = [-m.force_limit, m.force_limit]
+        if m.lag_time_constant is not None:
+            act.dyntype = mujoco.mjtDyn.mjDYN_FILTEREXACT
+            act.dynprm[0] = m.lag_time_constant
+            act.actearly = True  # the force uses the filter's next value: no extra step of lag
+        if m.delay > 0:
+            act.delay = m.delay
+            act.nsample = delay_samples(m.delay, plant.timestep) + 1
+        slide = spec.joint(AXIS_JOINTS[axis][0])
+        if m.viscous:
+            slide.damping = [m.viscous, 0.0, 0.0]  # MuJoCo 4: linear term first
+        if m.coulomb:
+            slide.frictionloss = m.coulomb
+
+
+def _add_hoist(spec: mujoco.MjSpec, plant: Plant) -> None:
+    """Move the point mass and its visuals onto a body that slides along the
+    rope, driven by an affine servo: F = kp (ctrl - q) - kd q_dot."""
+    length = plant.crane.rope_length
+    rope_body = spec.body("payload")
+    load = rope_body.add_body(name="load", pos=[0.0, 0.0, -length])
+    load.add_joint(name="hoist", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0.0, 0.0, -1.0])
+    load.mass = plant.crane.payload_mass
+    load.ipos = [0.0, 0.0, 0.0]
+    load.inertia = [1e-6, 1e-6, 1e-6]
+    load.explicitinertial = True
+    # The rope body keeps a negligible mass (MuJoCo needs one on a moving body).
+    rope_body.mass = 1e-6
+    rope_body.ipos = [0.0, 0.0, 0.0]
+    rope_body.inertia = [1e-9, 1e-9, 1e-9]
+    for name in ("container", "spreader", "rope"):
+        g = spec.geom(name)
+        kind, size, rgba, pos = g.type, list(g.size), list(g.rgba), list(g.pos)
+        spec.delete(g)
+        if name != "rope":
+            load.add_geom(name=name, type=kind, size=size, rgba=rgba, pos=[pos[0], pos[1], pos[2] + length],
+                          contype=0, conaffinity=0, density=0, group=1)
+    spec.delete(spec.site("payload"))
+    load.add_site(name="payload", pos=[0.0, 0.0, 0.0], size=[0.2, 0.2, 0.2], rgba=[0, 1, 0, 1])
+    load.add_site(name="hook", pos=[0.0, 0.0, SPREADER_GAP], size=[0.05, 0.05, 0.05])
+    # The rope is drawn as a tendon from the pivot to the hook; it has no
+    # stiffness, limit or actuator, so it changes no dynamics.
+    rope = spec.add_tendon(name="rope", width=0.04, rgba=[0.1, 0.1, 0.1, 1])
+    rope.wrap_site("pivot")
+    rope.wrap_site("hook")
+    kp, kd = plant.hoist.gains
+    act = spec.add_actuator(name="drive_hoist", target="hoist", trntype=mujoco.mjtTrn.mjTRN_JOINT, gear=[1, 0, 0, 0, 0, 0])
+    act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+    act.gainprm[0] = kp
+    act.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+    act.biasprm[:3] = [0.0, -kp, -kd]
+    if plant.hoist.force_limit is not None:
+        act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        act.forcerange = [-plant.hoist.force_limit, plant.hoist.force_limit]
+    spec.add_sensor(name="hoist", type=mujoco.mjtSensor.mjSENS_JOINTPOS, objtype=mujoco.mjtObj.mjOBJ_JOINT, objname="hoist")
+    spec.add_sensor(name="hoist_dot", type=mujoco.mjtSensor.mjSENS_JOINTVEL, objtype=mujoco.mjtObj.mjOBJ_JOINT,
+                    objname="hoist")
+    spec.add_sensor(name="u_hoist", type=mujoco.mjtSensor.mjSENS_ACTUATORFRC, objtype=mujoco.mjtObj.mjOBJ_ACTUATOR,
+                    objname="drive_hoist")
+
+
+def blunt_coefficient(drag_gain: float, air_density: float, radius: float = SAIL_RADIUS) -> float:
+    """MuJoCo's blunt drag coefficient for which its ellipsoid model's force
+    C rho A_proj |v| v on a sphere of ``radius`` (A_proj = pi r^2) equals
+    ``drag_gain`` |v| v, drag_gain = 1/2 rho C_d A."""
+    return drag_gain / (air_density * np.pi * radius**2)
+
+
+def _add_wind(spec: mujoco.MjSpec, plant: Plant) -> None:
+    """Drag on the payload through MuJoCo's ellipsoid fluid model, blunt drag only."""
+    spec.option.density = plant.wind.air_density
+    spec.option.viscosity = 0.0
+    body = spec.body("load") if plant.hoist is not None else spec.body("payload")
+    centre = [0.0, 0.0, 0.0] if plant.hoist is not None else [0.0, 0.0, -plant.crane.rope_length]
+    coef = blunt_coefficient(plant.wind.drag_gain, plant.wind.air_density)
+    body.add_geom(name="sail", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[SAIL_RADIUS, 0, 0], pos=centre, contype=0,
+                  conaffinity=0, density=0, group=4, rgba=[0, 0, 0, 0], fluid_ellipsoid=1,
+                  fluid_coefs=[coef, 0.0, 0.0, 0.0, 0.0])
+    # Every other moving body gets a tiny ellipsoid with no drag: it switches
+    # off MuJoCo's inertia-box fluid model there, so the wind acts on the
+    # payload alone (its added mass, 1/2 rho V, is ~1e-9 kg).
+    for name in ("bridge", "trolley") + (("payload",) if plant.hoist is not None else ()):
+        spec.body(name).add_geom(name=f"{name}_no_drag", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[1e-3, 0, 0],
+                                 contype=0, conaffinity=0, density=0, group=4, rgba=[0, 0, 0, 0], fluid_ellipsoid=1,
+                                 fluid_coefs=[0.0, 0.0, 0.0, 0.0, 0.0])
+
+
+def build_spec(plant: Plant | None = None) -> mujoco.MjSpec:
+    """The scene's MjSpec edited for ``plant`` (the thesis's crane when None)."""
+    plant = plant or Plant()
+    spec = load_spec()
+    _apply_crane(spec, plant)
+    _apply_motors(spec, plant)
+    if plant.hoist is not None:
+        _add_hoist(spec, plant)
+    if plant.wind is not None:
+        _add_wind(spec, plant)
+    return spec
+
+
+def build_model(plant: Plant | None = None) -> mujoco.MjModel:
+    """Compile the crane for ``plant`` (the thesis's crane when None)."""
+    return build_spec(plant).compile()
+
+
+class CraneState:
+    """Named access to the crane's state in an (MjModel, MjData) pair.
+
+    Positions in m, angles in rad. Every index is looked up by element name
+    once, at construction.
+    """
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData):
+        self.model = model
+        self.data = data
+        names = [*GENERALIZED_JOINTS] + (["hoist"] if _has(model.joint, "hoist") else [])
+        self.qpos_index = {n: int(model.joint(n).qposadr[0]) for n in names}
+        self.dof_index = {n: int(model.joint(n).dofadr[0]) for n in names}
+        self.actuator_index = {axis: model.actuator(name).id for axis, name in AXIS_ACTUATORS.items()}
+
+    def axis_indices(self, axis: str) -> tuple[int, int, int, int]:
+        """(qpos slide, dof slide, qpos sway, dof sway) of ``axis``."""
+        check_axis(axis)
+        slide, sway = AXIS_JOINTS[axis]
+        return self.qpos_index[slide], self.dof_index[slide], self.qpos_index[sway], self.dof_index[sway]
+
+    def axis_state(self, axis: str) -> np.ndarray:
+        """[position m, velocity m/s, sway angle rad, sway rate rad/s] of ``axis``."""
+        qp, vp, qa, va = self.axis_indices(axis)
+        d = self.data
+        return np.array([d.qpos[qp], d.qvel[vp], d.qpos[qa], d.qvel[va]])
+
+    def sway_angles(self) -> tuple[float, float]:
+        """(theta_x, theta_y) in rad."""
+        q = self.data.qpos
+        return float(q[self.qpos_index["sway_x"]]), float(q[self.qpos_index["sway_y"]])
+
+    def payload_position(self) -> np.ndarray:
+        """World position of the payload site in m (after mj_forward)."""
+        return self.data.site("payload").xpos.copy()
+
+    def generalized(self) -> np.ndarray:
+        """[x, y, theta_x, theta_y, x_dot, y_dot, theta_x_dot, theta_y_dot]."""
+        q, v = self.data.qpos, self.data.qvel
+        return np.array([q[self.qpos_index[n]] for n in GENERALIZED_JOINTS]
+                        + [v[self.dof_index[n]] for n in GENERALIZED_JOINTS])
+
+    def set_generalized(self, s, hoist: float | None = None) -> None:
+        """Set the generalised state (and the hoist slide, m beyond the model's
+        rope length); call mj_forward after."""
+        for k, n in enumerate(GENERALIZED_JOINTS):
+            self.data.qpos[self.qpos_index[n]] = s[k]
+            self.data.qvel[self.dof_index[n]] = s[4 + k]
+        if hoist is not None:
+            self.data.qpos[self.qpos_index["hoist"]] = hoist
+
+
+def _has(accessor, name: str) -> bool:
+    try:
+        accessor(name)
+    except KeyError:
+        return False
+    return True

@@ -1,0 +1,121 @@
+"""The plant: everything compiled into the MuJoCo model, as one frozen
+description that a trajectory carries and a model can be rebuilt from.
+
+What MuJoCo can do itself is here: force limits (ctrlrange/forcerange), a
+first-order drive lag (filterexact), a transport delay (actuator delay),
+slide friction (damping/frictionloss), the hoist (an affine servo actuator)
+and wind drag on the payload (the ellipsoid fluid model). What MuJoCo lacks
+(a second-order lag, the speed governor) is a per-step hook of the closed
+loop (crane_mj.sim.hooks), not part of the model.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from ..scenario import AXES, CraneParams, Scenario, check_axis
+
+
+@dataclasses.dataclass(frozen=True)
+class Motor:
+    """One axis's motor as compiled. None / 0 mean the thesis's ideal actuator."""
+
+    #: N, applied to ctrlrange and forcerange (command plus matched disturbance).
+    force_limit: float | None = None
+    #: s, first-order lag of the force (MuJoCo ``dyntype="filterexact"``, actearly).
+    lag_time_constant: float | None = None
+    #: s, transport delay (MuJoCo actuator ``delay`` with a history of ``nsample``).
+    delay: float = 0.0
+    #: N s/m, slide damping; N, slide frictionloss.
+    viscous: float = 0.0
+    coulomb: float = 0.0
+
+
+@dataclasses.dataclass(frozen=True)
+class HoistServo:
+    """A slide along the rope with a critically damped position servo
+    (natural frequency ``bandwidth`` rad/s) tuned for ``payload_mass``."""
+
+    payload_mass: float
+    bandwidth: float = 10.0
+    force_limit: float | None = None
+
+    @property
+    def gains(self) -> tuple[float, float]:
+        """(kp N/m, kd N s/m) of the servo."""
+        return self.payload_mass * self.bandwidth**2, self.payload_mass * 2.0 * self.bandwidth
+
+
+@dataclasses.dataclass(frozen=True)
+class FluidDrag:
+    """Drag 1/2 rho C_d A |v_rel| v_rel on the payload, v_rel = wind - payload velocity."""
+
+    air_density: float = 1.225
+    drag_coefficient: float = 1.1
+    area: float = 15.7
+
+    @property
+    def drag_gain(self) -> float:
+        """1/2 rho C_d A, N s^2/m^2."""
+        return 0.5 * self.air_density * self.drag_coefficient * self.area
+
+
+@dataclasses.dataclass(frozen=True)
+class Plant:
+    """The crane's parameters, the numerics, and what the model compiles in."""
+
+    crane: CraneParams = dataclasses.field(default_factory=CraneParams)
+    timestep: float = 0.001
+    integrator: str = "RK4"
+    motor_x: Motor = dataclasses.field(default_factory=Motor)
+    motor_y: Motor = dataclasses.field(default_factory=Motor)
+    hoist: HoistServo | None = None
+    wind: FluidDrag | None = None
+
+    def motor(self, axis: str) -> Motor:
+        check_axis(axis)
+        return self.motor_x if axis == "x" else self.motor_y
+
+    @property
+    def is_ideal(self) -> bool:
+        """The thesis's crane: nothing beyond masses, rope and gravity."""
+        return self.motor_x == Motor() and self.motor_y == Motor() and self.hoist is None and self.wind is None
+
+    def variant(self) -> str:
+        """A short name of what is compiled in (for reports and tests)."""
+        parts = []
+        for axis in AXES:
+            m = self.motor(axis)
+            parts += [f"{name}_{axis}" for name, on in (("limit", m.force_limit), ("lag", m.lag_time_constant),
+                                                         ("delay", m.delay), ("friction", m.viscous or m.coulomb)) if on]
+        parts += [name for name, on in (("hoist", self.hoist), ("wind", self.wind)) if on]
+        return "+".join(parts) or "ideal"
+
+
+def plant_from_scenario(sc: Scenario) -> Plant:
+    """The plant a scenario asks for."""
+    c = sc.crane
+    motors = {}
+    for axis in AXES:
+        drive = sc.drive(axis)
+        moved = c.driven_mass(axis) + c.payload_mass
+        motors[axis] = Motor(
+            force_limit=drive.effective_force_limit(moved),
+            lag_time_constant=drive.time_constant if drive.lag == "first" else None,
+            delay=drive.delay,
+            viscous=getattr(sc.friction, f"viscous_{axis}"),
+            coulomb=getattr(sc.friction, f"coulomb_{axis}"),
+        )
+    hoist = None
+    if sc.hoist.target_length is not None:
+        hoist = HoistServo(payload_mass=c.payload_mass, bandwidth=sc.hoist.bandwidth, force_limit=sc.hoist.force_limit)
+    w = sc.wind
+    wind = None if w.is_calm() else FluidDrag(air_density=w.air_density, drag_coefficient=w.drag_coefficient, area=w.area)
+    return Plant(crane=c, timestep=sc.sim.timestep, integrator=sc.sim.integrator, motor_x=motors["x"],
+                 motor_y=motors["y"], hoist=hoist, wind=wind)
+
+
+def delay_samples(delay: float, timestep: float) -> int:
+    """History samples MuJoCo keeps for a delay (whole steps, at least one)."""
+    return max(1, int(math.ceil(delay / timestep - 1e-9)))

@@ -1,0 +1,120 @@
+"""What the closed loop does per physics step beyond writing the drive
+commands, for what MuJoCo cannot compile in: a second-order drive lag, the
+speed governor, and the open-loop inputs that change every step (the hoist's
+plan, a gusting wind, a force on the payload).
+
+The loop calls one :class:`StepHook` per step if the run needs any of this,
+and nothing at all for the thesis's crane.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+
+from ..plant import Plant
+from ..plant.model import AXIS_JOINTS
+from ..scenario import AXES, Scenario
+from .inputs import Inputs
+
+#: Time constant (s) of the speed governor that holds |v| at the speed limit.
+SPEED_GOVERNOR_TAU = 0.05
+
+
+class SecondOrderLag:
+    """u'' = w^2 (c - u) - 2 z w u', semi-implicit Euler per step."""
+
+    def __init__(self, natural_frequency: float, damping_ratio: float, dt: float):
+        self.w, self.z, self.h = natural_frequency, damping_ratio, dt
+        self.u = self.du = 0.0
+
+    def __call__(self, command: float) -> float:
+        w = self.w
+        self.du += self.h * (w * w * (command - self.u) - 2.0 * self.z * w * self.du)
+        self.u += self.h * self.du
+        return self.u
+
+
+class SpeedGovernor:
+    """Past 98 % of the speed limit the drive only lets through the force that
+    brings the speed back to the limit: -M / tau (v - v_max sign v)."""
+
+    def __init__(self, speed_limit: float, moved_mass: float, qvel, dof: int):
+        self.vmax, self.gain, self.qvel, self.dof = speed_limit, moved_mass / SPEED_GOVERNOR_TAU, qvel, dof
+
+    def __call__(self, command: float) -> float:
+        v = self.qvel[self.dof]
+        vmax = self.vmax
+        if abs(v) < 0.98 * vmax:
+            return command
+        governor = -self.gain * (v - math.copysign(vmax, v))
+        return min(command, governor) if v > 0 else max(command, governor)
+
+
+class StepHook:
+    """Per-step work: command filters per axis, then open-loop writes.
+
+    ``__call__(k, ux, uy)`` returns the forces to write for the commands.
+    """
+
+    def __init__(self, filters: dict, writers: list):
+        self.fx = filters.get("x", [])
+        self.fy = filters.get("y", [])
+        self.writers = writers
+
+    def __call__(self, k: int, ux: float, uy: float) -> tuple[float, float]:
+        for w in self.writers:
+            w(k)
+        for f in self.fx:
+            ux = f(ux)
+        for f in self.fy:
+            uy = f(uy)
+        return ux, uy
+
+
+def build_hook(sc: Scenario, plant: Plant, inputs: Inputs, model: mujoco.MjModel, data: mujoco.MjData) -> StepHook | None:
+    """The run's step hook, or None when nothing needs Python per step."""
+    filters = {}
+    for axis in AXES:
+        drive = sc.drive(axis)
+        chain = []
+        if drive.lag == "second":
+            chain.append(SecondOrderLag(drive.natural_frequency, drive.damping_ratio, plant.timestep))
+        if drive.speed_limit is not None:
+            moved = plant.crane.driven_mass(axis) + plant.crane.payload_mass
+            chain.append(SpeedGovernor(drive.speed_limit, moved, data.qvel, int(model.joint(AXIS_JOINTS[axis][0]).dofadr[0])))
+        if chain:
+            filters[axis] = chain
+    writers = []
+    if inputs.hoist_ctrl is not None:
+        writers.append(_writer(data.ctrl, model.actuator("drive_hoist").id, inputs.hoist_ctrl.tolist()))
+    if inputs.wind is not None:
+        wind = model.opt.wind
+        wx, wy = inputs.wind[:, 0].tolist(), inputs.wind[:, 1].tolist()
+        writers += [_changes(wind, 0, wx), _changes(wind, 1, wy)]
+    if inputs.payload_force is not None:
+        body = model.body("load").id if plant.hoist is not None else model.body("payload").id
+        xfrc = data.xfrc_applied[body]
+        writers += [_changes(xfrc, i, inputs.payload_force[:, i].tolist()) for i in range(3)]
+    if not filters and not writers:
+        return None
+    return StepHook(filters, writers)
+
+
+def _writer(target, index: int, values: list):
+    def write(k):
+        target[index] = values[k]
+    return write
+
+
+def _changes(target, index: int, values: list):
+    """Write values[k] only when it differs from the last one written."""
+    last = [math.nan]
+
+    def write(k):
+        v = values[k]
+        if v != last[0]:
+            target[index] = v
+            last[0] = v
+    return write

@@ -1,0 +1,217 @@
+"""The closed loop: controllers act on the MuJoCo crane only through its motors.
+
+One loop serves every scenario. Per physics step it reads the state, calls
+each axis's controller at control ticks (zero-order hold between them),
+passes the commands through the step hook if the run has one, writes the
+commands plus any matched disturbance to the motors and steps MuJoCo.
+After each step it records MuJoCo's sensors, which MuJoCo computes at the
+start of the step: the state, the payload site and the force each actuator
+applied, all at the sample time. Samples gather in a flat array of doubles
+that is moved into numpy, and checked for divergence, once per block.
+"""
+
+from __future__ import annotations
+
+import array
+import collections
+import math
+
+import mujoco
+import numpy as np
+
+from ..errors import DivergenceError
+from ..plant import Plant
+from ..plant.model import AXIS_ACTUATORS, CraneState
+from .inputs import Inputs, per_axis
+from .trajectory import Trajectory, derived_columns
+
+# Warnings, diverging states and the sway bound are checked once per this many steps.
+CHECK_EVERY = 250
+#: Columns the loop writes itself, before MuJoCo's sensors in each row.
+LOOP_COLUMNS = ("u_cmd_x", "u_cmd_y", "sigma_x", "sigma_y")
+
+# MuJoCo's warnings, caught instead of printed to stderr and MUJOCO_LOG.TXT
+# (mujoco.set_mju_user_warning is process-wide; installed at the first run).
+_warnings: collections.deque = collections.deque(maxlen=16)
+_handler_installed = False
+
+
+def _install_warning_handler() -> None:
+    global _handler_installed
+    if not _handler_installed:
+        mujoco.set_mju_user_warning(_warnings.append)
+        _handler_installed = True
+
+
+def sensor_columns(model: mujoco.MjModel) -> list[str]:
+    """Column names of ``sensordata``: a sensor's name, or name_x/_y/_z for 3-vectors."""
+    names = []
+    for i in range(model.nsensor):
+        s = model.sensor(i)
+        dim = int(s.dim[0])
+        names += [s.name] if dim == 1 else [f"{s.name}_{c}" for c in "xyz"[:dim]]
+    return names
+
+
+def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inputs: Inputs, *, hook=None,
+                    data: mujoco.MjData | None = None) -> Trajectory:
+    """Run the crane in closed loop over ``inputs``.
+
+    Parameters
+    ----------
+    model : the MjModel compiled for ``plant`` (crane_mj.plant.build_model).
+    controllers : {"x": Controller or None, "y": ...}, each called per tick as
+        ``u = c(t, (position, velocity, angle, rate), reference, rope_length)``
+        with t in s, the state in m, m/s, rad, rad/s and the rope length in m.
+    inputs : crane_mj.sim.inputs.Inputs (set points, disturbances, plans).
+    hook : crane_mj.sim.hooks.StepHook, or None.
+
+    Raises
+    ------
+    DivergenceError : MuJoCo warned (it resets an unstable state), a value
+        became non-finite, or a sway angle passed ``inputs.max_sway``; with
+        the time of the first bad sample and the cause.
+    """
+    _install_warning_handler()
+    unknown = set(controllers or {}) - {"x", "y"}
+    if unknown:
+        raise ValueError(f"controllers for unknown axes {sorted(unknown)}; axes are x and y")
+    dt = float(model.opt.timestep)
+    n = inputs.steps
+    samples = n + 1
+    ratio = inputs.control_ratio
+    rx = per_axis(inputs.reference, "x", samples)
+    ry = per_axis(inputs.reference, "y", samples)
+    wx = per_axis(inputs.matched, "x", samples)
+    wy = per_axis(inputs.matched, "y", samples)
+
+    d = data if data is not None else mujoco.MjData(model)
+    mujoco.mj_resetData(model, d)
+    crane = CraneState(model, d)
+    has_hoist = "hoist" in crane.qpos_index
+    crane.set_generalized(inputs.initial)
+    mujoco.mj_forward(model, d)
+    cx, cy = (controllers or {}).get("x"), (controllers or {}).get("y")
+    for c in (cx, cy):
+        if c is not None:
+            c.reset()
+
+    iqx, ivx, iqax, ivax = crane.axis_indices("x")
+    iqy, ivy, iqay, ivay = crane.axis_indices("y")
+    ih = crane.qpos_index["hoist"] if has_hoist else 0
+    iux, iuy = (model.actuator(AXIS_ACTUATORS[a]).id for a in ("x", "y"))
+    l0 = plant.crane.rope_length
+    names = [*LOOP_COLUMNS, *sensor_columns(model)]
+    width = len(names)
+    record = np.empty((samples, width))
+    limits = _Limits(names, inputs.max_sway)
+
+    qpos, qvel, ctrl, sensordata = d.qpos, d.qvel, d.ctrl, d.sensordata
+    step = mujoco.mj_step
+    nan = math.nan
+    # Bound methods, looked up once: calling them skips the instance's __call__ lookup.
+    fx = None if cx is None else cx.__call__
+    fy = None if cy is None else cy.__call__
+    gx = cx if cx is not None and cx.has_sliding_variable else None
+    gy = cy if cy is not None and cy.has_sliding_variable else None
+    tick = ratio == 1
+    ux = uy = 0.0
+    sx = sy = nan
+    warnings_before = int(d.warning.number.sum())
+    _warnings.clear()
+
+    # Per step: two list copies of the state at a tick, the controller calls,
+    # two ctrl writes, and two appends to a flat C array of doubles (no
+    # Python objects kept); the last sample (t = duration) is recorded with
+    # its control tick but not stepped.
+    start = 0
+    while start < samples:
+        stop = min(start + CHECK_EVERY, samples)
+        buf = array.array("d")
+        put = buf.fromlist
+        for k in range(start, stop):
+            if tick or k % ratio == 0:
+                q = qpos.tolist()
+                v = qvel.tolist()
+                t = k * dt
+                l = l0 + q[ih] if has_hoist else l0
+                if fx is not None:
+                    ux = fx(t, (q[iqx], v[ivx], q[iqax], v[ivax]), rx[k], l)
+                if fy is not None:
+                    uy = fy(t, (q[iqy], v[ivy], q[iqay], v[ivay]), ry[k], l)
+                if gx is not None:
+                    sx = gx.sigma
+                if gy is not None:
+                    sy = gy.sigma
+            if hook is None:
+                ctrl[iux] = ux + wx[k]
+                ctrl[iuy] = uy + wy[k]
+            else:
+                hx, hy = hook(k, ux, uy)
+                ctrl[iux] = hx + wx[k]
+                ctrl[iuy] = hy + wy[k]
+            put([ux, uy, sx, sy])
+            if k == n:
+                mujoco.mj_forward(model, d)  # the sensors of the last sample, not stepped
+                put(sensordata.tolist())
+                break
+            step(model, d)
+            put(sensordata.tolist())
+        record[start:stop] = np.frombuffer(buf, float).reshape(-1, width)
+        _check(d, record, start, stop, n, dt, warnings_before, limits)
+        start = stop
+
+    columns = {name: record[:, j].copy() for j, name in enumerate(names)}
+    columns["ref_x"], columns["ref_y"] = np.asarray(rx), np.asarray(ry)
+    columns["w_x"], columns["w_y"] = np.asarray(wx), np.asarray(wy)
+    pivot = tuple(float(v) for v in _pivot_at_rest(model))
+    return Trajectory(t=inputs.t.copy(), columns=derived_columns(columns, plant, pivot), plant=plant, pivot=pivot)
+
+
+def _pivot_at_rest(model) -> np.ndarray:
+    d = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, d)
+    return d.site("pivot").xpos.copy()
+
+
+class _Limits:
+    """Where, in a record row, the values the divergence check bounds sit."""
+
+    def __init__(self, names, max_sway):
+        self.sway = [names.index("theta_x"), names.index("theta_y")]
+        self.max_sway = max_sway
+        # A sliding variable is NaN for controllers without one.
+        self.finite = [i for i, n in enumerate(names) if not n.startswith("sigma_")]
+
+
+_WARNING_NAMES = {int(v): k for k, v in mujoco.mjtWarning.__members__.items() if k != "mjNWARNING"}
+
+
+def _check(d, record, start, stop, n, dt, warnings_before, limits) -> None:
+    """Raise DivergenceError for the block [start, stop) of samples, naming the
+    first bad sample's time and the cause."""
+    block = record[start:stop]
+    stepped = min(stop, n)  # steps done so far (the last sample is not stepped)
+    total = int(d.warning.number.sum())
+    candidates = []
+    if total != warnings_before:
+        # MuJoCo resets an unstable state (time back to 0) and goes on: the
+        # steps since the reset date it. Each of its warnings is caught.
+        reset_step = stepped - int(round(d.time / dt)) if abs(d.time - stepped * dt) > 0.5 * dt else stepped
+        kinds = [_WARNING_NAMES.get(i, str(i)) for i, c in enumerate(d.warning.number.tolist()) if c]
+        text = _warnings[-1].split(" Time =")[0].strip() if _warnings else "no message"
+        candidates.append((max(reset_step, 0), f"MuJoCo warned ({', '.join(kinds)}): {text}"))
+    bad = np.nonzero(~np.isfinite(block[:, limits.finite]).all(axis=1))[0]
+    if len(bad):
+        candidates.append((start + int(bad[0]), "a controller or the state produced a non-finite value"))
+    sway = np.abs(block[:, limits.sway])
+    over = np.nonzero((sway > limits.max_sway).any(axis=1))[0]
+    if len(over):
+        i = int(over[0])
+        axis = "x" if sway[i, 0] > limits.max_sway else "y"
+        candidates.append((start + i, f"the sway angle theta_{axis} reached {math.degrees(sway[i].max()):.1f} deg, "
+                                      f"beyond sim.max_sway_deg = {math.degrees(limits.max_sway):g}"))
+    if not candidates:
+        return
+    k, why = min(candidates)
+    raise DivergenceError(f"at t = {k * dt:.3f} s: {why}", time=k * dt)

@@ -1,0 +1,54 @@
+"""Set-point trajectories per axis: the thesis's step, and beyond it
+waypoints with smooth (minimum-jerk) or trapezoidal (drive-limited) moves,
+optionally input-shaped."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..scenario import AXES, Scenario
+from .profiles import minimum_jerk, trapezoid
+from .shaping import shape
+
+
+def _unit_move(t, start, profile, smooth_time, distance, speed, accel):
+    """0 -> 1 from ``start`` s in the given profile."""
+    if profile == "step":
+        return (t - start >= 0).astype(float)
+    if profile == "smooth":
+        return minimum_jerk(t, start, smooth_time)
+    pos, _ = trapezoid(t, start, distance, speed, accel)
+    return pos / distance
+
+
+def shaping_gravity(sc: Scenario, axis: str) -> float:
+    """The g of the shaper's sqrt(g / l), m/s^2.
+
+    "pendulum": g itself; the payload's frequency on a trolley that follows
+    its position reference (a stiff drive), whatever the payload's mass.
+    "coupled": g (1 + m_p / M), the frequency with the drive force held (the
+    thesis's sqrt(-A[3,2])), for a soft drive; it depends on the payload.
+    """
+    c = sc.crane
+    if sc.shaping.frequency == "pendulum":
+        return c.gravity
+    return c.gravity * (1.0 + c.payload_mass / c.driven_mass(axis))
+
+
+def references(sc: Scenario, t: np.ndarray, rope_length_plan: np.ndarray) -> dict[str, np.ndarray]:
+    """{"x": r(t), "y": r(t)} in m."""
+    ref = sc.reference
+    targets = [(0.0, ref.x, ref.y), *ref.waypoints]
+    out = {}
+    for k, axis in enumerate(AXES):
+        previous = getattr(sc.initial, axis)
+        r = np.full_like(t, previous)
+        drive = sc.drive(axis)
+        for target in targets:
+            delta = target[1 + k] - previous
+            if delta:
+                r += delta * _unit_move(t, target[0], ref.profile, ref.smooth_time, delta, drive.speed_limit,
+                                        drive.accel_limit)
+            previous = target[1 + k]
+        out[axis] = shape(r, t[1] - t[0], sc.shaping.shaper, rope_length_plan, shaping_gravity(sc, axis), sc.shaping.vtol)
+    return out

@@ -1,0 +1,37 @@
+"""One scenario end to end: plant, model, designs, inputs, closed loop."""
+
+from __future__ import annotations
+
+import mujoco
+
+from ..errors import UsageError
+from ..plant import Plant, build_model, plant_from_scenario
+from ..scenario import Scenario
+from .design import design_controllers
+from .hooks import build_hook
+from .inputs import inputs_from_scenario
+from .loop import run_closed_loop
+from .trajectory import Trajectory
+
+
+def controllers_for(sc: Scenario) -> dict:
+    """{axis: Controller} designed as the scenario asks."""
+    c = sc.controller
+    try:
+        return design_controllers(c.name, sc.design_params(), design_axis=c.design_axis, options=c.options(),
+                                  schedule_lengths=c.schedule_lengths if c.schedule == "rope" else None)
+    except ValueError as exc:
+        raise UsageError(f"controller design failed: {exc}") from None
+
+
+def run_scenario(sc: Scenario, *, model: mujoco.MjModel | None = None, data: mujoco.MjData | None = None) -> Trajectory:
+    """The trajectory of a scenario (``model``: one compiled for its plant, to reuse)."""
+    plant = plant_from_scenario(sc)
+    model = model if model is not None else build_model(plant)
+    data = data if data is not None else mujoco.MjData(model)
+    inputs = inputs_from_scenario(sc, plant)
+    hook = build_hook(sc, plant, inputs, model, data)
+    return run_closed_loop(model, plant, controllers_for(sc), inputs, hook=hook, data=data)
+
+
+__all__ = ["Plant", "controllers_for", "run_scenario"]

@@ -1,0 +1,111 @@
+"""A recorded run: named columns, one row per physics step, and the plant
+it ran on.
+
+Most columns are MuJoCo's own sensors (the state, the payload site, the
+force each actuator applied), read after every step; the rest are what the
+loop knew (set points, the controllers' commands and sliding variables).
+Everything downstream reads columns by name.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ..plant import Plant
+from ..scenario import AXES, check_axis
+
+#: Units of the columns (the CSV header carries them).
+UNITS = {
+    "t": "s", "x": "m", "x_dot": "m/s", "theta_x": "rad", "theta_x_dot": "rad/s",
+    "y": "m", "y_dot": "m/s", "theta_y": "rad", "theta_y_dot": "rad/s",
+    "payload_x": "m", "payload_y": "m", "payload_z": "m", "payload_dx": "m", "payload_dy": "m",
+    "rope_length": "m", "hoist": "m", "hoist_dot": "m/s", "ref_x": "m", "ref_y": "m",
+    "u_cmd_x": "N", "u_cmd_y": "N", "w_x": "N", "w_y": "N", "u_x": "N", "u_y": "N", "u_hoist": "N", "sigma_x": "", "sigma_y": "",
+}
+#: Per-axis state columns, [position, velocity, angle, rate].
+AXIS_STATE = {"x": ("x", "x_dot", "theta_x", "theta_x_dot"), "y": ("y", "y_dot", "theta_y", "theta_y_dot")}
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Trajectory:
+    """Columns (n samples each, t = 0 included) and the plant of the run.
+
+    ``pivot``: world position of the rope's pivot with the slides at zero (m),
+    so that the payload's offset from the trolley is payload - slides - pivot.
+    """
+
+    t: np.ndarray
+    columns: dict
+    plant: Plant
+    pivot: tuple = (0.0, 0.0, 0.0)
+
+    def __post_init__(self):
+        n = len(self.t)
+        for name, col in self.columns.items():
+            if np.shape(col) != (n,):
+                raise ValueError(f"column {name} has shape {np.shape(col)}, expected ({n},)")
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.columns[name]
+        except KeyError:
+            raise KeyError(f"no column {name!r}; columns: {', '.join(self.columns)}") from None
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.columns
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(self.columns)
+
+    @property
+    def hoisting(self) -> bool:
+        return self.plant.hoist is not None
+
+    def axis(self, axis: str) -> dict[str, np.ndarray]:
+        """Signals of one axis: position, velocity, angle, rate, reference, commanded and applied force,
+        matched disturbance, sigma."""
+        check_axis(axis)
+        pos, vel, ang, rate = AXIS_STATE[axis]
+        c = self.columns
+        return {"position": c[pos], "velocity": c[vel], "angle": c[ang], "rate": c[rate], "reference": c[f"ref_{axis}"],
+                "force_command": c[f"u_cmd_{axis}"], "force_applied": c[f"u_{axis}"], "disturbance": c[f"w_{axis}"],
+                "sigma": c[f"sigma_{axis}"]}
+
+    def drive_force(self, axis: str) -> np.ndarray:
+        """(n,) force the drive delivered for the controller, N: what MuJoCo
+        applied less the matched disturbance added to the drive's input
+        (exactly the command for the thesis's ideal drive)."""
+        check_axis(axis)
+        return self.columns[f"u_{axis}"] - self.columns[f"w_{axis}"]
+
+    def state(self, axis: str) -> np.ndarray:
+        """(n, 4) [position, velocity, angle, rate] of ``axis``."""
+        return np.column_stack([self.columns[c] for c in AXIS_STATE[axis]])
+
+    def payload_offset(self) -> np.ndarray:
+        """(n, 2) horizontal position of the payload relative to the trolley's pivot, m."""
+        return np.column_stack([self.columns["payload_dx"], self.columns["payload_dy"]])
+
+    def table(self) -> tuple[list[str], np.ndarray]:
+        """(header names with units, (n, k) array) of every column, t first."""
+        names = ["t", *self.columns]
+        header = [f"{n} [{UNITS[n]}]" if UNITS.get(n) else n for n in names]
+        return header, np.column_stack([self.t, *self.columns.values()])
+
+
+def derived_columns(columns: dict, plant: Plant, pivot) -> dict:
+    """The payload's offset from the pivot and the rope length, from MuJoCo's columns."""
+    out = dict(columns)
+    out["payload_dx"] = columns["payload_x"] - columns["x"] - pivot[0]
+    out["payload_dy"] = columns["payload_y"] - columns["y"] - pivot[1]
+    out["rope_length"] = plant.crane.rope_length + (columns["hoist"] if "hoist" in columns else 0.0 * columns["x"])
+    return out
+
+
+__all__ = ["AXES", "AXIS_STATE", "Trajectory", "UNITS", "derived_columns"]
