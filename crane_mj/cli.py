@@ -3,11 +3,35 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
-
-import numpy as np
+from pathlib import Path
 
 from .errors import DivergenceError, UsageError
+
+
+def check_outputs(*paths, folders=()) -> None:
+    """Refuse, before anything runs, output paths that cannot be written:
+    a directory where a file goes, a parent that is a file or cannot be
+    created or written, the same path twice."""
+    seen = {}
+    for raw in [p for p in paths if p] + [f for f in folders if f]:
+        path = Path(raw)
+        key = os.path.abspath(path)
+        if key in seen:
+            raise UsageError(f"output {raw} is given twice")
+        seen[key] = raw
+        is_folder = raw in folders
+        if path.exists() and path.is_dir() != is_folder:
+            raise UsageError(f"output {raw} is {'not ' if is_folder else ''}a directory")
+        parent = path if is_folder else path.parent
+        existing = parent
+        while not existing.exists():
+            existing = existing.parent
+        if not existing.is_dir():
+            raise UsageError(f"output {raw}: {existing} is a file, not a directory")
+        if not os.access(existing, os.W_OK | os.X_OK):
+            raise UsageError(f"output {raw}: {existing} is not writable")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -26,19 +50,20 @@ def _add_linearize(sub):
 
 
 def _cmd_linearize(args) -> int:
-    from .analytic import axis_matrices
-    from .io import write_json
-    from .linearize import linearize_model
-    from .model import build_model
-    from .overrides import parse_overrides
-    from .params import AXES, params_from_mapping
+    import numpy as np
 
+    from .io import write_json
+    from .plant import Plant, build_model
+    from .plant.analytic import axis_matrices
+    from .plant.linearize import linearize_model
+    from .scenario import AXES, CraneParams, parse_overrides
+
+    check_outputs(args.json)
     overrides = parse_overrides(args.set, allowed_sections=("crane",))
-    params = params_from_mapping(overrides.get("crane", {}))
+    params = CraneParams.from_mapping(overrides.get("crane", {}))
     axes = (args.axis,) if args.axis else AXES
-    mujoco_lin = linearize_model(build_model(params))
-    out = {"crane": {k: getattr(params, k) for k in ("bridge_mass", "trolley_mass", "payload_mass", "rope_length", "gravity")},
-           "analytic": {}, "mujoco": {}, "max_abs_difference": {}}
+    mujoco_lin = linearize_model(build_model(Plant(crane=params)))
+    out = {"crane": params.to_mapping(), "analytic": {}, "mujoco": {}, "max_abs_difference": {}}
     np.set_printoptions(precision=6, suppress=False, linewidth=100)
     for axis in axes:
         A, B = axis_matrices(params, axis)
@@ -58,7 +83,9 @@ def _cmd_linearize(args) -> int:
     return 0
 
 
-def _indent(a: np.ndarray) -> str:
+def _indent(a) -> str:
+    import numpy as np
+
     return "\n".join("    " + line for line in np.array2string(a).splitlines())
 
 
@@ -68,17 +95,10 @@ def _add_scenario_args(p):
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help="override one scenario key (repeatable)")
 
 
-def resolve_scenario(args) -> dict:
-    from . import scenario as scn
-    from .overrides import parse_overrides
+def resolve_scenario(args):
+    from .scenario import load_scenario
 
-    layers = []
-    if args.preset:
-        layers.append((scn.thesis_preset(*scn.parse_preset(args.preset)), f"preset {args.preset}"))
-    if args.scenario:
-        layers.append((scn.load_toml(args.scenario), args.scenario))
-    layers.append((parse_overrides(args.set), "--set"))
-    return scn.resolve(*layers)
+    return load_scenario(args.scenario, args.set, preset=args.preset)
 
 
 def _add_media_args(p, video_required=False):
@@ -94,30 +114,31 @@ def _add_media_args(p, video_required=False):
 
 def _check_media_args(args):
     """Validate video/recording options before any simulation runs."""
-    from .video import CAMERAS, parse_size
+    if args.rrd and not args.rrd.lower().endswith(".rrd"):
+        raise UsageError(f"--rrd path must end in .rrd, got {args.rrd}")
+    if not args.video:
+        return
+    from .media.video import CAMERAS, parse_size  # only where a video is asked for (it is slow to import)
 
     args.size = parse_size(args.size)
     if args.camera not in CAMERAS:
         raise UsageError(f"--camera must be one of {', '.join(CAMERAS)}, got {args.camera!r}")
     if args.fps > 240:
         raise UsageError(f"--fps must be at most 240, got {args.fps:g}")
-    if args.video and not args.video.lower().endswith((".mp4", ".gif")):
+    if not args.video.lower().endswith((".mp4", ".gif")):
         raise UsageError(f"video path must end in .mp4 or .gif, got {args.video}")
-    if args.rrd and not args.rrd.lower().endswith(".rrd"):
-        raise UsageError(f"--rrd path must end in .rrd, got {args.rrd}")
 
 
 def _write_media(args, runs):
-    """runs: [(group, label, CraneParams, Trajectory)]."""
+    """runs: [(group, label, Trajectory)]."""
     if args.rrd:
-        from .record import write_recording
+        from .media.record import write_recording
 
         write_recording(args.rrd, runs)
     if args.video:
-        from .video import render_video
+        from .media.video import render_video
 
-        render_video(args.video, [(label, params, traj) for _, label, params, traj in runs],
-                     size=args.size, fps=args.fps, camera=args.camera)
+        render_video(args.video, [(label, traj) for _, label, traj in runs], size=args.size, fps=args.fps, camera=args.camera)
 
 
 def _add_run(sub):
@@ -139,49 +160,48 @@ def _add_render(sub):
 
 
 def _cmd_render(args) -> int:
-    from . import scenario as scn
-    from .report import LABELS
-    from .simulate import simulate
+    from .analysis.simulate import simulate
+    from .labels import LABELS
 
     _check_media_args(args)
+    check_outputs(args.rrd, args.video)
     sc = resolve_scenario(args)
-    names = args.controllers.split(",") if args.controllers else [sc["controller"]["name"]]
+    names = args.controllers.split(",") if args.controllers else [sc.controller.name]
     variants = []
     for name in names:
         try:
-            variants.append((name, scn.with_controller(sc, name)))
+            variants.append((name, sc.with_controller(name)))
         except UsageError as exc:
             raise UsageError(f"--controllers: {exc}") from None
-    runs = []
-    for name, one in variants:
-        result = simulate(one)
-        runs.append(("", LABELS.get(name, name), scn.crane_params(one), result.trajectory))
+    runs = [("", LABELS.get(name, name), simulate(one).trajectory) for name, one in variants]
     _write_media(args, runs)
     return 0
 
 
 def _cmd_run(args) -> int:
+    import numpy as np
+
+    from .analysis.simulate import simulate
+    from .analysis.tables import metrics_table
     from .io import atomic_path, write_json
-    from .report import metrics_table
-    from .simulate import CSV_COLUMNS, simulate, trajectory_table
+    from .labels import LABELS
 
     _check_media_args(args)
+    check_outputs(args.json, args.csv, args.rrd, args.video)
     sc = resolve_scenario(args)
     result = simulate(sc)
     if args.csv:
+        header, table = result.trajectory.table()
         with atomic_path(args.csv) as tmp:
-            np.savetxt(tmp, trajectory_table(result.trajectory), delimiter=",", header=",".join(CSV_COLUMNS), comments="", fmt="%.10g")
+            np.savetxt(tmp, table, delimiter=",", header=",".join(header), comments="", fmt="%.10g")
     if args.json:
         write_json(args.json, result.to_json())
-    from . import scenario as scn
-    from .report import LABELS
-
-    name = sc["controller"]["name"]
-    _write_media(args, [("", LABELS.get(name, name), scn.crane_params(sc), result.trajectory)])
+    name = sc.controller.name
+    _write_media(args, [("", LABELS.get(name, name), result.trajectory)])
     if not args.quiet:
-        c = sc["controller"]
-        print(f"controller {c['name']} (designed on {'the x axis' if c['design_axis'] == 'x' else 'each axis'}), "
-              f"disturbance {sc['disturbance']['kind']}, {sc['sim']['duration']:g} s")
+        c = sc.controller
+        print(f"controller {c.name} (designed on {'the x axis' if c.design_axis == 'x' else 'each axis'}), "
+              f"disturbance {sc.disturbance.kind}, {sc.sim.duration:g} s")
         print(metrics_table(result.metrics))
     return 0
 
@@ -199,7 +219,7 @@ def _positive(kind):
 
 
 def _add_reproduce(sub):
-    from . import scenario as scn
+    from .scenario import presets as scn
 
     p = sub.add_parser("reproduce", help="the thesis's tables and figures on the MuJoCo model")
     p.add_argument("--out", default="results", metavar="DIR", help="output folder (default results/)")
@@ -215,30 +235,28 @@ def _add_reproduce(sub):
 
 
 def _cmd_reproduce(args) -> int:
-    from .reproduce import reproduce
+    from .analysis.reproduce import reproduce
 
     if args.white_bandwidth >= 500:
         raise UsageError(f"--white-bandwidth must be below the 500 Hz Nyquist limit of the 1 kHz loop, got {args.white_bandwidth:g}")
     if args.seed < 0:
         raise UsageError(f"--seed must be non-negative, got {args.seed}")
     _check_media_args(args)
+    check_outputs(args.rrd, args.video, folders=(args.out,))
     out = reproduce(args.out, jobs=args.jobs, white_std=args.white_std, white_bandwidth=args.white_bandwidth, seed=args.seed,
                     duration=args.duration, keep_trajectories=bool(args.rrd or args.video))
     if args.rrd or args.video:
-        from .params import CraneParams
-        from .report import LABELS
+        from .labels import LABELS
 
         trajs = out["trajectories"]
-        params = CraneParams()
         if args.rrd:  # every run, one tab per case and axis
-            from .record import write_recording
+            from .media.record import write_recording
 
-            write_recording(args.rrd, [(f"{case}_{axis}", LABELS.get(c, c), params, tr) for (c, axis, case), tr in trajs.items()])
+            write_recording(args.rrd, [(f"{case}_{axis}", LABELS.get(c, c), tr) for (c, axis, case), tr in trajs.items()])
         if args.video:  # the controllers side by side on the headline case (x axis, no disturbance)
-            from .video import render_video
+            from .media.video import render_video
 
-            runs = [(LABELS.get(c, c), params, tr) for (c, axis, case), tr in trajs.items()
-                    if axis == "x" and case == "none"]
+            runs = [(LABELS.get(c, c), tr) for (c, axis, case), tr in trajs.items() if axis == "x" and case == "none"]
             render_video(args.video, runs, size=args.size, fps=args.fps, camera=args.camera)
     return 0
 
@@ -254,8 +272,9 @@ def _add_compare(sub):
 
 
 def _cmd_compare(args) -> int:
-    from .compare import compare
+    from .analysis.compare import compare
 
+    check_outputs(folders=(args.out,))
     compare(resolve_scenario(args), args.out, jobs=args.jobs, shaper=args.shaper)
     return 0
 
@@ -287,6 +306,10 @@ def main(argv=None) -> int:
             raise
         # MuJoCo refuses to import with an unknown OpenGL backend name.
         print(f"crane-mj: error: {exc} (use egl, osmesa or glfw)", file=sys.stderr)
+        return 2
+    except OSError as exc:  # an output that could not be written after all (disk full, removed folder)
+        where = f" {exc.filename}" if exc.filename else ""
+        print(f"crane-mj: error: cannot write{where}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("crane-mj: interrupted", file=sys.stderr)

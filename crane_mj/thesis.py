@@ -47,9 +47,42 @@ SINUSOID = {
     ("lqr-smc", "y"): {"mse": 0.0871},
 }
 
+#: LQR-SMC on y with the x-axis design, on the linear model (spec section 4,
+#: "checked here"): the thesis prints its x-axis figures for y instead.
+LINEAR_SMC_Y_MSE = 0.0837
+
 #: Sinusoid of the thesis's protocol (section 3).
 SINE_AMPLITUDE = 1.0e4  # N
 SINE_FREQUENCY = 0.05  # Hz
 
 #: The results tables by disturbance case, as the reproduction names them.
 RESULTS = {"none": NO_DISTURBANCE, "white": WHITE_NOISE, "sine": SINUSOID}
+
+#: What "agrees with the thesis" means, per metric: the largest |ours - thesis|.
+#: Times: 0.03 s, 30 samples of the 1 kHz loop (the thesis prints the figures
+#: of a Simulink run, ours come from the nonlinear MuJoCo model, whose
+#: pendulum differs from the linear one by under 1e-4 at 0.8 deg).
+#: Overshoot and MSE: 0.0005, half a unit of the last digit the thesis prints.
+TOLERANCE = {"rise_time": 0.03, "settling_time": 0.03, "overshoot": 0.0005, "mse": 0.0005}
+
+#: The published figures we claim to reproduce, with the reason any other is not claimed:
+#: - LQR-PID (every case): the thesis's block diagram is lost; ours is a reading of it.
+#: - LQR-SMC on y: the thesis prints its x-axis figures again (the linear model gives 0.0837 there).
+#: - white noise: the thesis does not state the noise intensity.
+REPRODUCED = (
+    ("none", "lqr", "x"), ("none", "lqr", "y"), ("none", "lqr-smc", "x"),
+    ("sine", "lqr", "x"), ("sine", "lqr", "y"), ("sine", "lqr-smc", "x"),
+)
+
+
+def deviations(case: str, controller: str, axis: str, ours: dict) -> dict[str, tuple[float, float, bool]]:
+    """{metric: (ours - thesis, tolerance, within)} for the published metrics of a run."""
+    out = {}
+    for metric, ref in RESULTS[case].get((controller, axis), {}).items():
+        tol = TOLERANCE.get(metric)
+        value = ours.get(metric)
+        if tol is None:
+            continue
+        diff = float("inf") if value is None else value - ref
+        out[metric] = (diff, tol, abs(diff) <= tol)
+    return out

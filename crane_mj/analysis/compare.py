@@ -11,34 +11,38 @@ from pathlib import Path
 
 import numpy as np
 
-from . import scenario as scn
-from .io import write_json, write_text
-from .report import LABELS, fmt
+from ..errors import DivergenceError
+from ..io import write_json, write_text
+from ..labels import COLORS, LABELS
 from .simulate import simulate
+from .tables import fmt
 
 COMPARED = ("servo", "lqr", "lqr-pid", "lqr-smc", "smc-boundary", "smc-twisting")
 
 
 def _run(args):
     sc, name, shaper = args
-    one = scn.with_controller(sc, name)
-    one = {**one, "shaping": {**one["shaping"], "shaper": shaper}}
+    one = sc.with_controller(name)
+    one = one.replace(shaping=one.shaping.replace(shaper=shaper))
     t0 = time.perf_counter()
-    result = simulate(one)
+    try:
+        result = simulate(one)
+    except DivergenceError as exc:
+        raise DivergenceError(f"{name} with shaper {shaper} {exc}", exc.time) from None
     tr = result.trajectory
-    offset = tr.payload_offset(sc["crane"]["rope_length"])
     keep = slice(None, None, 10)
-    signals = {"t": tr.t[keep], "x": tr.state[keep, 0], "y": tr.state[keep, 4], "sway_mm": 1e3 * np.hypot(*offset[keep].T),
-               "fx": (tr.force_drive if tr.force_drive is not None else tr.force_command)[keep, 0],
-               "fy": (tr.force_drive if tr.force_drive is not None else tr.force_command)[keep, 1],
-               "rope": tr.rope_lengths(sc["crane"]["rope_length"])[keep], "ref_x": tr.reference[keep, 0], "ref_y": tr.reference[keep, 1]}
+    c = tr.columns
+    signals = {"t": tr.t[keep], "x": c["x"][keep], "y": c["y"][keep],
+               "sway_mm": 1e3 * np.hypot(c["payload_dx"][keep], c["payload_dy"][keep]),
+               "fx": tr.drive_force("x")[keep], "fy": tr.drive_force("y")[keep],
+               "rope": c["rope_length"][keep], "ref_x": c["ref_x"][keep], "ref_y": c["ref_y"][keep]}
     return (name, shaper), result.metrics, signals, time.perf_counter() - t0
 
 
 def compare(sc: dict, out_dir, *, jobs=None, shaper=None, progress=True) -> dict:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    shaped = shaper or (sc["shaping"]["shaper"] if sc["shaping"]["shaper"] != "none" else "zvd")
+    shaped = shaper or (sc.shaping.shaper if sc.shaping.shaper != "none" else "zvd")
     tasks = [(sc, name, s) for name in COMPARED for s in ("none", shaped)]
     metrics, signals = {}, {}
     t0 = time.perf_counter()
@@ -50,7 +54,7 @@ def compare(sc: dict, out_dir, *, jobs=None, shaper=None, progress=True) -> dict
                 print(f"[{done:2d}/{len(tasks)}] {key[0]} shaper {key[1]}: {sec:.1f} s", file=sys.stderr, flush=True)
     _plot(out_dir / "compare.png", signals, shaped)
     flat = {f"{n}/{s}": m for (n, s), m in metrics.items()}
-    write_json(out_dir / "metrics.json", {"scenario": sc, "runs": flat})
+    write_json(out_dir / "metrics.json", {"scenario": sc.to_json(), "runs": flat})
     write_text(out_dir / "report.md", _report(sc, metrics, shaped))
     if progress:
         print(f"wrote {out_dir}/report.md, metrics.json, compare.png in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
@@ -94,9 +98,9 @@ def _report(sc, metrics, shaped) -> str:
 
 def _toml_like(sc) -> str:
     out = []
-    for section, table in sc.items():
+    for section, table in sc.to_mapping().items():
         out.append(f"[{section}]")
-        out += [f"{k} = {v!r}" for k, v in table.items() if v is not None]
+        out += [f"{k} = {v!r}" for k, v in table.items()]
     return "\n".join(out)
 
 
@@ -106,8 +110,7 @@ def _plot(path, signals, shaped):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .io import atomic_path
-    from .plots import COLORS
+    from ..io import atomic_path
 
     fig, axes = plt.subplots(4, 2, figsize=(13, 12), constrained_layout=True, sharex=True)
     for col, s in enumerate(("none", shaped)):

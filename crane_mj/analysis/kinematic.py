@@ -14,8 +14,8 @@ import mujoco
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .model import CraneState, build_model
-from .params import CraneParams
+from ..plant import CraneState, Plant, build_model
+from ..scenario import CraneParams
 
 
 def path(t):
@@ -40,15 +40,15 @@ def linear_angles(params: CraneParams, t):
     return sol.y[0], sol.y[2]
 
 
-def mujoco_angles(params: CraneParams, t_end: float, kp: float = 400.0, kd: float = 40.0):
+def mujoco_angles(plant: Plant, t_end: float, kp: float = 400.0, kd: float = 40.0):
     """(t, theta_x, theta_y, slide tracking error) of MuJoCo driven along the path."""
-    model = build_model(params)
+    model = build_model(plant)
     data = mujoco.MjData(model)
     crane = CraneState(model, data)
     _, vel0, _ = path(0.0)
     crane.set_generalized([0, 0, 0, 0, vel0[0], vel0[1], 0, 0])
     mujoco.mj_forward(model, data)
-    n = int(round(t_end / params.timestep))
+    n = int(round(t_end / plant.timestep))
     slides = [crane.dof_index["bridge_x"], crane.dof_index["trolley_y"]]
     qslides = [crane.qpos_index["bridge_x"], crane.qpos_index["trolley_y"]]
     acts = [crane.actuator_index["x"], crane.actuator_index["y"]]
@@ -57,7 +57,7 @@ def mujoco_angles(params: CraneParams, t_end: float, kp: float = 400.0, kd: floa
     out = np.zeros((n + 1, 3))
     err = 0.0
     for k in range(n + 1):
-        t = k * params.timestep
+        t = k * plant.timestep
         out[k] = t, *crane.sway_angles()
         if k == n:
             break

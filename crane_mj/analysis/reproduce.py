@@ -11,11 +11,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import scenario as scn
-from . import thesis
-from .io import write_json, write_text
+from .. import scenario as scn
+from ..errors import DivergenceError
+from ..io import write_json, write_text
+from ..plant import Plant
 from .kinematic import linear_angles, mujoco_angles
-from .params import CraneParams
 from .simulate import simulate
 
 CASE_TITLES = {"none": "No disturbance", "white": "White noise in the input path", "sine": "Sinusoid 1e4 N, 0.05 Hz in the input path"}
@@ -27,18 +27,23 @@ def run_matrix_entry(args):
     t0 = time.perf_counter()
     layer = scn.thesis_preset(controller, axis, case, white_std=opts["white_std"], white_bandwidth=opts["white_bandwidth"],
                               seed=opts["seed"], duration=opts["duration"])
-    result = simulate(scn.resolve((layer, f"preset {controller}/{axis}/{case}")))
-    s = result.trajectory.axis(axis)
-    signals = {k: s[k] for k in ("position", "velocity", "angle", "rate", "force_command", "reference")}
-    signals["t"] = result.trajectory.t
+    try:
+        result = simulate(scn.resolve((layer, f"preset {controller}/{axis}/{case}")))
+    except DivergenceError as exc:
+        raise DivergenceError(f"{controller}/{axis}/{case} {exc}", exc.time) from None
+    tr = result.trajectory
+    s = tr.axis(axis)
+    signals = {k: s[k] for k in ("position", "velocity", "angle", "rate", "reference")}
+    signals["force_command"] = tr.drive_force(axis)
+    signals["t"] = tr.t
     return (controller, axis, case), result.metrics[axis], signals, result.trajectory if keep else None, time.perf_counter() - t0
 
 
 def _kinematic(out_dir: Path):
-    params = CraneParams()
-    t, ax, ay, track = mujoco_angles(params, KINEMATIC_SECONDS)
-    lx, ly = linear_angles(params, t)
-    from .plots import kinematic_figure
+    plant = Plant()
+    t, ax, ay, track = mujoco_angles(plant, KINEMATIC_SECONDS)
+    lx, ly = linear_angles(plant.crane, t)
+    from ..media.plots import kinematic_figure
 
     kinematic_figure(out_dir / "kinematic_theta_x.png", t, lx, ax, "theta_x")
     kinematic_figure(out_dir / "kinematic_theta_y.png", t, ly, ay, "theta_y")
@@ -51,7 +56,7 @@ def _kinematic(out_dir: Path):
 
 
 def _figure(args):
-    from .plots import case_figure
+    from ..media.plots import case_figure
 
     path, runs, axis, title = args
     case_figure(path, runs, axis, title)

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from . import thesis
-from .report import LABELS, fmt
+from .. import thesis
+from ..labels import LABELS
+from .tables import fmt
 
 _COLUMNS = {
     "none": ("rise_time", "settling_time", "overshoot", "mse"),
@@ -44,16 +45,27 @@ def _effort_table(metrics, names, case):
     return "\n".join(lines)
 
 
-def _worst(metrics, case, keys, pairs):
-    worst = (0.0, None)
-    for (c, a) in pairs:
-        ref = thesis.RESULTS[case].get((c, a), {})
-        for k in keys:
-            if k in ref and metrics[(c, a, case)][k] is not None:
-                d = abs(metrics[(c, a, case)][k] - ref[k])
-                if d > worst[0]:
-                    worst = (d, f"{c}/{a} {k}")
-    return worst
+def _agreement(metrics, case, pairs) -> tuple[bool, float, str, list[str]]:
+    """Whether the runs ``pairs`` [(controller, axis)] agree with the thesis
+    within thesis.TOLERANCE: (all within, largest |difference|, where, the
+    misses as text)."""
+    worst, where, misses = 0.0, "-", []
+    for c, a in pairs:
+        for metric, (diff, tol, ok) in thesis.deviations(case, c, a, metrics[(c, a, case)]).items():
+            if abs(diff) > worst:
+                worst, where = abs(diff), f"{c}/{a} {metric}"
+            if not ok:
+                misses.append(f"{c}/{a} {metric} by {diff:+.4f} (tolerance {tol:g})")
+    return not misses, worst, where, misses
+
+
+def _claimed(case, names):
+    return [(c, a) for cs, c, a in thesis.REPRODUCED if cs == case and c in names]
+
+
+def _tolerances() -> str:
+    t = thesis.TOLERANCE
+    return f"{t['rise_time']:g} s / {t['overshoot']:g} m / {t['mse']:g}"
 
 
 def render_report(metrics, names, kinematic, opts) -> str:
@@ -68,26 +80,43 @@ def render_report(metrics, names, kinematic, opts) -> str:
 
     out += ["## 1. No disturbance", "", _table(metrics, names, "none"), ""]
     para = []
-    if have("lqr") and have("lqr-smc"):
-        d, where = _worst(metrics, "none", ("rise_time", "settling_time", "overshoot", "mse"), [("lqr", "x"), ("lqr", "y"), ("lqr-smc", "x")])
-        para.append(f"LQR on both axes and LQR-SMC on x agree with the thesis: the largest difference in those rows is "
-                    f"{d:.4f} ({where}), inside the tolerance of 0.03 s / 0.0005 m / 0.0005. The pendulum angles stay below "
-                    f"{max(m(c, a, 'none', 'max_sway_deg') for c in names for a in 'xy'):.2f} deg, so the nonlinear plant behaves "
-                    "like the linear one the thesis simulated.")
-        para.append(f"The y-axis LQR-SMC row differs ({fmt(m('lqr-smc', 'y', 'none', 'mse'))} MSE against 0.0871): the thesis "
-                    "prints its x-axis figures again for y. On the y plant the x-axis design's S B is six times larger, so "
-                    "the switching term and the equivalent control no longer cancel the plant exactly; on the linear model "
-                    "the same run gives 0.0837 (spec section 4), as here.")
-    if have("lqr-pid"):
+    pairs = _claimed("none", names)
+    if pairs:
+        ok, d, where, misses = _agreement(metrics, "none", pairs)
+        rows = ", ".join(f"{LABELS.get(c, c)} {a}" for c, a in pairs)
+        if ok:
+            para.append(f"{rows} agree with the thesis: the largest difference in those rows is {d:.4f} ({where}), "
+                        f"inside the tolerance of {_tolerances()} (`crane_mj/thesis.py`).")
+        else:
+            para.append(f"{rows} do not all agree with the thesis within {_tolerances()}: " + "; ".join(misses) + ".")
+        para.append(f"The pendulum angles stay below {max(m(c, a, 'none', 'max_sway_deg') for c in names for a in 'xy'):.2f} "
+                    "deg, so the nonlinear plant stays close to the linear one the thesis simulated.")
+    if have("lqr-smc"):
+        ours, printed = m("lqr-smc", "y", "none", "mse"), thesis.NO_DISTURBANCE[("lqr-smc", "y")]["mse"]
+        linear = thesis.LINEAR_SMC_Y_MSE
+        same = abs(ours - linear) <= thesis.TOLERANCE["mse"]
+        para.append(f"The y-axis LQR-SMC row differs ({fmt(ours)} MSE against {fmt(printed)}): the thesis prints its x-axis "
+                    "figures again for y. On the y plant the x-axis design's S B is six times larger, so the switching term "
+                    "and the equivalent control no longer cancel the plant exactly; on the linear model the same run gives "
+                    f"{fmt(linear)} (spec section 4), " + ("as here." if same else f"and here {fmt(ours)}."))
+    if have("lqr-pid") and have("lqr"):
+        claims = []
+        for a in "xy":
+            pid, lqr = m("lqr-pid", a, "none", "mse"), m("lqr", a, "none", "mse")
+            claims.append(f"{a} {fmt(pid)} {'<' if pid < lqr else '>='} LQR {fmt(lqr)}")
+        mse_kept = all(m("lqr-pid", a, "none", "mse") < m("lqr", a, "none", "mse") for a in "xy")
+        rise_kept = all(m("lqr-pid", a, "none", "rise_time") is not None and m("lqr", a, "none", "rise_time") is not None
+                        and m("lqr-pid", a, "none", "rise_time") < m("lqr", a, "none", "rise_time") for a in "xy")
         pid_os, lqr_os = m("lqr-pid", "x", "none", "overshoot"), m("lqr", "x", "none", "overshoot")
-        para.append(f"LQR-PID is our reading of a lost block diagram (a position -> velocity cascade in front of the LQR "
-                    f"gains, the position integral beside it, see `controllers/pid.py`). It keeps the thesis's ranking of MSE "
-                    f"(x {fmt(m('lqr-pid', 'x', 'none', 'mse'))} < LQR {fmt(m('lqr', 'x', 'none', 'mse'))}; "
-                    f"y {fmt(m('lqr-pid', 'y', 'none', 'mse'))} < {fmt(m('lqr', 'y', 'none', 'mse'))}) and a faster rise, "
+        para.append("LQR-PID is our reading of a lost block diagram (a position -> velocity cascade in front of the LQR "
+                    "gains, the position integral beside it, see `controllers/pid.py`). "
+                    + ("It keeps" if mse_kept else "It does not keep") + f" the thesis's ranking of MSE ({'; '.join(claims)}), "
+                    + ("with a faster rise on both axes, " if rise_kept else "though not a faster rise on both axes, ")
                     + (f"and its smaller overshoot on x ({fmt(pid_os)} m against LQR's {fmt(lqr_os)} m), "
                        if pid_os < lqr_os else
                        f"but not its smaller overshoot on x ({fmt(pid_os)} m against LQR's {fmt(lqr_os)} m), ")
-                    + "though not its exact figures: with Table 3.2's gains no structure we tried reproduced 0.0641. After "
+                    + "though not its exact figures: with Table 3.2's gains no structure we tried reproduced "
+                    f"{fmt(thesis.NO_DISTURBANCE[('lqr-pid', 'x')]['mse'])}. After "
                     f"the overshoot ours swings back below the set point by {fmt(m('lqr-pid', 'x', 'none', 'undershoot'))} m "
                     f"on x and {fmt(m('lqr-pid', 'y', 'none', 'undershoot'))} m on y (LQR: "
                     f"{fmt(m('lqr', 'x', 'none', 'undershoot'))} m; the velocity loop's integral), so it settles later "
@@ -108,11 +137,14 @@ def render_report(metrics, names, kinematic, opts) -> str:
     out += [f"The thesis does not state the noise intensity. We use Gaussian noise of standard deviation "
             f"{opts['white_std']:g} N band-limited to {opts['white_bandwidth']:g} Hz (4th-order Butterworth), seed {opts['seed']} "
             "(flags `--white-std`, `--white-bandwidth`, `--seed`). Why: in the thesis's table the noise dominates the LQR's "
-            "error (MSE 0.6172 against 0.0908 without it), so the intensity must be large against the LQR's peak force "
-            "(7.1e4 N); 1e5 N makes the noise-driven error of the same order as the step's own, while |S B| w stays "
+            f"error (MSE {fmt(thesis.WHITE_NOISE[('lqr', 'x')]['mse'])} against {fmt(thesis.NO_DISTURBANCE[('lqr', 'x')]['mse'])} "
+            "without it), so the intensity must be large against the LQR's peak force "
+            + (f"({m('lqr', 'x', 'none', 'u_peak'):.2g} N); " if have("lqr") else "; ")
+            + f"{opts['white_std']:g} N makes the noise-driven error of the same order as the step's own, while |S B| w stays "
             "below SMC's reaching rate eta0 = 1 for all but the rare 2.4-sigma peaks, so SMC's matched-disturbance "
             "rejection is tested, not assumed. 10 Hz is far above every closed-loop pole (< 1.2 rad/s) and far below the "
-            "500 Hz Nyquist limit of the 1 kHz loop. The thesis's LQR figures (MSE 0.6172, 2.27 m peak) imply still "
+            "500 Hz Nyquist limit of the 1 kHz loop. The thesis's LQR figures (MSE "
+            f"{fmt(thesis.WHITE_NOISE[('lqr', 'x')]['mse'])}, {thesis.WHITE_NOISE[('lqr', 'x')]['peak']:.2f} m peak) imply still "
             "stronger low-frequency noise than ours, so compare the ordering (LQR worst, then LQR-PID, SMC at its "
             "no-disturbance value), not the absolute LQR and LQR-PID numbers"
             + (f"; here LQR's MSE rises by {m('lqr', 'x', 'white', 'mse') - m('lqr', 'x', 'none', 'mse'):+.4f} and SMC's by "
@@ -123,10 +155,17 @@ def render_report(metrics, names, kinematic, opts) -> str:
     out += ["## 3. Sinusoid 1e4 N, 0.05 Hz in the input path", "", _table(metrics, names, "sine"), ""]
     para = []
     if have("lqr"):
-        para.append(f"LQR's MSE matches the thesis on both axes ({fmt(m('lqr', 'x', 'sine', 'mse'))} / 0.0948 on x, "
-                    f"{fmt(m('lqr', 'y', 'sine', 'mse'))} / 0.0788 on y).")
+        ok, d, where, misses = _agreement(metrics, "sine", [("lqr", "x"), ("lqr", "y")])
+        ref = thesis.SINUSOID
+        figures = (f"{fmt(m('lqr', 'x', 'sine', 'mse'))} / {fmt(ref[('lqr', 'x')]['mse'])} on x, "
+                   f"{fmt(m('lqr', 'y', 'sine', 'mse'))} / {fmt(ref[('lqr', 'y')]['mse'])} on y")
+        para.append(f"LQR's MSE matches the thesis on both axes ({figures})." if ok else
+                    f"LQR's MSE does not match the thesis within {thesis.TOLERANCE['mse']:g} ({figures}): " + "; ".join(misses) + ".")
     if have("lqr-smc"):
-        para.append(f"LQR-SMC rejects the matched sinusoid completely on x ({fmt(m('lqr-smc', 'x', 'sine', 'mse'))} against "
+        rise = m("lqr-smc", "x", "sine", "mse") - m("lqr-smc", "x", "none", "mse")
+        verdict = ("rejects the matched sinusoid completely on x" if abs(rise) <= thesis.TOLERANCE["mse"] else
+                   f"does not reject the matched sinusoid completely on x (MSE {rise:+.4f})")
+        para.append(f"LQR-SMC {verdict} ({fmt(m('lqr-smc', 'x', 'sine', 'mse'))} against "
                     f"{fmt(m('lqr-smc', 'x', 'none', 'mse'))} without it): |S B w| = 0.04 is far below eta0 = 1.")
     if have("lqr-pid"):
         para.append("LQR-PID's figures differ from the thesis's for the reason given in section 1.")

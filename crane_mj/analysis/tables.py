@@ -4,10 +4,6 @@ from __future__ import annotations
 
 from .metrics import METRIC_NAMES
 
-#: Display names of the controllers.
-LABELS = {"none": "no control", "lqr": "LQR", "lqr-pid": "LQR-PID", "lqr-smc": "LQR-SMC",
-          "smc-boundary": "SMC boundary layer", "smc-twisting": "SMC super-twisting"}
-
 _UNITS = {
     "rise_time": "s", "settling_time": "s", "overshoot": "m", "undershoot": "m", "mse": "m^2", "peak": "m", "max_sway_deg": "deg",
     "residual_sway_deg": "deg", "u_peak": "N", "u_rms": "N", "u_total_variation": "N/s", "energy": "J",

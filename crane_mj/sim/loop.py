@@ -31,15 +31,23 @@ CHECK_EVERY = 250
 LOOP_COLUMNS = ("u_cmd_x", "u_cmd_y", "sigma_x", "sigma_y")
 
 # MuJoCo's warnings, caught instead of printed to stderr and MUJOCO_LOG.TXT
-# (mujoco.set_mju_user_warning is process-wide; installed at the first run).
+# (mujoco.set_mju_user_warning is process-wide; installed at the first run),
+# each with the simulation time of the data being stepped when it came: the
+# time of the step that went wrong, since MuJoCo warns before it resets.
 _warnings: collections.deque = collections.deque(maxlen=16)
+_stepping: list = [None]
 _handler_installed = False
+
+
+def _on_warning(message: str) -> None:
+    d = _stepping[0]
+    _warnings.append((message, math.nan if d is None else float(d.time)))
 
 
 def _install_warning_handler() -> None:
     global _handler_installed
     if not _handler_installed:
-        mujoco.set_mju_user_warning(_warnings.append)
+        mujoco.set_mju_user_warning(_on_warning)
         _handler_installed = True
 
 
@@ -119,6 +127,7 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
     sx = sy = nan
     warnings_before = int(d.warning.number.sum())
     _warnings.clear()
+    _stepping[0] = d
 
     # Per step: two list copies of the state at a tick, the controller calls,
     # two ctrl writes, and two appends to a flat C array of doubles (no
@@ -158,7 +167,11 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
             step(model, d)
             put(sensordata.tolist())
         record[start:stop] = np.frombuffer(buf, float).reshape(-1, width)
-        _check(d, record, start, stop, n, dt, warnings_before, limits)
+        try:
+            _check(d, record, start, stop, dt, warnings_before, limits)
+        finally:
+            if stop == samples:
+                _stepping[0] = None
         start = stop
 
     columns = {name: record[:, j].copy() for j, name in enumerate(names)}
@@ -187,20 +200,18 @@ class _Limits:
 _WARNING_NAMES = {int(v): k for k, v in mujoco.mjtWarning.__members__.items() if k != "mjNWARNING"}
 
 
-def _check(d, record, start, stop, n, dt, warnings_before, limits) -> None:
+def _check(d, record, start, stop, dt, warnings_before, limits) -> None:
     """Raise DivergenceError for the block [start, stop) of samples, naming the
     first bad sample's time and the cause."""
     block = record[start:stop]
-    stepped = min(stop, n)  # steps done so far (the last sample is not stepped)
-    total = int(d.warning.number.sum())
     candidates = []
-    if total != warnings_before:
-        # MuJoCo resets an unstable state (time back to 0) and goes on: the
-        # steps since the reset date it. Each of its warnings is caught.
-        reset_step = stepped - int(round(d.time / dt)) if abs(d.time - stepped * dt) > 0.5 * dt else stepped
+    if int(d.warning.number.sum()) != warnings_before:
+        # MuJoCo warns (and may reset the state, or zero a bad control) and
+        # goes on; each warning came with the time of the step it was in.
         kinds = [_WARNING_NAMES.get(i, str(i)) for i, c in enumerate(d.warning.number.tolist()) if c]
-        text = _warnings[-1].split(" Time =")[0].strip() if _warnings else "no message"
-        candidates.append((max(reset_step, 0), f"MuJoCo warned ({', '.join(kinds)}): {text}"))
+        message, when = _warnings[0] if _warnings else ("no message", start * dt)
+        k = int(round(when / dt)) if math.isfinite(when) else start
+        candidates.append((k, f"MuJoCo warned ({', '.join(kinds)}): {message.split(' Time =')[0].strip()}"))
     bad = np.nonzero(~np.isfinite(block[:, limits.finite]).all(axis=1))[0]
     if len(bad):
         candidates.append((start + int(bad[0]), "a controller or the state produced a non-finite value"))
@@ -213,5 +224,6 @@ def _check(d, record, start, stop, n, dt, warnings_before, limits) -> None:
                                       f"beyond sim.max_sway_deg = {math.degrees(limits.max_sway):g}"))
     if not candidates:
         return
+    _stepping[0] = None
     k, why = min(candidates)
     raise DivergenceError(f"at t = {k * dt:.3f} s: {why}", time=k * dt)

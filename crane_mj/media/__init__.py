@@ -1,0 +1,1 @@
+"""What a run looks like: static plots, rerun recordings, offscreen videos."""
