@@ -8,9 +8,17 @@ import sys
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
-def test_bench_prints_both_baselines_and_the_closed_loops():
+def test_bench_prints_both_cranes_baselines_and_closed_loops():
     out = subprocess.run([sys.executable, str(ROOT / "scripts" / "bench.py"), "--seconds", "0.05", "--repeats", "1"],
                          capture_output=True, text=True, check=True, cwd=ROOT).stdout
-    rows = {line[:26].strip(): line.split()[-3:] for line in out.splitlines()[2:]}
-    assert set(rows) == {"bare mj_step, at rest", "bare mj_step, moving", "closed loop LQR", "closed loop LQR-SMC"}
-    assert float(rows["bare mj_step, at rest"][1]) == 1.0 and float(rows["bare mj_step, moving"][2]) == 1.0
+    tables, crane = {}, None
+    for line in out.splitlines()[1:]:
+        if line.endswith("crane:"):
+            crane = line[:-len(" crane:")]
+            tables[crane] = {}
+        elif crane and line.startswith("  ") and line.split()[-1][0].isdigit():
+            tables[crane][line[:26].strip()] = float(line.split()[-1])
+    assert set(tables) == {"thesis", "realistic"}
+    assert set(tables["thesis"]) == {"bare mj_step, moving", "closed loop lqr", "closed loop lqr-pid", "closed loop lqr-smc"}
+    assert set(tables["realistic"]) == {"bare mj_step, moving", "closed loop lqr", "closed loop lqr-smc"}
+    assert tables["thesis"]["bare mj_step, moving"] == 1.0 and tables["realistic"]["bare mj_step, moving"] == 1.0

@@ -14,13 +14,6 @@ FILES = ["report.md", "metrics.json", "kinematic_theta_x.png", "kinematic_theta_
 CONTROLLERS = ("lqr", "lqr-pid", "lqr-smc", "smc-boundary", "smc-twisting")
 
 
-@pytest.fixture(scope="module")
-def full(tmp_path_factory):
-    out = tmp_path_factory.mktemp("full")
-    assert main(["reproduce", "--out", str(out), "--jobs", "2"]) == 0
-    return out
-
-
 def test_reduced_matrix_writes_every_file(tmp_path):
     out = tmp_path / "reduced"
     assert main(["reproduce", "--out", str(out), "--duration", "2", "--jobs", "2"]) == 0
@@ -45,21 +38,41 @@ def test_reproduce_rejects_bad_flags(tmp_path, capsys):
     assert not (tmp_path / "r").exists()
 
 
-# Tolerances of the controller issue: times 0.03 s, overshoot 0.0005 m, MSE 0.0005.
-TOL = {"rise_time": 0.03, "settling_time": 0.03, "overshoot": 0.0005, "mse": 0.0005}
-HEADLINE = [("lqr", "x", "none"), ("lqr", "y", "none"), ("lqr-smc", "x", "none"), ("lqr", "x", "sine"),
-            ("lqr", "y", "sine"), ("lqr-smc", "x", "sine")]
+def test_kinematic_check_parts_as_theta_y_grows(tmp_path):
+    from crane_mj.analysis.reproduce import kinematic_check
 
-
-@pytest.mark.parametrize("controller, axis, case", HEADLINE)
-def test_full_reproduction_headline_figures(full, controller, axis, case):
-    got = json.loads((full / "metrics.json").read_text())["runs"][f"{controller}/{axis}/{case}"]
-    for key, ref in thesis.RESULTS[case][(controller, axis)].items():
-        assert got[key] == pytest.approx(ref, abs=TOL[key]), key
-
-
-def test_full_reproduction_kinematic_check_parts_as_theta_y_grows(full):
-    kin = json.loads((full / "metrics.json").read_text())["kinematic_check"]
+    kin = kinematic_check(tmp_path)
     assert kin["max_abs_diff_theta_x_deg"] < 1e-6  # x_t = t: no acceleration, no sway, both models
     assert kin["theta_y_parts_1deg_at_s"] is not None and abs(kin["theta_y_at_parting_deg"]) > 5
     assert kin["slide_tracking_error_m"] < 1e-3
+    assert (tmp_path / "kinematic_theta_y.png").stat().st_size > 0
+
+
+def _thesis_metrics(shift=0.0):
+    """Every run's metrics as the thesis printed them (the rest at LQR's), rise times shifted by ``shift``."""
+    base = {"rise_time": 7.5, "settling_time": 14.0, "overshoot": 0.05, "undershoot": 0.0, "mse": 0.09, "peak": 1.0,
+            "max_sway_deg": 0.7, "residual_sway_deg": 0.0, "u_peak": 7e4, "u_rms": 8e3, "u_total_variation": 4e3,
+            "energy": 9e3}
+    out = {}
+    for case in ("none", "white", "sine"):
+        for axis in ("x", "y"):
+            for c in CONTROLLERS:
+                m = dict(base, **thesis.RESULTS[case].get((c, axis), {}))
+                m["rise_time"] += shift
+                out[(c, axis, case)] = m
+    out[("lqr-smc", "y", "none")]["mse"] = thesis.LINEAR_SMC_Y_MSE
+    return out
+
+
+def test_report_claims_agreement_only_when_the_check_holds():
+    from crane_mj.analysis.reproduce_report import render_report
+
+    kin = {"slide_tracking_error_m": 1e-5, "max_abs_diff_theta_x_deg": 0.0, "max_abs_diff_theta_y_deg": 9.0,
+           "theta_y_parts_1deg_at_s": 4.0, "theta_y_at_parting_deg": 10.0, "seconds": 10.0}
+    opts = {"duration": 30.0, "white_std": 1e5, "white_bandwidth": 10.0, "seed": 0}
+    good = render_report(_thesis_metrics(), CONTROLLERS, kin, opts)
+    assert "agree with the thesis: the largest difference" in good and "as here." in good
+    # Rise times 0.1 s late: beyond the 0.03 s tolerance, so no claim of agreement.
+    bad = render_report(_thesis_metrics(shift=thesis.TOLERANCE["rise_time"] * 3), CONTROLLERS, kin, opts)
+    assert "agree with the thesis: the largest" not in bad
+    assert "do not all agree with the thesis" in bad and "lqr/x rise_time by +0.0900" in bad

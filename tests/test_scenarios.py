@@ -6,12 +6,12 @@ import json
 import numpy as np
 import pytest
 
-from crane_mj import metrics as mt
 from crane_mj import scenario as scn
+from crane_mj.analysis import metrics as mt
+from crane_mj.analysis.simulate import simulate
 from crane_mj.cli import main
-from crane_mj.disturbance import white_noise
 from crane_mj.errors import UsageError
-from crane_mj.simulate import simulate
+from crane_mj.sim.disturbance import white_noise
 
 
 # ---- metrics on hand-made signals ------------------------------------------------
@@ -80,8 +80,8 @@ def test_white_noise_is_seeded_and_has_its_std():
 def test_seeded_white_noise_runs_are_bit_identical():
     sc = scn.resolve((scn.thesis_preset("lqr", "x", "white"), "preset"), ({"sim": {"duration": 2.0}}, "test"))
     a, b = simulate(sc).trajectory, simulate(sc).trajectory
-    assert np.array_equal(a.state, b.state) and np.array_equal(a.force_applied, b.force_applied)
-    assert np.std(a.force_applied[:, 0] - a.force_command[:, 0]) > 1e3
+    assert a.names == b.names and all(np.array_equal(a[n], b[n], equal_nan=True) for n in a.names)
+    assert np.std(a["u_x"] - a["u_cmd_x"]) > 1e3
 
 
 def test_payload_mass_mismatch_and_payload_force_change_the_run():
@@ -99,28 +99,80 @@ def test_payload_mass_mismatch_and_payload_force_change_the_run():
 
 def test_defaults_are_the_thesis_x_lqr_run():
     sc = scn.resolve()
-    assert sc["controller"]["name"] == "lqr" and (sc["reference"]["x"], sc["reference"]["y"]) == (1.0, 0.0)
-    assert sc["reference"]["profile"] == "step" and sc["reference"]["waypoints"] == []
+    assert sc == scn.Scenario()
+    assert sc.controller.name == "lqr" and (sc.reference.x, sc.reference.y) == (1.0, 0.0)
+    assert sc.reference.profile == "step" and sc.reference.waypoints == ()
     # Everything beyond the thesis is off.
-    assert all(v is None for v in (sc["drive_x"]["force_limit"], sc["drive_y"]["speed_limit"], sc["hoist"]["target_length"]))
-    assert sc["wind"]["speed"] == 0 and sc["shaping"]["shaper"] == "none" and sc["controller"]["schedule"] == "off"
-    assert sc["sim"]["duration"] == 30.0 and sc["sim"]["timestep"] == 0.001
-    assert sc["disturbance"]["kind"] == "none"
+    assert all(v is None for v in (sc.drive_x.force_limit, sc.drive_y.speed_limit, sc.hoist.target_length))
+    assert sc.wind.speed == 0 and sc.shaping.shaper == "none" and sc.controller.schedule == "off"
+    assert sc.sim.duration == 30.0 and sc.sim.timestep == 0.001
+    assert sc.disturbance.kind == "none"
+    # The thesis's crane (Table 3.1).
+    assert (sc.crane.bridge_mass, sc.crane.trolley_mass, sc.crane.payload_mass, sc.crane.rope_length) == (2e5, 4e4, 1.6e4, 10.0)
 
 
 def test_file_then_overrides(tmp_path):
     f = tmp_path / "s.toml"
     f.write_text('[controller]\nname = "lqr-smc"\neta0 = 2\n[reference]\ny = 3\n')
     sc = scn.resolve((scn.load_toml(f), str(f)), ({"controller": {"eta0": 0.5}}, "--set"))
-    assert sc["controller"]["name"] == "lqr-smc" and sc["controller"]["eta0"] == 0.5 and sc["reference"]["y"] == 3.0
+    assert sc.controller.name == "lqr-smc" and sc.controller.eta0 == 0.5 and sc.reference.y == 3.0
 
 
-@pytest.mark.parametrize("name", ["thesis_lqr_x.toml", "smc_y_sine.toml", "mismatch_wind.toml"])
-def test_shipped_scenarios_resolve(name):
+def test_angles_are_radians_inside_and_degrees_at_the_edge():
+    sc = scn.resolve(({"initial": {"sway_x_deg": 30.0}, "wind": {"direction_deg": 90.0, "speed": 1.0},
+                       "disturbance": {"phase_deg": 180.0}}, "t"))
+    assert sc.initial.sway_x == pytest.approx(np.pi / 6, rel=1e-15)
+    assert sc.wind.direction == pytest.approx(np.pi / 2, rel=1e-15)
+    assert sc.disturbance.phase == pytest.approx(np.pi, rel=1e-15)
+    edge = sc.to_mapping()
+    assert edge["initial"]["sway_x_deg"] == pytest.approx(30.0, rel=1e-15) and "sway_x" not in edge["initial"]
+    # The round trip through the edge gives the same scenario.
+    assert scn.Scenario.from_mapping(edge) == sc
+    # JSON carries the inside (radian) values under the field names.
+    assert sc.to_json()["initial"]["sway_x"] == sc.initial.sway_x
+    with pytest.raises(UsageError, match="angles are given in degrees: sway_x_deg"):
+        scn.resolve(({"initial": {"sway_x": 0.1}}, "t"))
+
+
+def test_sections_validate_when_built_in_python():
+    with pytest.raises(UsageError, match="crane.payload_mass must be positive"):
+        scn.CraneParams(payload_mass=-1.0)
+    with pytest.raises(UsageError, match="controller.phi is not an option"):
+        scn.Controller(name="lqr", phi=0.1)
+    assert scn.Sim(duration=5).steps == 5000
+
+
+def test_controller_options_agree_with_the_designs():
+    # The schema lists each controller's options; the design functions are the truth.
+    from crane_mj import controllers as ctl
+
+    for name, options in scn.CONTROLLER_OPTIONS.items():
+        if name != "none":
+            assert set(options) == set(ctl.design_options(name)) - {"loops"}, name
+    assert set(scn.CONTROLLERS) == {"none", *ctl.DESIGNS}
+
+
+def test_readme_key_table_is_the_schema():
     from pathlib import Path
 
-    path = Path(__file__).resolve().parent.parent / "scripts" / "scenarios" / name
-    scn.resolve((scn.load_toml(path), name))
+    from crane_mj.scenario.docs import key_table
+
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    assert key_table() in readme, "README's scenario key table is out of date: python -m crane_mj.scenario.docs"
+
+
+SCENARIOS = sorted((__import__("pathlib").Path(__file__).resolve().parent.parent / "scripts" / "scenarios").glob("*.toml"))
+
+
+@pytest.mark.parametrize("path", SCENARIOS, ids=[p.name for p in SCENARIOS])
+def test_every_shipped_scenario_runs_bit_identically_twice(path):
+    # A few seconds of each is enough to meet every part it switches on.
+    sc = scn.load_scenario(path, ["sim.duration=3"])
+    a, b = simulate(sc), simulate(sc)
+    assert a.trajectory.names == b.trajectory.names
+    for name in a.trajectory.names:
+        assert np.array_equal(a.trajectory[name], b.trajectory[name], equal_nan=True), name
+    assert a.metrics == b.metrics
 
 
 @pytest.mark.parametrize(
@@ -132,7 +184,11 @@ def test_shipped_scenarios_resolve(name):
         ({"crane": {"rope_length": "long"}}, "crane.rope_length must be a number"),
         ({"crane": {"rope_length": True}}, "crane.rope_length must be a number"),
         ({"sim": {"duration": 0}}, "sim.duration must be positive"),
-        ({"sim": {"timestep": 0.001, "control_period": 0.0015}}, "integer multiple"),
+        ({"sim": {"timestep": 0.001, "control_period": 0.0015}}, "whole number of sim.timestep"),
+        ({"sim": {"control_period": 1e308}}, "at most sim.duration"),
+        ({"crane": {"payload_mass": 10**400}}, "too large"),
+        ({"crane": {"payload_mass": 1e-9}}, "at least 1e-3 kg"),
+        ({"disturbance": {"phase": 10}}, "phase_deg"),
         ({"initial": {"sway_x_deg": 95}}, "between -90 and 90"),
         ({"controller": {"name": "pid"}}, "controller.name must be one of"),
         ({"controller": {"design_axis": "y"}}, "controller.design_axis"),
@@ -189,13 +245,16 @@ def test_run_end_to_end_per_controller(controller, tmp_path, capsys):
     assert set(doc["metrics"]) == {"x", "y", "payload"} and set(doc["metrics"]["x"]) == set(mt.METRIC_NAMES)
     with out_csv.open() as f:
         rows = list(csv.reader(f))
-    assert rows[0] == ["t", "x", "x_dot", "theta_x", "theta_x_dot", "y", "y_dot", "theta_y", "theta_y_dot", "u_x", "u_y"]
+    header = rows[0]
+    for name in ("t [s]", "x [m]", "theta_x [rad]", "ref_x [m]", "u_cmd_x [N]", "u_x [N]", "rope_length [m]", "payload_x [m]"):
+        assert name in header
+    col = {h.split(" ")[0]: i for i, h in enumerate(header)}
     assert len(rows) == 1 + 3001
-    assert float(rows[1][3]) == pytest.approx(np.radians(2.0))
+    assert float(rows[1][col["theta_x"]]) == pytest.approx(np.radians(2.0), rel=1e-9)
     if controller == "none":
-        assert all(float(r[9]) == 0.0 for r in rows[1:])
+        assert all(float(r[col["u_x"]]) == 0.0 for r in rows[1:])
     else:
-        assert float(rows[1][9]) != 0.0
+        assert float(rows[1][col["u_x"]]) != 0.0
 
 
 def test_diverging_run_exits_3(tmp_path, capsys):
@@ -205,5 +264,8 @@ def test_diverging_run_exits_3(tmp_path, capsys):
             "--set", "sim.duration=30", "--json", str(tmp_path / "m.json")]
     rc = main(argv)
     err = capsys.readouterr().err
-    assert rc == 3 and "t =" in err and len(err.strip().splitlines()) == 1
+    assert rc == 3 and len(err.strip().splitlines()) == 1
+    # It blows up at the first step (the gain saturates MuJoCo's control check
+    # at once), not at the end of a block of steps.
+    assert "at t = 0.000 s" in err and "mjWARN_BADCTRL" in err
     assert not (tmp_path / "m.json").exists()

@@ -39,7 +39,8 @@ def run_matrix_entry(args):
     return (controller, axis, case), result.metrics[axis], signals, result.trajectory if keep else None, time.perf_counter() - t0
 
 
-def _kinematic(out_dir: Path):
+def kinematic_check(out_dir: Path) -> dict:
+    """The thesis's kinematic check (figures 3.2/3.3): its figures into ``out_dir`` and its figures of merit."""
     plant = Plant()
     t, ax, ay, track = mujoco_angles(plant, KINEMATIC_SECONDS)
     lx, ly = linear_angles(plant.crane, t)
@@ -75,7 +76,7 @@ def reproduce(out_dir, *, jobs=None, white_std=scn.WHITE_STD, white_bandwidth=sc
     metrics, signals, trajectories = {}, {}, {}
     t0 = time.perf_counter()
     with cf.ProcessPoolExecutor(max_workers=jobs) as pool:
-        kin = pool.submit(_kinematic, out_dir)
+        kin = pool.submit(kinematic_check, out_dir)
         futures = [pool.submit(run_matrix_entry, t) for t in tasks]
         for done, fut in enumerate(cf.as_completed(futures), 1):
             key, m, sig, traj, sec = fut.result()

@@ -2,23 +2,46 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .io import atomic_path  # noqa: E402
-
-from .report import LABELS  # noqa: E402
-
-COLORS = {"lqr": "tab:blue", "lqr-pid": "tab:green", "lqr-smc": "tab:red", "smc-boundary": "tab:purple", "smc-twisting": "tab:orange"}
+from ..io import atomic_path  # noqa: E402
+from ..labels import COLORS, LABELS  # noqa: E402
 
 
-def case_figure(path, runs: dict, axis: str, title: str, window=(15.0, 15.05)) -> None:
-    """Position, velocity, angle, angular velocity and force, all controllers
-    overlaid, plus a magnified force window. ``runs``: name -> axis signals
-    dict with "t" (as from Trajectory.axis plus t)."""
+def axis_signals(traj, axis: str) -> dict[str, np.ndarray]:
+    """The (n,) signals of ``axis`` that :func:`case_figure` draws, read by
+    column name: t s, position m, velocity m/s, angle rad, rate rad/s,
+    reference m, and "force_command", the force the drive delivered for the
+    controller, N (what MuJoCo applied less the matched disturbance: the
+    command itself for the thesis's ideal drive). A worker process can send
+    these back instead of the whole trajectory."""
+    s = traj.axis(axis)
+    out = {k: s[k] for k in ("position", "velocity", "angle", "rate", "reference")}
+    out["force_command"] = traj.drive_force(axis)
+    out["t"] = traj.t
+    return out
+
+
+def _runs(runs, axis: str) -> dict[str, dict]:
+    items = runs.items() if isinstance(runs, Mapping) else runs
+    return {name: dict(run) if isinstance(run, Mapping) else axis_signals(run, axis) for name, run in items}
+
+
+def case_figure(path, runs, axis: str, title: str, window=(15.0, 15.05)) -> None:
+    """Position, velocity, angle, angular velocity and force of ``axis``, all
+    controllers overlaid, plus a magnified force window (``window``, s).
+
+    ``runs``: (controller name, Trajectory) pairs or a mapping name ->
+    Trajectory; a value may also be the dict :func:`axis_signals` returns.
+    Names pick the legend label and colour (crane_mj.labels).
+    """
+    runs = _runs(runs, axis)
     fig, axes = plt.subplots(3, 2, figsize=(13, 10), constrained_layout=True)
     panels = [("position", "position [m]"), ("velocity", "velocity [m/s]"), ("angle", f"theta_{axis} [deg]"),
               ("rate", f"theta_{axis} rate [deg/s]"), ("force_command", "control force [N]")]
@@ -51,6 +74,8 @@ def case_figure(path, runs: dict, axis: str, title: str, window=(15.0, 15.05)) -
 
 
 def kinematic_figure(path, t, linear, nonlinear, label: str) -> None:
+    """One sway angle (rad) against time (s): the linear model beside MuJoCo's
+    nonlinear plant, on the thesis's kinematic check trajectory."""
     fig, ax = plt.subplots(figsize=(9, 4.5), constrained_layout=True)
     ax.plot(t, np.degrees(linear), label="linear model", lw=1.2)
     ax.plot(t, np.degrees(nonlinear), "--", label="MuJoCo (nonlinear)", lw=1.2)

@@ -1,11 +1,14 @@
 """Rerun recordings (.rrd) of recorded runs: the 3D crane, the payload's
 trail, and every signal as time series, with a default blueprint.
 
-Geometry comes from the compiled MuJoCo model (each body's geoms in its own
-frame) and is logged once as static; only the body transforms and the signals
-change over time, and they are sent in bulk as columns on the ``sim_time``
-timeline (seconds). Several runs go under separate entity paths
-(``/world/<run>``, ``/plots/<signal>/<run>``) so they share the same plots.
+Geometry comes from the model compiled for each trajectory's own plant (each
+body's geoms in its own frame) and is logged once as static; only the body
+transforms and the signals change over time, and they are sent in bulk as
+columns on the ``sim_time`` timeline (seconds). Body poses are MuJoCo's: the
+recorded joints are set per frame and read back after ``mj_kinematics``; the
+payload's trail is MuJoCo's payload site as recorded. Several runs go under
+separate entity paths (``/world/<run>``, ``/plots/<signal>/<run>``) so they
+share the same plots.
 """
 
 from __future__ import annotations
@@ -16,19 +19,25 @@ import rerun as rr
 import rerun.blueprint as rrb
 from scipy.spatial.transform import Rotation
 
-from .io import atomic_path
-from .model import build_model
+from ..io import atomic_path
+from ..plant import CraneState, build_model
 
-#: (plot, unit, [(series name, signal key)]) of the time-series panels.
+#: (plot, unit, [(series name, trajectory column)]) of the time-series panels.
 PLOTS = (
-    ("position", "m", [("x", "x"), ("x_ref", "x_ref"), ("y", "y"), ("y_ref", "y_ref")]),
+    ("position", "m", [("x", "x"), ("x_ref", "ref_x"), ("y", "y"), ("y_ref", "ref_y")]),
     ("velocity", "m/s", [("x_dot", "x_dot"), ("y_dot", "y_dot")]),
-    ("sway", "deg", [("theta_x", "theta_x_deg"), ("theta_y", "theta_y_deg")]),
-    ("sway_rate", "deg/s", [("theta_x_dot", "theta_x_dot_deg"), ("theta_y_dot", "theta_y_dot_deg")]),
-    ("force", "N", [("u_x_command", "u_x_command"), ("u_x_applied", "u_x_applied"),
-                    ("u_y_command", "u_y_command"), ("u_y_applied", "u_y_applied")]),
+    ("sway", "deg", [("theta_x", "theta_x"), ("theta_y", "theta_y")]),
+    ("sway_rate", "deg/s", [("theta_x_dot", "theta_x_dot"), ("theta_y_dot", "theta_y_dot")]),
+    ("force", "N", [("u_x_command", "u_cmd_x"), ("u_x_applied", "u_x"), ("u_y_command", "u_cmd_y"), ("u_y_applied", "u_y")]),
     ("sigma", "", [("sigma_x", "sigma_x"), ("sigma_y", "sigma_y")]),
 )
+#: The panel added when a run hoists (a fixed rope carries nothing to plot).
+HOIST_PLOT = ("rope", "m", [("rope_length", "rope_length")])
+#: Columns in rad (rad/s) that the plots show in degrees.
+_DEGREES = ("theta_x", "theta_y", "theta_x_dot", "theta_y_dot")
+#: Bodies logged, as entity paths under the run's root (nested like the model).
+_BODIES = {"bridge": "bridge", "trolley": "bridge/trolley", "payload": "bridge/trolley/payload",
+           "load": "bridge/trolley/payload/load"}
 _PALETTE = [(31, 119, 180), (214, 39, 40), (44, 160, 44), (148, 103, 189), (255, 127, 14), (140, 86, 75), (23, 190, 207)]
 # 3D transforms are logged at this rate (Hz); signals at the physics rate.
 _POSE_RATE = 50.0
@@ -37,17 +46,6 @@ _SMOOTH_RATE = 200.0
 
 def _slug(name: str) -> str:
     return "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in name)
-
-
-def _signals(traj) -> dict[str, np.ndarray]:
-    s = traj.state
-    out = {"x": s[:, 0], "x_dot": s[:, 1], "theta_x_deg": np.degrees(s[:, 2]), "theta_x_dot_deg": np.degrees(s[:, 3]),
-           "y": s[:, 4], "y_dot": s[:, 5], "theta_y_deg": np.degrees(s[:, 6]), "theta_y_dot_deg": np.degrees(s[:, 7]),
-           "x_ref": traj.reference[:, 0], "y_ref": traj.reference[:, 1],
-           "u_x_command": traj.force_command[:, 0], "u_y_command": traj.force_command[:, 1],
-           "u_x_applied": traj.force_applied[:, 0], "u_y_applied": traj.force_applied[:, 1],
-           "sigma_x": traj.sigma[:, 0], "sigma_y": traj.sigma[:, 1]}
-    return out
 
 
 def _geoms(model: mujoco.MjModel, body: str):
@@ -71,13 +69,17 @@ def _geoms(model: mujoco.MjModel, body: str):
     return boxes, cyl, lines
 
 
+def _log_boxes(rec, path, boxes, colors=None):
+    rec.log(path, rr.Boxes3D(centers=[b[0] for b in boxes], half_sizes=[b[1] for b in boxes],
+                             quaternions=[b[2] for b in boxes], colors=colors or [b[3] for b in boxes],
+                             fill_mode="solid"), static=True)
+
+
 def _log_body_geometry(rec, path, model, body):
     """Static geometry of ``body`` under ``path``."""
     boxes, cyl, lines = _geoms(model, body)
     if boxes:
-        rec.log(f"{path}/boxes", rr.Boxes3D(centers=[b[0] for b in boxes], half_sizes=[b[1] for b in boxes],
-                                             quaternions=[b[2] for b in boxes], colors=[b[3] for b in boxes],
-                                             fill_mode="solid"), static=True)
+        _log_boxes(rec, f"{path}/boxes", boxes)
     if cyl:
         rec.log(f"{path}/cylinders", rr.Cylinders3D(lengths=[2 * c[1][1] for c in cyl], radii=[c[1][0] for c in cyl],
                                                      centers=[c[0] for c in cyl], quaternions=[c[2] for c in cyl],
@@ -86,72 +88,122 @@ def _log_body_geometry(rec, path, model, body):
         rec.log(f"{path}/lines", rr.LineStrips3D([seg for seg, _ in lines], colors=[c for _, c in lines], radii=0.05), static=True)
 
 
-def payload_quaternions(theta_x, theta_y) -> np.ndarray:
-    """xyzw orientation of the payload body: the gimbal of assets/crane.xml,
-    Rx(theta_y) then R_-y(theta_x), intrinsic."""
-    return Rotation.from_euler("XY", np.column_stack([theta_y, -np.asarray(theta_x)])).as_quat()
+def _has_body(model, name: str) -> bool:
+    return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name) >= 0
 
 
-def _log_run(rec, group, name, params, traj, color):
-    model = build_model(params)
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    root = f"/world/{group}{_slug(name)}"
-    bridge, trolley, payload = f"{root}/bridge", f"{root}/bridge/trolley", f"{root}/bridge/trolley/payload"
-    for path, body in ((bridge, "bridge"), (trolley, "trolley")):
-        _log_body_geometry(rec, path, model, body)
+def _has_tendon(model, name: str) -> bool:
+    return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, name) >= 0
+
+
+def _set_row(crane: CraneState, traj, k: int) -> None:
+    """Put sample ``k``'s joints into MuJoCo and compute poses and the rope (no dynamics)."""
+    s = np.zeros(8)
+    s[:4] = [traj["x"][k], traj["y"][k], traj["theta_x"][k], traj["theta_y"][k]]
+    crane.set_generalized(s, hoist=float(traj["hoist"][k]) if "hoist" in traj else None)
+    m, d = crane.model, crane.data
+    mujoco.mj_kinematics(m, d)
+    if m.ntendon:  # the hoist's rope: its path and length (mj_tendon's Jacobian needs mj_comPos)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_tendon(m, d)
+
+
+def _local_poses(model, crane: CraneState, traj, rows) -> tuple[dict, np.ndarray | None]:
+    """Each logged body's pose in its parent's frame at ``rows``, read from
+    MuJoCo: {body: (translation (n, 3) m, quaternion (n, 4) xyzw)}, and the
+    rope tendon's length (n,) m when the model has one."""
+    bodies = [b for b in _BODIES if _has_body(model, b)]
+    ids = {b: model.body(b).id for b in bodies}
+    parents = {b: int(model.body_parentid[ids[b]]) for b in bodies}
+    used = sorted(set(ids.values()) | set(parents.values()))
+    xpos = np.empty((len(rows), model.nbody, 3))
+    xquat = np.empty((len(rows), model.nbody, 4))
+    tendon = model.tendon("rope").id if _has_tendon(model, "rope") else None
+    rope = np.empty(len(rows)) if tendon is not None else None
+    d = crane.data
+    for i, k in enumerate(rows):
+        _set_row(crane, traj, k)
+        xpos[i, used] = d.xpos[used]
+        xquat[i, used] = d.xquat[used]
+        if tendon is not None:
+            rope[i] = d.ten_length[tendon]
+    out = {}
+    for b in bodies:
+        b_id, p_id = ids[b], parents[b]
+        parent = Rotation.from_quat(xquat[:, p_id][:, [1, 2, 3, 0]])  # wxyz -> xyzw
+        child = Rotation.from_quat(xquat[:, b_id][:, [1, 2, 3, 0]])
+        out[b] = (parent.inv().apply(xpos[:, b_id] - xpos[:, p_id]), (parent.inv() * child).as_quat())
+    return out, rope
+
+
+def _rope_at_rest(model, crane: CraneState, traj) -> tuple[np.ndarray, float] | None:
+    """The rope tendon's path in the payload body's frame at the first sample
+    (m) and its length there, or None without a rope tendon (a fixed rope is
+    a capsule geom of the payload body)."""
+    if not _has_tendon(model, "rope"):
+        return None
+    _set_row(crane, traj, 0)
+    d = crane.data
+    tid = model.tendon("rope").id
+    adr, num = d.ten_wrapadr[tid], d.ten_wrapnum[tid]
+    world = d.wrap_xpos.reshape(-1, 3)[adr:adr + num]
+    body = model.body("payload").id
+    frame = Rotation.from_quat(d.xquat[body][[1, 2, 3, 0]])
+    return frame.inv().apply(world - d.xpos[body]), float(d.ten_length[tid])
+
+
+def _log_geometry(rec, root: str, model, rest, color) -> None:
+    """Static geometry of one run; ``rest``: the hoist rope from :func:`_rope_at_rest`."""
+    for body in ("bridge", "trolley"):
+        _log_body_geometry(rec, f"{root}/{_BODIES[body]}", model, body)
     # Each run's container takes the run's colour, so overlaid cranes can be
     # told apart; container and rope sit on their own entities (hoisting moves them).
-    boxes, _, lines = _geoms(model, "payload")
-    rec.log(f"{payload}/load/boxes", rr.Boxes3D(centers=[b[0] for b in boxes], half_sizes=[b[1] for b in boxes],
-                                                 quaternions=[b[2] for b in boxes], colors=[color] * len(boxes),
-                                                 fill_mode="solid"), static=True)
-    rec.log(f"{payload}/rope/lines", rr.LineStrips3D([seg for seg, _ in lines], colors=[c for _, c in lines], radii=0.05),
-            static=True)
+    payload = f"{root}/{_BODIES['payload']}"
+    boxes, _, lines = _geoms(model, "load" if _has_body(model, "load") else "payload")
+    _log_boxes(rec, f"{payload}/load/boxes", boxes, colors=[color] * len(boxes))
+    if rest is not None:
+        lines = [(rest[0], (model.tendon_rgba[model.tendon("rope").id] * 255).astype(np.uint8))]
+    if lines:
+        rec.log(f"{payload}/rope/lines", rr.LineStrips3D([seg for seg, _ in lines], colors=[c for _, c in lines], radii=0.05),
+                static=True)
+
+
+def _log_motion(rec, root: str, model, crane, traj, rest, color) -> None:
+    """Body transforms and the payload's trail and point at _POSE_RATE."""
     t = traj.t
-    stride = max(1, int(round(1.0 / (_POSE_RATE * (t[1] - t[0])))))
-    sel = slice(None, None, stride)
-    tc = [rr.TimeColumn("sim_time", duration=t[sel])]
-    s = traj.state[sel]
-    zeros = np.zeros(len(s))
-    rec.send_columns(bridge, indexes=tc, columns=rr.Transform3D.columns(translation=np.column_stack([s[:, 0], zeros, zeros])))
-    trolley_pos = model.body("trolley").pos
-    rec.send_columns(trolley, indexes=tc, columns=rr.Transform3D.columns(
-        translation=np.column_stack([zeros + trolley_pos[0], s[:, 4] + trolley_pos[1], zeros + trolley_pos[2]])))
-    quats = payload_quaternions(s[:, 2], s[:, 6])
-    rec.send_columns(payload, indexes=tc, columns=rr.Transform3D.columns(quaternion=quats))
-    if traj.rope_length is not None:
-        # Hoisting: the container slides along the rope and the rope stretches.
-        extra = traj.rope_length[sel] - params.rope_length
-        rec.send_columns(f"{payload}/load", indexes=tc,
-                         columns=rr.Transform3D.columns(translation=np.column_stack([zeros, zeros, -extra])))
-        drawn = params.rope_length - 1.4
-        stretch = (drawn + extra) / drawn
-        rec.send_columns(f"{payload}/rope", indexes=tc,
-                         columns=rr.Transform3D.columns(scale=np.column_stack([zeros + 1, zeros + 1, stretch])))
-    # The payload's trail in world coordinates (eq. 3.1 from the pivot).
-    pivot0 = data.site("pivot").xpos.copy()
-    l = traj.rope_lengths(params.rope_length)
-    full = traj.state
-    trail = np.column_stack([
-        full[:, 0] + l * np.sin(full[:, 2]) + pivot0[0],
-        full[:, 4] + l * np.cos(full[:, 2]) * np.sin(full[:, 6]) + pivot0[1],
-        -l * np.cos(full[:, 2]) * np.cos(full[:, 6]) + pivot0[2],
-    ])
+    rows = np.arange(0, len(t), max(1, int(round(1.0 / (_POSE_RATE * (t[1] - t[0]))))))
+    tc = [rr.TimeColumn("sim_time", duration=t[rows])]
+    poses, rope = _local_poses(model, crane, traj, rows)
+    for body, (translation, quaternion) in poses.items():
+        rec.send_columns(f"{root}/{_BODIES[body]}", indexes=tc,
+                         columns=rr.Transform3D.columns(translation=translation, quaternion=quaternion))
+    if rope is not None and rest is not None:
+        # The static rope (pivot to hook, along the payload's -z) is stretched
+        # to MuJoCo's tendon length at each frame.
+        ones = np.ones(len(rows))
+        rec.send_columns(f"{root}/{_BODIES['payload']}/rope", indexes=tc,
+                         columns=rr.Transform3D.columns(scale=np.column_stack([ones, ones, rope / rest[1]])))
+    # The payload's trail in world coordinates: MuJoCo's payload site as recorded.
+    trail = np.column_stack([traj["payload_x"], traj["payload_y"], traj["payload_z"]])
     rec.log(f"{root}/trail", rr.LineStrips3D([trail[::10]], colors=[color], radii=0.04), static=True)
-    rec.send_columns(f"{root}/payload_point", indexes=tc, columns=rr.Points3D.columns(positions=trail[sel]))
+    rec.send_columns(f"{root}/payload_point", indexes=tc, columns=rr.Points3D.columns(positions=trail[rows]))
     rec.log(f"{root}/payload_point", rr.Points3D.from_fields(colors=[color], radii=[0.4]), static=True)
 
-    signals = _signals(traj)
+
+def _log_signals(rec, group: str, name: str, traj, color, plots) -> None:
+    t = traj.t
     smooth = slice(None, None, max(1, int(round(1.0 / (_SMOOTH_RATE * (t[1] - t[0]))))))
-    for plot, _, series in PLOTS:
-        for label, key in series:
-            values = signals[key]
-            # Leave out what carries nothing: no sliding variable, an axis
-            # that never moved, an applied force equal to the command.
-            if np.isnan(values).all() or not values.any():
+    for plot, _, series in plots:
+        for label, column in series:
+            if column not in traj:
                 continue
-            if key.endswith("_applied") and np.array_equal(values, signals[key.replace("_applied", "_command")]):
+            values = np.degrees(traj[column]) if column in _DEGREES else traj[column]
+            # Leave out what carries nothing: no sliding variable, an axis
+            # that never moved, a rope that never changed, an applied force
+            # equal to the command.
+            if np.isnan(values).all() or not values.any() or (plot == "rope" and np.ptp(values) == 0):
+                continue
+            if label.endswith("_applied") and np.array_equal(values, traj[column.replace("u_", "u_cmd_")]):
                 continue
             # Forces and sliding variables keep every sample (chattering is a
             # 1 kHz signal); the smooth states are thinned to _SMOOTH_RATE.
@@ -163,43 +215,61 @@ def _log_run(rec, group, name, params, traj, color):
             rec.log(path, rr.SeriesLines(colors=[color], names=[f"{name} {label}"], widths=[1.0 if dashed else 1.5]), static=True)
 
 
-def _panel(group: str, title: str):
+def _panel(group: str, title: str, plots):
     return rrb.Horizontal(
         rrb.Spatial3DView(origin=f"/world/{group}".rstrip("/"), name=f"{title} crane".strip()),
         rrb.Vertical(*[rrb.TimeSeriesView(origin=f"/plots/{group}{plot}", name=f"{plot} [{unit}]" if unit else plot)
-                       for plot, unit, _ in PLOTS]),
+                       for plot, unit, _ in plots]),
         column_shares=[3, 2],
         name=title or "crane-mj",
     )
 
 
-def blueprint(groups=("",)) -> rrb.Blueprint:
-    """3D view beside the time-series panels; one tab per group of runs."""
-    panels = [_panel(g, g.strip("/")) for g in groups]
+def blueprint(groups=("",), *, hoisting: bool = False) -> rrb.Blueprint:
+    """3D view beside the time-series panels; one tab per group of runs
+    (``hoisting``: add the rope-length panel)."""
+    plots = (*PLOTS, HOIST_PLOT) if hoisting else PLOTS
+    panels = [_panel(g, g.strip("/"), plots) for g in groups]
     return rrb.Blueprint(panels[0] if len(panels) == 1 else rrb.Tabs(*panels), collapse_panels=True)
+
+
+def _compiled(cache: dict, plant) -> tuple[mujoco.MjModel, CraneState]:
+    """The model of ``plant`` and a state on it, compiled once per plant."""
+    if plant not in cache:
+        model = build_model(plant)
+        cache[plant] = (model, CraneState(model, mujoco.MjData(model)))
+    return cache[plant]
 
 
 def write_recording(path, runs, *, application_id: str = "crane-mj") -> None:
     """Save runs into one .rrd file.
 
-    ``runs``: [(name, CraneParams, Trajectory)] or [(group, name, CraneParams,
-    Trajectory)]; a group (e.g. "none_x") gets its own entity subtree and tab.
+    ``runs``: [(label, Trajectory)] or [(group, label, Trajectory)]; a group
+    (e.g. "none_x") gets its own entity subtree and tab. Each run is drawn
+    with the model of its own plant (``traj.plant``).
     """
-    runs = [r if len(r) == 4 else ("", *r) for r in runs]
-    groups = list(dict.fromkeys(f"{_slug(g)}/" if g else "" for g, *_ in runs))
+    runs = [tuple(r) if len(r) == 3 else ("", *r) for r in runs]
+    if not runs:
+        raise ValueError("write_recording needs at least one run")
+    groups = list(dict.fromkeys(f"{_slug(g)}/" if g else "" for g, _, _ in runs))
+    hoisting = any(traj.hoisting for _, _, traj in runs)
     rec = rr.RecordingStream(application_id)
+    cache: dict = {}
     with atomic_path(path) as tmp:
-        rec.save(str(tmp), default_blueprint=blueprint(groups))
+        rec.save(str(tmp), default_blueprint=blueprint(groups, hoisting=hoisting))
         rec.log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        model = build_model(runs[0][2])
-        boxes, _, _ = _geoms(model, "world")
+        boxes, _, _ = _geoms(_compiled(cache, runs[0][2].plant)[0], "world")  # the rails
         for group in groups:
-            rec.log(f"/world/{group}site/boxes", rr.Boxes3D(
-                centers=[b[0] for b in boxes], half_sizes=[b[1] for b in boxes], quaternions=[b[2] for b in boxes],
-                colors=[b[3] for b in boxes], fill_mode="solid"), static=True)
+            _log_boxes(rec, f"/world/{group}site/boxes", boxes)
         colors = {}
-        for group, name, params, traj in runs:
-            color = colors.setdefault(name, _PALETTE[len(colors) % len(_PALETTE)])
-            _log_run(rec, f"{_slug(group)}/" if group else "", name, params, traj, color)
+        for group, label, traj in runs:
+            color = colors.setdefault(label, _PALETTE[len(colors) % len(_PALETTE)])
+            prefix = f"{_slug(group)}/" if group else ""
+            root = f"/world/{prefix}{_slug(label)}"
+            model, crane = _compiled(cache, traj.plant)
+            rest = _rope_at_rest(model, crane, traj)
+            _log_geometry(rec, root, model, rest, color)
+            _log_motion(rec, root, model, crane, traj, rest, color)
+            _log_signals(rec, prefix, label, traj, color, (*PLOTS, HOIST_PLOT) if traj.hoisting else PLOTS)
         rec.flush()
         rec.disconnect()

@@ -1,13 +1,18 @@
 """Offscreen MP4/GIF videos of recorded runs, rendered with mujoco.Renderer.
 
-MuJoCo picks its OpenGL backend when it is first imported: ``crane_mj``
+MuJoCo picks its OpenGL backend when it is first imported. Rendering
 defaults MUJOCO_GL to "egl" (Mesa's llvmpipe serves EGL on machines without a
-GPU). If that backend cannot render here, osmesa is tried in a fresh process;
-if neither works, :class:`RenderError` says what failed and how to fix it.
+GPU) if MuJoCo is not imported yet; nothing here touches the environment
+unless a video is rendered. If the backend MuJoCo runs with in this process
+cannot create a GL context, the video is rendered in a fresh process with
+EGL, then OSMesa; if neither works, :class:`RenderError` says what failed
+and how to fix it.
 
-Frames are rendered only at video times (not every physics step). On software
-GL the expensive parts are switched off: shadows, reflections,
-multisampling (``offsamples = 0``) and the planes' lighting subdivision.
+Each run is drawn with the model compiled for its own plant
+(``traj.plant``); frames are rendered only at video times (not every
+physics step). On software GL the expensive parts are switched off: shadows,
+reflections, multisampling (``offsamples = 0``) and the planes' lighting
+subdivision.
 """
 
 from __future__ import annotations
@@ -22,8 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import UsageError
-from .io import atomic_path
+from ..errors import UsageError
+from ..io import atomic_path
 
 CAMERAS = ("follow", "overview")
 FALLBACK_BACKENDS = ("egl", "osmesa")
@@ -31,6 +36,30 @@ FALLBACK_BACKENDS = ("egl", "osmesa")
 
 class RenderError(UsageError):
     """No OpenGL backend could render offscreen (exit status 2, one line)."""
+
+
+class _NoContext(RuntimeError):
+    """The in-process renderer could not create its GL context (a fresh process may)."""
+
+
+def default_gl_backend() -> str:
+    """Default MUJOCO_GL to "egl" if MuJoCo is not imported yet, and return
+    the backend rendering in this process will use ("" for MuJoCo's own
+    default). Called when rendering starts; a command line that will render
+    may call it before it imports the simulation, so that the video is
+    rendered in-process."""
+    if "mujoco" not in sys.modules:
+        os.environ.setdefault("MUJOCO_GL", "egl")
+        return os.environ["MUJOCO_GL"]
+    return _loaded_backend()
+
+
+def _loaded_backend() -> str:
+    """The backend the imported MuJoCo chose: the module of its public
+    GLContext class (mujoco.egl, mujoco.osmesa, mujoco.glfw), "" if none."""
+    context = getattr(sys.modules["mujoco"], "GLContext", None)
+    module = getattr(context, "__module__", "") or ""
+    return module.rsplit(".", 1)[-1] if module.startswith("mujoco.") and module.count(".") == 1 else ""
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -80,71 +109,143 @@ def frame_indices(t: np.ndarray, fps: float) -> np.ndarray:
     return np.clip(np.rint((times - t[0]) / (t[1] - t[0])).astype(int), 0, len(t) - 1)
 
 
-def _render(path: str, runs: list, size, fps: float, camera: str) -> int:
-    """Render ``runs`` [(label, CraneParams, Trajectory)] tiled."""
-    import mujoco
+class _Scene:
+    """One run on its own model (compiled for ``traj.plant``) with an
+    offscreen renderer of ``width`` x ``height`` pixels."""
 
-    from .model import CraneState, PlantOptions, build_model
+    def __init__(self, label: str, traj, width: int, height: int, camera: str):
+        import mujoco
 
-    width, height = size
-    cols, rows, tw, th = _grid(len(runs), width, height)
-    scenes = []
-    for label, params, traj in runs:
-        t = traj.t
-        # Columns x, y, theta_x, theta_y, and the extra rope length when hoisting.
-        states = traj.state[:, [0, 4, 2, 6]]
-        hoisting = traj.rope_length is not None
-        if hoisting:
-            states = np.column_stack([states, traj.rope_length - params.rope_length])
-        model = build_model(params, plant=PlantOptions(hoist=hoisting))
+        from ..plant import CraneState, build_model
+
+        self.label, self.traj, self.camera = label, traj, camera
+        model = build_model(traj.plant)
         model.vis.quality.offsamples = 0
         model.vis.quality.numquads = 1  # planes drawn as one quad: fine without shadows
-        model.vis.global_.offwidth = max(model.vis.global_.offwidth, tw)
-        model.vis.global_.offheight = max(model.vis.global_.offheight, th)
-        data = mujoco.MjData(model)
-        renderer = mujoco.Renderer(model, th, tw)
-        buffer = np.empty((th, tw, 3), dtype=np.uint8)
-        scenes.append((label, model, data, CraneState(model, data), renderer, t, states, frame_indices(t, fps), buffer))
-    n_frames = min(len(s[7]) for s in scenes)
-    is_gif = Path(path).suffix.lower() == ".gif"
-    import imageio.v2 as iio
-
-    with atomic_path(path) as tmp:
-        if is_gif:
-            writer = iio.get_writer(tmp, mode="I", duration=1000.0 / fps, loop=0)
-        else:
-            # "ultrafast": the encoder shares the two cores with llvmpipe's rasteriser.
-            writer = iio.get_writer(tmp, format="FFMPEG", fps=fps, codec="libx264", quality=7, macro_block_size=16,
-                                    ffmpeg_params=["-preset", "ultrafast"])
+        model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
+        model.vis.global_.offheight = max(model.vis.global_.offheight, height)
+        self.model, self.data = model, mujoco.MjData(model)
+        self.crane = CraneState(model, self.data)
+        # Joint columns of each sample: x, y, theta_x, theta_y, and the hoist slide when hoisting.
+        self.joints = np.column_stack([traj[c] for c in ("x", "y", "theta_x", "theta_y")])
+        self.hoist = traj["hoist"] if traj.hoisting else None
         try:
-            for i in range(n_frames):
-                canvas = np.zeros((height, width, 3), dtype=np.uint8) if len(scenes) > 1 else None
-                for j, (label, model, data, crane, renderer, t, states, idx, buffer) in enumerate(scenes):
-                    k = idx[i]
-                    s = np.zeros(8)
-                    s[:4] = states[k, :4]
-                    crane.set_generalized(s)
-                    if states.shape[1] > 4:
-                        data.qpos[model.joint("hoist").qposadr[0]] = states[k, 4]
-                    # Poses and the tracking camera's centre of mass only; no dynamics needed.
-                    mujoco.mj_kinematics(model, data)
-                    mujoco.mj_comPos(model, data)
-                    mujoco.mj_camlight(model, data)
-                    renderer.update_scene(data, camera=camera)
-                    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
-                    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
-                    tile = _caption(renderer.render(out=buffer), f"{label}  t = {t[k]:5.2f} s")
-                    if canvas is None:
-                        canvas = tile
-                    else:
+            self.renderer = mujoco.Renderer(model, height, width)
+        except Exception as exc:  # noqa: BLE001 - any backend's failure to make a context (ImportError, GLFW, EGL, FatalError)
+            raise _NoContext(_one_line(exc)) from exc
+        self.buffer = np.empty((height, width, 3), dtype=np.uint8)
+
+    def frame(self, k: int, caption: bool = True) -> np.ndarray:
+        """The image of sample ``k`` (the scene's buffer: copy it to keep it)."""
+        import mujoco
+
+        m, d = self.model, self.data
+        s = np.zeros(8)
+        s[:4] = self.joints[k]
+        self.crane.set_generalized(s, hoist=None if self.hoist is None else float(self.hoist[k]))
+        # Poses, the tracking camera's centre of mass and the rope tendon's
+        # path only; no dynamics needed. Without mj_tendon the hoist's rope
+        # (a tendon) has no path and is not drawn.
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_tendon(m, d)
+        mujoco.mj_camlight(m, d)
+        self.renderer.update_scene(d, camera=self.camera)
+        self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+        self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+        image = self.renderer.render(out=self.buffer)
+        return _caption(image, f"{self.label}  t = {self.traj.t[k]:5.2f} s") if caption else image
+
+    def close(self) -> None:
+        self.renderer.close()
+
+
+def _one_line(exc: BaseException) -> str:
+    lines = [line for line in str(exc).strip().splitlines() if line.strip()]
+    return (lines[-1][:200] if lines else type(exc).__name__)
+
+
+def _scenes(runs, width: int, height: int, camera: str) -> list[_Scene]:
+    """A scene per run; the GL contexts made so far are closed if one fails."""
+    scenes = []
+    try:
+        for label, traj in runs:
+            scenes.append(_Scene(label, traj, width, height, camera))
+    except BaseException:
+        for scene in scenes:
+            scene.close()
+        raise
+    return scenes
+
+
+def _render(path: str, runs: list, size, fps: float, camera: str) -> int:
+    """Render ``runs`` [(label, Trajectory)] tiled into ``path``; the number of frames.
+
+    Raises :class:`_NoContext` if no GL context can be made here; every
+    other error (writing the file included) is the caller's.
+    """
+    try:
+        import mujoco  # noqa: F401 - picks the backend from MUJOCO_GL, and rejects an unknown one
+    except (ImportError, RuntimeError) as exc:
+        raise _NoContext(_one_line(exc)) from exc
+    width, height = size
+    cols, rows, tw, th = _grid(len(runs), width, height)
+    scenes = _scenes(runs, tw, th, camera)
+    try:
+        indices = [frame_indices(scene.traj.t, fps) for scene in scenes]
+        n_frames = min(len(idx) for idx in indices)
+        import imageio.v2 as iio
+
+        with atomic_path(path) as tmp:
+            if Path(path).suffix.lower() == ".gif":
+                writer = iio.get_writer(tmp, mode="I", duration=1000.0 / fps, loop=0)
+            else:
+                # "ultrafast": the encoder shares the two cores with llvmpipe's rasteriser.
+                writer = iio.get_writer(tmp, format="FFMPEG", fps=fps, codec="libx264", quality=7, macro_block_size=16,
+                                        ffmpeg_params=["-preset", "ultrafast"])
+            try:
+                for i in range(n_frames):
+                    if len(scenes) == 1:
+                        # A copy: the GIF writer may keep the frames it is given, and the buffer is reused.
+                        writer.append_data(scenes[0].frame(indices[0][i]).copy())
+                        continue
+                    canvas = np.zeros((height, width, 3), dtype=np.uint8)
+                    for j, (scene, idx) in enumerate(zip(scenes, indices)):
                         r, c = divmod(j, cols)
-                        canvas[r * th:(r + 1) * th, c * tw:(c + 1) * tw] = tile
-                writer.append_data(canvas)
-        finally:
-            writer.close()
-            for scene in scenes:
-                scene[4].close()
+                        canvas[r * th:(r + 1) * th, c * tw:(c + 1) * tw] = scene.frame(idx[i])
+                    writer.append_data(canvas)
+            finally:
+                writer.close()
+    finally:
+        for scene in scenes:
+            scene.close()
     return n_frames
+
+
+def render_frames(traj, times, *, size=(320, 240), camera: str = "follow", caption: bool = False) -> np.ndarray:
+    """(n, height, width, 3) uint8 images of ``traj`` at the samples nearest
+    ``times`` (s), rendered in this process (for checks and thumbnails).
+
+    ``size``: (width, height) in pixels, any size. Raises
+    :class:`RenderError` if MuJoCo cannot make a GL context here.
+    """
+    if camera not in CAMERAS:
+        raise UsageError(f"--camera must be one of {', '.join(CAMERAS)}, got {camera!r}")
+    default_gl_backend()
+    try:
+        import mujoco  # noqa: F401
+    except (ImportError, RuntimeError) as exc:
+        raise RenderError(f"MuJoCo cannot render offscreen here ({_one_line(exc)}); set MUJOCO_GL to egl or osmesa") from None
+    t = traj.t
+    rows = np.clip(np.rint((np.asarray(times, dtype=float) - t[0]) / (t[1] - t[0])).astype(int), 0, len(t) - 1)
+    try:
+        (scene,) = _scenes([("", traj)], int(size[0]), int(size[1]), camera)
+    except _NoContext as exc:
+        raise RenderError(f"MuJoCo cannot render offscreen here ({exc}); set MUJOCO_GL to egl or osmesa") from None
+    try:
+        return np.stack([scene.frame(k, caption=caption).copy() for k in rows.reshape(-1)])
+    finally:
+        scene.close()
 
 
 def _probe(backend: str) -> str | None:
@@ -182,9 +283,13 @@ def _render_in(backend: str, *args) -> int:
 def render_video(path, runs, *, size=(1280, 720), fps: float = 30.0, camera: str = "follow", backends=None) -> int:
     """Write an MP4 (H.264) or, for a .gif path, a GIF of ``runs`` side by side.
 
-    ``runs``: list of (label, CraneParams, Trajectory).
+    ``runs``: list of (label, Trajectory), each drawn with its own plant's
+    model. ``size``: (width, height) in pixels; ``fps``: frames per second of
+    simulation time; ``backends``: MUJOCO_GL values to try, in order (default:
+    the current one, then egl, then osmesa).
     Returns the number of frames. Raises :class:`RenderError` if no OpenGL
-    backend works, ``UsageError`` for a bad camera or fps.
+    backend works, ``UsageError`` for a bad camera, fps or path, and
+    ``OSError`` if the file cannot be written.
     """
     if camera not in CAMERAS:
         raise UsageError(f"--camera must be one of {', '.join(CAMERAS)}, got {camera!r}")
@@ -192,21 +297,32 @@ def render_video(path, runs, *, size=(1280, 720), fps: float = 30.0, camera: str
         raise UsageError(f"--fps must be between 0 and 240, got {fps}")
     if Path(path).suffix.lower() not in (".mp4", ".gif"):
         raise UsageError(f"video path must end in .mp4 or .gif, got {path}")
-    args = (str(path), list(runs), tuple(size), float(fps), camera)
+    runs = [(str(label), traj) for label, traj in runs]
+    if not runs:
+        raise UsageError("no runs to render")
+    args = (str(path), runs, tuple(size), float(fps), camera)
+    here = _normal(default_gl_backend())  # rendering starts: MUJOCO_GL defaults to egl only now
     current = os.environ.get("MUJOCO_GL", "")
     candidates = list(dict.fromkeys(backends or (current or "egl", *FALLBACK_BACKENDS)))
     failures = []
     for backend in candidates:
-        if backend == current and "mujoco" in sys.modules:
+        if _normal(backend) == here:
             try:
                 return _render(*args)
-            except Exception:  # noqa: BLE001 - MuJoCo may have been imported with another backend
-                pass  # a fresh process decides, below
+            except _NoContext:
+                pass  # MuJoCo here cannot make a GL context; a fresh process with a clean import decides, below
         reason = _probe(backend)
         if reason is None:
-            return _render_in(backend, *args)
+            try:
+                return _render_in(backend, *args)
+            except _NoContext as exc:  # the probe's tiny context worked, the video's did not
+                reason = str(exc)
         failures.append(f"{backend}: {reason}")
     raise RenderError(
         "no OpenGL backend can render offscreen (" + "; ".join(failures) + "); install Mesa's EGL (libegl1) or OSMesa "
         "(libosmesa6), or set MUJOCO_GL to a backend that works"
     )
+
+
+def _normal(backend: str) -> str:
+    return backend.lower().strip()  # as MuJoCo reads MUJOCO_GL

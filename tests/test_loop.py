@@ -1,0 +1,186 @@
+"""The one closed loop: what it records, when it stops, and the bugs of the
+two-loop design it replaced (each a regression test)."""
+
+import os
+
+import mujoco
+import numpy as np
+import pytest
+
+from crane_mj import scenario as scn
+from crane_mj.analysis.simulate import simulate
+from crane_mj.cli import main
+from crane_mj.errors import DivergenceError
+from crane_mj.plant import Plant, build_model, plant_from_scenario
+from crane_mj.sim import run_scenario
+
+
+def _run(layer):
+    return run_scenario(scn.resolve((layer, "test")))
+
+
+def test_recorded_force_is_the_force_mujoco_applied():
+    # Bug: the drive clamped in Python, MuJoCo clamped command + disturbance
+    # again, and the record said 50 kN where 30 kN acted.
+    tr = _run({"drive_x": {"force_limit": 30000.0}, "disturbance": {"kind": "step", "amplitude": 20000.0, "axes": ["x"]},
+               "reference": {"x": 2.0}, "sim": {"duration": 5.0}})
+    assert (tr["u_cmd_x"] + tr["w_x"]).max() > 50000.0  # what was asked for
+    assert tr["u_x"].max() == 30000.0  # what the limited motor gave
+    # The horizontal momentum balance says which force acted: d/dt (M_x x_dot
+    # + m_p x_p_dot) = F exactly, and RK4 keeps linear invariants, so the
+    # momentum gained is the sum of the recorded forces times dt to rounding.
+    p = tr.plant.crane
+    xp_dot = tr["x_dot"] + p.rope_length * np.cos(tr["theta_x"]) * tr["theta_x_dot"]
+    momentum = p.driven_mass_x * tr["x_dot"] + p.payload_mass * xp_dot
+    impulse = np.sum(tr["u_x"][:-1]) * tr.plant.timestep
+    assert momentum[-1] - momentum[0] == pytest.approx(impulse, rel=1e-9)
+
+
+def test_gain_schedule_without_hoisting_uses_the_rope_length():
+    # Bug: schedule = "rope" without hoist, drive or wind went to a fast loop
+    # that never told the controller the rope length (it used the 3 m design).
+    # 10 m is a grid point, so the schedule is exactly the 10 m design.
+    plain = simulate(scn.resolve())
+    scheduled = simulate(scn.resolve(({"controller": {"schedule": "rope"}}, "t")))
+    assert scheduled.metrics["x"]["rise_time"] == plain.metrics["x"]["rise_time"] == pytest.approx(7.511, abs=1e-9)
+    assert scheduled.metrics["x"]["mse"] == plain.metrics["x"]["mse"]
+
+
+def test_divergence_is_dated_at_its_step_and_mujoco_stays_quiet(tmp_path, capfd, monkeypatch):
+    # Bug: the time was the end of a 250-step check block (12.5 s), MuJoCo's
+    # own warning went to stderr as a second line, and MUJOCO_LOG.TXT appeared.
+    monkeypatch.chdir(tmp_path)
+    rc = main(["run", "--set", "controller.R=1e-30", "--set", "sim.timestep=0.05"])
+    err = capfd.readouterr().err  # capfd: MuJoCo writes from C
+    assert rc == 3
+    assert err.strip().splitlines() == [err.strip()] and "at t = 0.000 s" in err
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+def test_divergence_time_is_the_first_bad_sample():
+    # A control period of 2 s cannot hold the pendulum: the sway grows past
+    # the 60 deg bound. The run stops at the first sample beyond it: one
+    # sample shorter does not diverge, and the bound is where it says.
+    layer = {"sim": {"control_period": 2.0}}
+    with pytest.raises(DivergenceError, match="theta_x reached") as exc:
+        _run(layer)
+    t = exc.value.time
+    assert 2.0 < t < 30.0
+    before = _run({"sim": {"control_period": 2.0, "duration": t - 0.001}})
+    assert np.degrees(np.abs(before["theta_x"])).max() <= 60.0
+    assert np.degrees(abs(before["theta_x"][-1])) > 59.0  # it was about to cross
+    looser = _run({"sim": {"control_period": 2.0, "duration": t, "max_sway_deg": 89.0}})
+    assert np.degrees(abs(looser["theta_x"][-1])) > 60.0
+
+
+def test_divergence_error_survives_a_process_boundary():
+    import pickle
+
+    err = pickle.loads(pickle.dumps(DivergenceError("at t = 1.000 s: x", 1.0)))
+    assert str(err) == "at t = 1.000 s: x" and err.time == 1.0
+
+
+def test_output_parent_that_is_a_file_is_one_line_and_exit_2(tmp_path, capsys):
+    blocker = tmp_path / "afile"
+    blocker.write_text("x")
+    for flag in ("--json", "--csv", "--rrd"):
+        suffix = ".rrd" if flag == "--rrd" else ".out"
+        assert main(["run", "--quiet", flag, str(blocker / f"sub/x{suffix}")]) == 2
+        err = capsys.readouterr().err
+        assert "is a file, not a directory" in err and len(err.strip().splitlines()) == 1
+    assert main(["run", "--quiet", "--json", str(tmp_path / "same"), "--csv", str(tmp_path / "same")]) == 2
+    assert "given twice" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]
+
+
+def test_importing_crane_mj_leaves_mujoco_gl_alone():
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
+    code = "import os, crane_mj, crane_mj.cli, crane_mj.analysis.simulate; print(os.environ.get('MUJOCO_GL'))"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "None"
+
+
+PLANT_VARIANTS = {
+    "ideal": {},
+    "limit": {"drive_x": {"force_limit": 5e4}, "drive_y": {"accel_limit": 0.5}},
+    "lag": {"drive_x": {"lag": "first", "time_constant": 0.05}},
+    "delay": {"drive_y": {"delay": 0.02}},
+    "friction": {"friction": {"viscous_x": 2e3, "coulomb_y": 800.0}},
+    "hoist": {"hoist": {"target_length": 6.0, "force_limit": 3e5}},
+    "wind": {"wind": {"speed": 8.0, "direction_deg": 30.0}},
+    "everything": {"drive_x": {"force_limit": 8e4, "lag": "first", "delay": 0.01},
+                   "drive_y": {"accel_limit": 0.5, "lag": "first"}, "friction": {"coulomb_x": 3e3, "viscous_y": 500.0},
+                   "hoist": {"target_length": 5.0}, "wind": {"gust_speed": 10.0}},
+}
+
+
+@pytest.mark.parametrize("variant", PLANT_VARIANTS)
+def test_every_plant_variant_compiles_and_steps_without_a_warning(variant):
+    sc = scn.resolve((PLANT_VARIANTS[variant], "t"))
+    plant = plant_from_scenario(sc)
+    model = build_model(plant)
+    data = mujoco.MjData(model)
+    data.qpos[model.joint("sway_x").qposadr[0]] = 0.05
+    data.ctrl[:] = 1e4
+    mujoco.mj_step(model, data, nstep=2000)
+    assert data.warning.number.sum() == 0 and np.isfinite(data.qpos).all()
+    assert plant.variant() == ("ideal" if variant == "ideal" else plant.variant())
+    assert (variant == "ideal") == plant.is_ideal
+
+
+def test_delay_is_whole_steps_of_the_command():
+    tr = _run({"controller": {"name": "none"}, "drive_x": {"delay": 0.02},
+               "disturbance": {"kind": "sine", "amplitude": 1e4, "frequency": 0.5, "axes": ["x"]}, "sim": {"duration": 1.0}})
+    asked = tr["u_cmd_x"] + tr["w_x"]
+    np.testing.assert_array_equal(tr["u_x"][20:], asked[:-20])
+    assert not tr["u_x"][:20].any()
+
+
+@pytest.mark.parametrize("integrator", ["Euler", "RK4"])
+def test_first_order_lag_is_mujocos_exact_filter(integrator):
+    tau = 0.2
+    tr = _run({"controller": {"name": "none"}, "drive_x": {"lag": "first", "time_constant": tau},
+               "disturbance": {"kind": "step", "amplitude": 1000.0, "axes": ["x"]},
+               "sim": {"duration": 1.0, "integrator": integrator}})
+    k = np.arange(len(tr.t))
+    # filterexact with actearly: the force at sample k is the exact filter of
+    # the held input after k + 1 steps.
+    expected = 1000.0 * (1.0 - np.exp(-(k + 1) * tr.plant.timestep / tau))
+    if integrator == "Euler":
+        np.testing.assert_allclose(tr["u_x"], expected, rtol=1e-12)  # exact to rounding
+    else:
+        # RK4 integrates the activation inside its stages: measured 0.23 % at
+        # the first steps, falling to 0.009 % at 1 s; 63.2 % is reached at tau.
+        np.testing.assert_allclose(tr["u_x"], expected, rtol=3e-3)
+        assert abs(np.interp(1000.0 * (1 - np.exp(-1)), tr["u_x"], tr.t) - tau) < 2e-3
+
+
+def test_controllers_are_told_the_rope_length_while_hoisting():
+    seen = []
+
+    class Probe:
+        has_sliding_variable = False
+        sigma = None
+
+        def reset(self):
+            pass
+
+        def __call__(self, t, s, r, l):
+            seen.append(l)
+            return 0.0
+
+    from crane_mj.sim.hooks import build_hook
+    from crane_mj.sim.inputs import inputs_from_scenario
+    from crane_mj.sim.loop import run_closed_loop
+
+    sc = scn.resolve(({"hoist": {"target_length": 8.0}, "sim": {"duration": 8.0}}, "t"))
+    plant = plant_from_scenario(sc)
+    model = build_model(plant)
+    data = mujoco.MjData(model)
+    inputs = inputs_from_scenario(sc, plant)
+    tr = run_closed_loop(model, plant, {"x": Probe()}, inputs, hook=build_hook(sc, plant, inputs, model, data), data=data)
+    np.testing.assert_array_equal(np.array(seen), tr["rope_length"])
+    assert tr["rope_length"][0] == 10.0 and tr["rope_length"][-1] == pytest.approx(8.0, abs=2e-3)
