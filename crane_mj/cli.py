@@ -118,7 +118,9 @@ def _check_media_args(args):
         raise UsageError(f"--rrd path must end in .rrd, got {args.rrd}")
     if not args.video:
         return
-    from .media.video import CAMERAS, parse_size  # only where a video is asked for (it is slow to import)
+    from .media.video import CAMERAS, default_gl_backend, parse_size  # only where a video is asked for
+
+    default_gl_backend()  # before the simulation imports MuJoCo, so that the video renders in this process
 
     args.size = parse_size(args.size)
     if args.camera not in CAMERAS:

@@ -239,8 +239,8 @@ def test_hoisting_video_draws_the_rope(hoisting):
         mujoco.mj_comPos(model, data)
         mujoco.mj_camlight(model, data)
         pivot, hook = data.site("pivot").xpos, data.site("hook").xpos
-        # The middle of the rope, clear of the girders above and the spreader below.
-        along = _project(model, data, "follow", np.array([pivot + s * (hook - pivot) for s in np.linspace(0.3, 0.8, 20)]),
+        # The middle of the rope, below the girder in front of its top and the spreader below.
+        along = _project(model, data, "follow", np.array([pivot + s * (hook - pivot) for s in np.linspace(0.5, 0.85, 15)]),
                          width, height)
         dark = frame.max(axis=2) < 70  # the rope, rgba 0.1 0.1 0.1; sky and ground are lighter
         hits = [dark[int(r) - 1:int(r) + 2, int(c) - 1:int(c) + 2].any() for r, c in along]

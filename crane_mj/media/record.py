@@ -28,7 +28,8 @@ PLOTS = (
     ("velocity", "m/s", [("x_dot", "x_dot"), ("y_dot", "y_dot")]),
     ("sway", "deg", [("theta_x", "theta_x"), ("theta_y", "theta_y")]),
     ("sway_rate", "deg/s", [("theta_x_dot", "theta_x_dot"), ("theta_y_dot", "theta_y_dot")]),
-    ("force", "N", [("u_x_command", "u_cmd_x"), ("u_x_applied", "u_x"), ("u_y_command", "u_cmd_y"), ("u_y_applied", "u_y")]),
+    ("force", "N", [("u_x_command", "u_cmd_x"), ("u_x_applied", "u_x"), ("w_x", "w_x"),
+                    ("u_y_command", "u_cmd_y"), ("u_y_applied", "u_y"), ("w_y", "w_y")]),
     ("sigma", "", [("sigma_x", "sigma_x"), ("sigma_y", "sigma_y")]),
 )
 #: The panel added when a run hoists (a fixed rope carries nothing to plot).
@@ -191,6 +192,7 @@ def _log_motion(rec, root: str, model, crane, traj, rest, color) -> None:
 
 
 def _log_signals(rec, group: str, name: str, traj, color, plots) -> None:
+    """The time series of ``plots`` that carry something, read by column name."""
     t = traj.t
     smooth = slice(None, None, max(1, int(round(1.0 / (_SMOOTH_RATE * (t[1] - t[0]))))))
     for plot, _, series in plots:
@@ -211,7 +213,7 @@ def _log_signals(rec, group: str, name: str, traj, color, plots) -> None:
             path = f"/plots/{group}{plot}/{_slug(name)}/{label}"
             rec.send_columns(path, indexes=[rr.TimeColumn("sim_time", duration=t[rows])],
                              columns=rr.Scalars.columns(scalars=values[rows]))
-            dashed = label.endswith("_ref") or label.endswith("_applied")
+            dashed = label.endswith(("_ref", "_applied")) or label.startswith("w_")
             rec.log(path, rr.SeriesLines(colors=[color], names=[f"{name} {label}"], widths=[1.0 if dashed else 1.5]), static=True)
 
 

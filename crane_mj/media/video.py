@@ -162,7 +162,16 @@ class _Scene:
 
 def _one_line(exc: BaseException) -> str:
     lines = [line for line in str(exc).strip().splitlines() if line.strip()]
-    return (lines[-1][:200] if lines else type(exc).__name__)
+    return lines[-1][:200] if lines else type(exc).__name__
+
+
+def _import_mujoco() -> None:
+    """Import MuJoCo (it picks its backend from MUJOCO_GL now, and refuses an
+    unknown one); :class:`_NoContext` if it cannot."""
+    try:
+        import mujoco  # noqa: F401
+    except (ImportError, RuntimeError) as exc:
+        raise _NoContext(_one_line(exc)) from exc
 
 
 def _scenes(runs, width: int, height: int, camera: str) -> list[_Scene]:
@@ -184,10 +193,7 @@ def _render(path: str, runs: list, size, fps: float, camera: str) -> int:
     Raises :class:`_NoContext` if no GL context can be made here; every
     other error (writing the file included) is the caller's.
     """
-    try:
-        import mujoco  # noqa: F401 - picks the backend from MUJOCO_GL, and rejects an unknown one
-    except (ImportError, RuntimeError) as exc:
-        raise _NoContext(_one_line(exc)) from exc
+    _import_mujoco()
     width, height = size
     cols, rows, tw, th = _grid(len(runs), width, height)
     scenes = _scenes(runs, tw, th, camera)
@@ -232,13 +238,10 @@ def render_frames(traj, times, *, size=(320, 240), camera: str = "follow", capti
     if camera not in CAMERAS:
         raise UsageError(f"--camera must be one of {', '.join(CAMERAS)}, got {camera!r}")
     default_gl_backend()
-    try:
-        import mujoco  # noqa: F401
-    except (ImportError, RuntimeError) as exc:
-        raise RenderError(f"MuJoCo cannot render offscreen here ({_one_line(exc)}); set MUJOCO_GL to egl or osmesa") from None
     t = traj.t
     rows = np.clip(np.rint((np.asarray(times, dtype=float) - t[0]) / (t[1] - t[0])).astype(int), 0, len(t) - 1)
     try:
+        _import_mujoco()
         (scene,) = _scenes([("", traj)], int(size[0]), int(size[1]), camera)
     except _NoContext as exc:
         raise RenderError(f"MuJoCo cannot render offscreen here ({exc}); set MUJOCO_GL to egl or osmesa") from None
