@@ -1,7 +1,7 @@
 """Controllers designed on the analytic linear model; no MuJoCo here.
 
 Every design is a lower-case function ``design(A, B, *, options)`` returning a
-:class:`Controller`, called per tick as ``controller(t, state, reference)``.
+:class:`Controller`, called per tick as ``controller(t, state, reference, rope_length)``.
 """
 
 from __future__ import annotations

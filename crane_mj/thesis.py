@@ -59,11 +59,11 @@ SINE_FREQUENCY = 0.05  # Hz
 RESULTS = {"none": NO_DISTURBANCE, "white": WHITE_NOISE, "sine": SINUSOID}
 
 #: What "agrees with the thesis" means, per metric: the largest |ours - thesis|.
-#: Times: 0.03 s, 30 samples of the 1 kHz loop (the thesis prints the figures
-#: of a Simulink run, ours come from the nonlinear MuJoCo model, whose
-#: pendulum differs from the linear one by under 1e-4 at 0.8 deg).
-#: Overshoot and MSE: 0.0005, half a unit of the last digit the thesis prints.
-TOLERANCE = {"rise_time": 0.03, "settling_time": 0.03, "overshoot": 0.0005, "mse": 0.0005}
+#: Times: 0.01 s, ten samples of the 1 kHz loop; achieved: 1 ms for LQR and
+#: 6 ms for LQR-SMC's rise (the linear model gives 9.718 s there, the thesis
+#: 9.716 s, ours on MuJoCo 9.710 s). Overshoot and MSE: 5e-5, half a unit of
+#: the fourth decimal the thesis prints; achieved: at most 4.0e-5 (LQR y overshoot).
+TOLERANCE = {"rise_time": 0.01, "settling_time": 0.01, "overshoot": 5e-5, "mse": 5e-5}
 
 #: The published figures we claim to reproduce, with the reason any other is not claimed:
 #: - LQR-PID (every case): the thesis's block diagram is lost; ours is a reading of it.

@@ -23,7 +23,6 @@ from crane_mj.sim.loop import run_closed_loop
 
 PARAMS = CraneParams()
 AX, BX = axis_matrices(PARAMS, "x")
-AY, BY = axis_matrices(PARAMS, "y")
 DT = 1e-3  # the thesis's 1 kHz loop: one sample
 
 # A chain of four integrators, x1' = x2, x2' = x3, x3' = x4, x4' = u: the
@@ -163,10 +162,12 @@ def test_sliding_surface_matches_thesis_eq_3_26_3_27():
     # Printed to 4 decimals: half a unit of the 4th (achieved 4.6e-5 on M[0], 3.9e-5 on S).
     np.testing.assert_allclose(M, thesis.SMC_M, rtol=0, atol=PRINTED)
     np.testing.assert_allclose(S, thesis.SMC_S, rtol=0, atol=PRINTED)
-    # T is orthogonal (achieved 2e-16) and puts B into regular form.
-    np.testing.assert_allclose(T @ T.T, np.eye(4), rtol=0, atol=1e-14)
+    # T is orthogonal and puts B into regular form with the thesis's last
+    # row. Achieved 3.2e-17, 3.3e-17 (relative to |B|) and 1.4e-17: rounding
+    # of a Householder QR; 1e-15 is ~30x.
+    np.testing.assert_allclose(T @ T.T, np.eye(4), rtol=0, atol=1e-15)
     TB = T @ BX
-    assert np.abs(TB[:3]).max() < 1e-14 * np.abs(BX).max() and TB[3, 0] != 0
+    assert np.abs(TB[:3]).max() < 1e-15 * np.abs(BX).max() and TB[3, 0] != 0
     np.testing.assert_allclose(T[-1], -BX.ravel() / np.linalg.norm(BX), rtol=0, atol=1e-15)
 
 
@@ -279,6 +280,9 @@ def _run(name, axis, case="none", design_axis="x"):
 @pytest.mark.parametrize("case, name, axis", thesis.REPRODUCED)
 def test_reproduced_figures_match_thesis(case, name, axis):
     _, got = _run(name, axis, case)
+    # The project's tolerance (thesis.TOLERANCE, the one table). Achieved on
+    # the times: LQR within 1 ms of the thesis, SMC's rise 6 ms early (its
+    # eta0 = 1 is ours: the thesis gives none).
     devs = thesis.deviations(case, name, axis, got)
     assert devs and all(within for _, _, within in devs.values()), devs
     # Beyond the project's tolerance (thesis.TOLERANCE): overshoot and MSE
@@ -322,15 +326,16 @@ def test_classic_smc_chatters_as_the_thesis_reports():
     # flips between +-eta0 / |SB|: 2 eta0 / |SB| = 4.776e5 N; the equivalent
     # control drifts by ~500 N over t > 15 s (achieved 1.0e-3 relative); 1e-2.
     assert u.max() - u.min() == pytest.approx(2 * smc.eta0 / abs(smc.SB), rel=1e-2)
-    # ... and it does flip every sample or so: the sign of the force's step changes on most samples.
+    # ... switching at the loop's rate: the force's step changes sign at every
+    # sample (achieved: all of them), a period-2 limit cycle.
     flips = np.mean(np.diff(np.sign(np.diff(u))) != 0)
-    assert flips > 0.5
+    assert flips >= 0.99
 
 
 # Issue tolerances for the chattering-free variants: MSE within 3 % of the
 # classic law's, and the force's total variation 1000x smaller.
-# Achieved: MSE within 0.02 % (boundary) and 1.9 % (super-twisting); total
-# variation 2.9e4-4.1e4 x smaller.
+# Achieved: MSE within 0.07 % (boundary) and 1.9 % (super-twisting) of the
+# classic law's; total variation 2.9e4 to 4.2e4 times smaller.
 VARIANT_MSE_REL = 0.03
 VARIANT_TV_RATIO = 1000
 

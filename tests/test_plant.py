@@ -33,8 +33,9 @@ PARAM_SETS = {
 # on the non-zero entries (central differences of qacc with eps = 1e-6 are
 # exact for the quadratic-in-eps terms up to rounding), 3.5e-17 on the
 # structural zeros of A (entries of A are O(1)). 1e-10 relative is ~30x the
-# worst case; 1e-14 absolute is ~300x the zeros' rounding yet 1e-14 of A's
-# smallest non-zero entry (A[1,2] = 0.1 on the moon set).
+# worst case; 1e-14 absolute is ~300x the zeros' rounding, and 1e-13 of A's
+# smallest non-zero entry (A[1,2] = 0.098, moon set, x), so a spurious
+# coupling term would still show.
 FD_RTOL = 1e-10
 FD_ATOL_A = 1e-14
 

@@ -72,7 +72,8 @@ def test_report_claims_agreement_only_when_the_check_holds():
     opts = {"duration": 30.0, "white_std": 1e5, "white_bandwidth": 10.0, "seed": 0}
     good = render_report(_thesis_metrics(), CONTROLLERS, kin, opts)
     assert "agree with the thesis: the largest difference" in good and "as here." in good
-    # Rise times 0.1 s late: beyond the 0.03 s tolerance, so no claim of agreement.
-    bad = render_report(_thesis_metrics(shift=thesis.TOLERANCE["rise_time"] * 3), CONTROLLERS, kin, opts)
+    # Rise times three tolerances late: no claim of agreement, and the miss named.
+    shift = thesis.TOLERANCE["rise_time"] * 3
+    bad = render_report(_thesis_metrics(shift=shift), CONTROLLERS, kin, opts)
     assert "agree with the thesis: the largest" not in bad
-    assert "do not all agree with the thesis" in bad and "lqr/x rise_time by +0.0900" in bad
+    assert "do not all agree with the thesis" in bad and f"lqr/x rise_time by {shift:+.4f}" in bad

@@ -55,7 +55,7 @@ def linearize_model(model: mujoco.MjModel, eps: float = 1e-6) -> dict[str, tuple
 
     State per axis [position, velocity, angle, angular velocity], input the
     axis's motor force in N; the same layout as
-    :func:`crane_mj.analytic.axis_matrices`.
+    :func:`crane_mj.plant.analytic.axis_matrices`.
     """
     dq, dv, du = qacc_jacobians(model, eps=eps)
     out = {}

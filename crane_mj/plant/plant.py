@@ -14,7 +14,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from ..scenario import AXES, CraneParams, Scenario, check_axis
+from ..scenario import AXES, INTEGRATORS, CraneParams, Scenario, check_axis
 
 
 @dataclasses.dataclass(frozen=True)
@@ -72,6 +72,12 @@ class Plant:
     motor_y: Motor = dataclasses.field(default_factory=Motor)
     hoist: HoistServo | None = None
     wind: FluidDrag | None = None
+
+    def __post_init__(self):
+        if not (isinstance(self.timestep, (int, float)) and math.isfinite(self.timestep) and self.timestep > 0):
+            raise ValueError(f"Plant.timestep must be a positive number of seconds, got {self.timestep!r}")
+        if self.integrator not in INTEGRATORS:
+            raise ValueError(f"Plant.integrator must be one of {', '.join(INTEGRATORS)}, got {self.integrator!r}")
 
     def motor(self, axis: str) -> Motor:
         check_axis(axis)

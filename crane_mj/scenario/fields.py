@@ -152,9 +152,9 @@ class Section:
             if f.metadata["degrees"]:
                 value = _number(f"{cls.section}.{key}", value, "any", "num")
                 limit = f.metadata["limit"]
-                if limit is not None and abs(value) > math.degrees(limit):
+                if limit is not None and abs(value) >= math.degrees(limit):
                     raise UsageError(f"{cls.section}.{key} must be between -{math.degrees(limit):.6g} and "
-                                     f"{math.degrees(limit):.6g} degrees, got {value!r}")
+                                     f"{math.degrees(limit):.6g} degrees (exclusive), got {value!r}")
                 value = math.radians(value)
             changes[f.name] = value
         return dataclasses.replace(base if base is not None else cls(), **changes)

@@ -130,8 +130,8 @@ class Initial(Section):
     y: float = field(0.0, unit="m")
     x_dot: float = field(0.0, unit="m/s")
     y_dot: float = field(0.0, unit="m/s")
-    sway_x: float = field(0.0, unit="rad", degrees=True, limit=math.radians(89.999), doc="theta_x")
-    sway_y: float = field(0.0, unit="rad", degrees=True, limit=math.radians(89.999), doc="theta_y")
+    sway_x: float = field(0.0, unit="rad", degrees=True, limit=math.pi / 2, doc="theta_x")
+    sway_y: float = field(0.0, unit="rad", degrees=True, limit=math.pi / 2, doc="theta_y")
     sway_x_rate: float = field(0.0, unit="rad/s", degrees=True)
     sway_y_rate: float = field(0.0, unit="rad/s", degrees=True)
 
