@@ -48,15 +48,7 @@ def _sim(layer):
 
 # ---- drives ----------------------------------------------------------------
 
-@pytest.mark.parametrize("integrator", [
-    "Euler",
-    "implicitfast",
-    pytest.param("RK4", marks=pytest.mark.xfail(strict=True, reason=(
-        "MuJoCo 4.0.1 under RK4 applies filterexact's exact update to the RK4-averaged activation rate, so each step "
-        "closes (1 - y/2 + y^2/6 - y^3/24)(1 - e^-y) of the gap (y = h/tau) instead of 1 - e^-y: the lag is 0.25 % "
-        "slow and reads 63.12 % at tau (1.45e-3 short); crane_mj/plant/model.py compiles filterexact whatever the "
-        "integrator"))),
-])
+@pytest.mark.parametrize("integrator", ["Euler", "implicitfast", "RK4"])
 def test_first_order_lag_reaches_63_percent_at_tau(integrator):
     tau, F, h = 0.2, 1000.0, 1e-3
     r = _sim({"controller": {"name": "none"}, "drive_x": {"lag": "first", "time_constant": tau},
@@ -66,9 +58,17 @@ def test_first_order_lag_reaches_63_percent_at_tau(integrator):
     # Row k holds the force MuJoCo applies over [t_k, t_k+1]; with actearly
     # that is the filter's value at t_k+1, so row tau/h - 1 reads it at tau.
     k = np.arange(len(u))
-    # Exact for a zero-order-held step: achieved 1e-15 (Euler, implicitfast).
-    np.testing.assert_allclose(u, F * (1 - np.exp(-(k + 1) * h / tau)), rtol=1e-12)
-    assert u[int(round(tau / h)) - 1] == pytest.approx(F * (1 - np.exp(-1)), rel=1e-12)
+    exact = F * (1 - np.exp(-(k + 1) * h / tau))
+    if integrator == "RK4":
+        # The plain filter, integrated by RK4 (filterexact's update is applied
+        # to RK4's averaged rate in MuJoCo 4.0.1, 0.25 % slow): achieved
+        # 1.25e-5 of the step, at the first steps (actearly's Euler prediction).
+        np.testing.assert_allclose(u, exact, rtol=0, atol=2e-5 * F)
+        assert u[int(round(tau / h)) - 1] == pytest.approx(F * (1 - np.exp(-1)), rel=2e-5)
+    else:
+        # Exact for a zero-order-held step: achieved 1e-15 (Euler, implicitfast).
+        np.testing.assert_allclose(u, exact, rtol=1e-12)
+        assert u[int(round(tau / h)) - 1] == pytest.approx(F * (1 - np.exp(-1)), rel=1e-12)
 
 
 def test_second_order_lag_overshoot_matches_damping():

@@ -139,25 +139,6 @@ def test_delay_is_whole_steps_of_the_command():
     assert not tr["u_x"][:20].any()
 
 
-@pytest.mark.parametrize("integrator", ["Euler", "RK4"])
-def test_first_order_lag_is_mujocos_exact_filter(integrator):
-    tau = 0.2
-    tr = _run({"controller": {"name": "none"}, "drive_x": {"lag": "first", "time_constant": tau},
-               "disturbance": {"kind": "step", "amplitude": 1000.0, "axes": ["x"]},
-               "sim": {"duration": 1.0, "integrator": integrator}})
-    k = np.arange(len(tr.t))
-    # filterexact with actearly: the force at sample k is the exact filter of
-    # the held input after k + 1 steps.
-    expected = 1000.0 * (1.0 - np.exp(-(k + 1) * tr.plant.timestep / tau))
-    if integrator == "Euler":
-        np.testing.assert_allclose(tr["u_x"], expected, rtol=1e-12)  # exact to rounding
-    else:
-        # RK4 integrates the activation inside its stages: measured 0.23 % at
-        # the first steps, falling to 0.009 % at 1 s; 63.2 % is reached at tau.
-        np.testing.assert_allclose(tr["u_x"], expected, rtol=3e-3)
-        assert abs(np.interp(1000.0 * (1 - np.exp(-1)), tr["u_x"], tr.t) - tau) < 2e-3
-
-
 def test_controllers_are_told_the_rope_length_while_hoisting():
     seen = []
 

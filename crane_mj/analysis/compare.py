@@ -39,7 +39,7 @@ def _run(args):
     return (name, shaper), result.metrics, signals, time.perf_counter() - t0
 
 
-def compare(sc: dict, out_dir, *, jobs=None, shaper=None, progress=True) -> dict:
+def compare(sc, out_dir, *, jobs=None, shaper=None, progress=True) -> dict:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     shaped = shaper or (sc.shaping.shaper if sc.shaping.shaper != "none" else "zvd")

@@ -74,7 +74,11 @@ def _apply_motors(spec: mujoco.MjSpec, plant: Plant) -> None:
             act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
             act.forcerange = [-m.force_limit, m.force_limit]
         if m.lag_time_constant is not None:
-            act.dyntype = mujoco.mjtDyn.mjDYN_FILTEREXACT
+            # Under RK4 MuJoCo 4.0.1 applies filterexact's update to the RK4
+            # average of the rate, which makes the lag 0.25 % slow at 1 ms /
+            # 0.2 s; the plain filter is integrated by RK4 itself (7e-6 at tau).
+            exact = plant.integrator != "RK4"
+            act.dyntype = mujoco.mjtDyn.mjDYN_FILTEREXACT if exact else mujoco.mjtDyn.mjDYN_FILTER
             act.dynprm[0] = m.lag_time_constant
             act.actearly = True  # the force uses the filter's next value: no extra step of lag
         if m.delay > 0:

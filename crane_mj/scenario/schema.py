@@ -221,7 +221,7 @@ class Drive(Section):
     time_constant: float = field(0.1, unit="s", rule="pos", doc="first-order lag (MJCF filterexact)")
     natural_frequency: float = field(10.0, unit="rad/s", rule="pos", doc="second-order lag")
     damping_ratio: float = field(0.7, rule="pos", doc="second-order lag")
-    delay: float = field(0.0, unit="s", rule="nonneg", doc="transport delay (MJCF actuator delay)")
+    delay: float = field(0.0, unit="s", rule="nonneg", doc="transport delay (MJCF actuator delay), whole steps (rounded up)")
 
     def is_ideal(self) -> bool:
         return (self.force_limit is None and self.speed_limit is None and self.accel_limit is None

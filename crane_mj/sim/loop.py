@@ -99,6 +99,8 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
     has_hoist = "hoist" in crane.qpos_index
     crane.set_generalized(inputs.initial)
     mujoco.mj_forward(model, d)
+    # The pivot rides on the trolley: its world position less the slides is fixed.
+    pivot = tuple(float(v) for v in d.site("pivot").xpos - [inputs.initial[0], inputs.initial[1], 0.0])
     cx, cy = (controllers or {}).get("x"), (controllers or {}).get("y")
     for c in (cx, cy):
         if c is not None:
@@ -114,7 +116,9 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
     record = np.empty((samples, width))
     limits = _Limits(names, inputs.max_sway)
 
-    qpos, qvel, ctrl, sensordata = d.qpos, d.qvel, d.ctrl, d.sensordata
+    qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl
+    # The sensors as raw bytes: appending them costs a copy, no Python floats.
+    sensors = memoryview(d.sensordata).cast("B")
     step = mujoco.mj_step
     nan = math.nan
     # Bound methods, looked up once: calling them skips the instance's __call__ lookup.
@@ -130,14 +134,14 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
     _stepping[0] = d
 
     # Per step: two list copies of the state at a tick, the controller calls,
-    # two ctrl writes, and two appends to a flat C array of doubles (no
-    # Python objects kept); the last sample (t = duration) is recorded with
-    # its control tick but not stepped.
+    # two ctrl writes, and two appends to a flat C array of doubles (the
+    # commands, then MuJoCo's sensors as bytes: no Python objects kept); the
+    # last sample (t = duration) is recorded with its control tick but not stepped.
     start = 0
     while start < samples:
         stop = min(start + CHECK_EVERY, samples)
         buf = array.array("d")
-        put = buf.fromlist
+        put, append = buf.fromlist, buf.frombytes
         for k in range(start, stop):
             if tick or k % ratio == 0:
                 q = qpos.tolist()
@@ -162,10 +166,10 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
             put([ux, uy, sx, sy])
             if k == n:
                 mujoco.mj_forward(model, d)  # the sensors of the last sample, not stepped
-                put(sensordata.tolist())
+                append(sensors)
                 break
             step(model, d)
-            put(sensordata.tolist())
+            append(sensors)
         record[start:stop] = np.frombuffer(buf, float).reshape(-1, width)
         try:
             _check(d, record, start, stop, dt, warnings_before, limits)
@@ -174,17 +178,17 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
                 _stepping[0] = None
         start = stop
 
-    columns = {name: record[:, j].copy() for j, name in enumerate(names)}
-    columns["ref_x"], columns["ref_y"] = np.asarray(rx), np.asarray(ry)
-    columns["w_x"], columns["w_y"] = np.asarray(wx), np.asarray(wy)
-    pivot = tuple(float(v) for v in _pivot_at_rest(model))
+    columns = {name: record[:, j] for j, name in enumerate(names)}  # views of the one record
+    zeros = np.zeros(samples)
+    for axis in ("x", "y"):
+        columns[f"ref_{axis}"] = _column(inputs.reference, axis, zeros)
+        columns[f"w_{axis}"] = _column(inputs.matched, axis, zeros)
     return Trajectory(t=inputs.t.copy(), columns=derived_columns(columns, plant, pivot), plant=plant, pivot=pivot)
 
 
-def _pivot_at_rest(model) -> np.ndarray:
-    d = mujoco.MjData(model)
-    mujoco.mj_kinematics(model, d)
-    return d.site("pivot").xpos.copy()
+def _column(values: dict, axis: str, zeros: np.ndarray) -> np.ndarray:
+    v = values.get(axis)
+    return zeros if v is None else np.asarray(v, dtype=float)
 
 
 class _Limits:
@@ -193,8 +197,13 @@ class _Limits:
     def __init__(self, names, max_sway):
         self.sway = [names.index("theta_x"), names.index("theta_y")]
         self.max_sway = max_sway
-        # A sliding variable is NaN for controllers without one.
-        self.finite = [i for i, n in enumerate(names) if not n.startswith("sigma_")]
+        # The sliding variables (NaN for controllers without one) sit at 2:4.
+        assert tuple(names[:4]) == LOOP_COLUMNS
+
+    def bad_rows(self, block) -> np.ndarray:
+        """Rows of ``block`` with a non-finite command or sensor value."""
+        finite = np.isfinite(block[:, :2]).all(axis=1) & np.isfinite(block[:, 4:]).all(axis=1)
+        return np.nonzero(~finite)[0]
 
 
 _WARNING_NAMES = {int(v): k for k, v in mujoco.mjtWarning.__members__.items() if k != "mjNWARNING"}
@@ -212,11 +221,11 @@ def _check(d, record, start, stop, dt, warnings_before, limits) -> None:
         message, when = _warnings[0] if _warnings else ("no message", start * dt)
         k = int(round(when / dt)) if math.isfinite(when) else start
         candidates.append((k, f"MuJoCo warned ({', '.join(kinds)}): {message.split(' Time =')[0].strip()}"))
-    bad = np.nonzero(~np.isfinite(block[:, limits.finite]).all(axis=1))[0]
-    if len(bad):
+    if not (np.isfinite(block[:, :2]).all() and np.isfinite(block[:, 4:]).all()):
+        bad = limits.bad_rows(block)
         candidates.append((start + int(bad[0]), "a controller or the state produced a non-finite value"))
     sway = np.abs(block[:, limits.sway])
-    over = np.nonzero((sway > limits.max_sway).any(axis=1))[0]
+    over = np.nonzero((sway > limits.max_sway).any(axis=1))[0] if sway.max(initial=0.0) > limits.max_sway else ()
     if len(over):
         i = int(over[0])
         axis = "x" if sway[i, 0] > limits.max_sway else "y"
