@@ -23,6 +23,9 @@ class Controller:
     name = "controller"
     #: True for controllers that report a sliding variable in ``sigma``.
     has_sliding_variable = False
+    #: True for controllers whose output depends on earlier calls (integrators,
+    #: filters): a gain schedule must call them every tick.
+    stateful = False
     sigma = None
 
     def __call__(self, t: float, state, reference: float, rope_length: float | None = None) -> float:  # pragma: no cover - interface

@@ -87,6 +87,7 @@ class LQRPID(Controller):
     """LQR-PID cascade (see the module docstring for the structure)."""
 
     name = "lqr-pid"
+    stateful = True
 
     def __init__(self, K, loops=THESIS_PID):
         if len(loops) != 4:

@@ -12,9 +12,10 @@ class GainScheduled(Controller):
     """Blend of controllers designed at ``lengths`` (m, increasing).
 
     The rope length (m) comes with each call, as the closed loop passes it to
-    every controller. Every design is stepped each tick, so stateful ones (integrators, super-twisting's z)
-    stay current when the length moves into their interval; outside the grid
-    the nearest design acts alone.
+    every controller. Stateful designs (integrators, super-twisting's z) are
+    all stepped each tick, so that they are current when the length moves
+    into their interval; stateless ones only where they act (the two around
+    the current length). Outside the grid the nearest design acts alone.
     """
 
     def __init__(self, lengths, controllers):
@@ -27,6 +28,7 @@ class GainScheduled(Controller):
         self.controllers = list(controllers)
         self.name = f"{controllers[0].name} (scheduled)"
         self.has_sliding_variable = any(c.has_sliding_variable for c in controllers)
+        self.stateful = any(c.stateful for c in controllers)
         self.sigma = None
 
     def reset(self):
@@ -47,9 +49,14 @@ class GainScheduled(Controller):
     def __call__(self, t, s, r, l=None):
         if l is None:
             raise ValueError("a gain-scheduled controller needs the rope length with each call")
-        forces = [c(t, s, r, l) for c in self.controllers]
         i, w = self.weights(l)
+        lo, hi = self.controllers[i], self.controllers[i + 1]
+        if self.stateful:
+            forces = [c(t, s, r, l) for c in self.controllers]
+            u_lo, u_hi = forces[i], forces[i + 1]
+        else:
+            u_lo, u_hi = lo(t, s, r, l), hi(t, s, r, l)
         if self.has_sliding_variable:
-            a, b = self.controllers[i].sigma, self.controllers[i + 1].sigma
+            a, b = lo.sigma, hi.sigma
             self.sigma = None if a is None or b is None else (1 - w) * a + w * b
-        return (1 - w) * forces[i] + w * forces[i + 1]
+        return (1 - w) * u_lo + w * u_hi

@@ -183,6 +183,7 @@ class SuperTwistingSMC(_SlidingBase):
     """
 
     name = "smc-twisting"
+    stateful = True
 
     def __init__(self, A, B, S, *, k1=1.5, k2=1.1, discretization="implicit", horizon=0.05):
         super().__init__(A, B, S)

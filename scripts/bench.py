@@ -24,7 +24,10 @@ import mujoco
 
 from crane_mj.plant import CraneState, build_model, plant_from_scenario
 from crane_mj.scenario import load_scenario
-from crane_mj.sim import run_scenario
+from crane_mj.sim import controllers_for
+from crane_mj.sim.hooks import build_hook
+from crane_mj.sim.inputs import inputs_from_scenario
+from crane_mj.sim.loop import run_closed_loop
 
 REALISTIC = Path(__file__).resolve().parent / "scenarios" / "realistic.toml"
 
@@ -39,7 +42,27 @@ def _bare(model, data, n):
 
 
 def _closed(sc, model, data):
-    return lambda: run_scenario(sc, model=model, data=data)
+    """The closed loop with its designs and inputs made beforehand (their
+    cost is a few ms per run, whatever its length: printed apart)."""
+    plant = plant_from_scenario(sc)
+    controllers = controllers_for(sc)
+    inputs = inputs_from_scenario(sc, plant)
+
+    def loop():
+        hook = build_hook(sc, plant, inputs, model, data)  # fresh: a hook keeps filter state
+        run_closed_loop(model, plant, controllers, inputs, hook=hook, data=data)
+    return loop
+
+
+def _setup_ms(sc, repeats=3) -> float:
+    best = math.inf
+    plant = plant_from_scenario(sc)
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        controllers_for(sc)
+        inputs_from_scenario(sc, plant)
+        best = min(best, time.perf_counter() - t0)
+    return best * 1e3
 
 
 def main(argv=None):
@@ -69,13 +92,15 @@ def main(argv=None):
                 fn()
                 best[(c, name)] = min(best[(c, name)], time.perf_counter() - t0)
     print(f"{n} steps per trial, best of {args.repeats}; RK4 at 1 ms, both axes controlled, every sample recorded")
+    scenarios = {"thesis": thesis, "realistic": real}
     for c, (bare_name, _, loops) in cases.items():
         base = best[(c, bare_name)]
         print(f"{c} crane:")
-        print(f"  {'':24s} {'us/step':>8s}  {'ratio to bare moving':>20s}")
+        print(f"  {'':24s} {'us/step':>8s}  {'ratio to bare moving':>20s}  {'design + inputs ms':>18s}")
         for name in (bare_name, *loops):
             sec = best[(c, name)]
-            print(f"  {name:24s} {sec / n * 1e6:8.2f}  {sec / base:20.3f}")
+            setup = "" if name == bare_name else f"{_setup_ms(scenarios[c][name.split()[-1]]):18.1f}"
+            print(f"  {name:24s} {sec / n * 1e6:8.2f}  {sec / base:20.3f}  {setup}")
 
 
 if __name__ == "__main__":

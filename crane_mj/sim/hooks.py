@@ -90,9 +90,7 @@ def build_hook(sc: Scenario, plant: Plant, inputs: Inputs, model: mujoco.MjModel
     if inputs.hoist_ctrl is not None:
         writers.append(_writer(data.ctrl, model.actuator("drive_hoist").id, inputs.hoist_ctrl.tolist()))
     if inputs.wind is not None:
-        wind = model.opt.wind
-        wx, wy = inputs.wind[:, 0].tolist(), inputs.wind[:, 1].tolist()
-        writers += [_changes(wind, 0, wx), _changes(wind, 1, wy)]
+        writers.append(_wind_writer(model.opt.wind, inputs.wind))
     if inputs.payload_force is not None:
         body = model.body("load").id if plant.hoist is not None else model.body("payload").id
         xfrc = data.xfrc_applied[body]
@@ -105,6 +103,19 @@ def build_hook(sc: Scenario, plant: Plant, inputs: Inputs, model: mujoco.MjModel
 def _writer(target, index: int, values: list):
     def write(k):
         target[index] = values[k]
+    return write
+
+
+def _wind_writer(wind, velocity):
+    """Write the wind velocity (m/s) into opt.wind when it changes (a steady
+    wind once, a gust every step while it blows)."""
+    wx, wy = velocity[:, 0].tolist(), velocity[:, 1].tolist()
+    last = [math.nan, math.nan]
+
+    def write(k):
+        x, y = wx[k], wy[k]
+        if x != last[0] or y != last[1]:
+            wind[0], wind[1] = last[0], last[1] = x, y
     return write
 
 
