@@ -1,4 +1,11 @@
-"""Linear-quadratic regulator (thesis eq. 3.14), through python-control."""
+"""Linear-quadratic regulator (thesis eq. 3.14).
+
+The gain comes from scipy's continuous algebraic Riccati solver, the one
+python-control's ``lqr`` calls without slycot: importing python-control
+costs 0.8 s (it pulls scipy.signal, scipy.stats and matplotlib), more than a
+whole thesis run. python-control stays the reference: a test checks that
+``lqr_gain`` equals ``control.lqr``.
+"""
 
 from __future__ import annotations
 
@@ -27,14 +34,17 @@ class LQR(Controller):
 
 
 def lqr_gain(A, B, *, Q=THESIS_Q, R=THESIS_R):
-    """K and closed-loop poles of the continuous LQR (python-control's lqr)."""
+    """K and closed-loop poles of the continuous LQR: K = R^-1 B^T P with P
+    the stabilising solution of A^T P + P A - P B R^-1 B^T P + Q = 0."""
+    import scipy.linalg
+
     A, B = check_model(A, B)
     Q = check_weight(Q, "Q")
     R = check_positive(R, "R")
-    import control as ct  # imported here: python-control takes most of a second to import
-
-    K, _, poles = ct.lqr(A, B, Q, R)
-    return np.asarray(K).reshape(-1), np.asarray(poles)
+    P = scipy.linalg.solve_continuous_are(A, B, Q, np.array([[R]]))
+    K = (B.T @ P / R).reshape(-1)
+    poles = np.linalg.eigvals(A - B @ K.reshape(1, -1))
+    return K, poles
 
 
 def lqr(A, B, *, Q=THESIS_Q, R=THESIS_R) -> LQR:

@@ -412,3 +412,21 @@ def test_divergence_stops_the_run_and_says_when(controller):
     if isinstance(controller, _NaN):
         # The first tick with t > 0.5 s, to the sample.
         assert info.value.time == pytest.approx(0.501, abs=1e-9)
+
+
+@pytest.mark.parametrize("params", [dict(), dict(payload_mass=30_000.0, rope_length=6.0), dict(bridge_mass=60_000.0)])
+@pytest.mark.parametrize("axis", ["x", "y"])
+def test_lqr_gain_is_python_controls(params, axis):
+    # Our design calls scipy's Riccati solver directly (python-control's
+    # import costs 0.8 s); python-control's lqr is the reference.
+    import control as ct
+
+    from crane_mj.plant.analytic import axis_matrices
+    from crane_mj.scenario import CraneParams
+
+    A, B = axis_matrices(CraneParams(**params), axis)
+    K, poles = ctl.lqr_gain(A, B)
+    K_ref, _, poles_ref = ct.lqr(A, B, np.diag(THESIS_Q), THESIS_R)
+    # Both solve the same Riccati equation with the same scipy routine: 1e-12 relative.
+    np.testing.assert_allclose(K, np.asarray(K_ref).ravel(), rtol=1e-12)
+    np.testing.assert_allclose(np.sort_complex(poles), np.sort_complex(np.asarray(poles_ref)), rtol=1e-9)
