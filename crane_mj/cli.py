@@ -191,7 +191,9 @@ def _cmd_run(args) -> int:
     _check_media_args(args)
     check_outputs(args.json, args.csv, args.rrd, args.video)
     sc = resolve_scenario(args)
-    result = simulate(sc)
+    from .progress import Progress
+
+    result = simulate(sc, progress=None if args.quiet else Progress("run"))
     if args.csv:
         header, table = result.trajectory.table()
         with atomic_path(args.csv) as tmp:

@@ -22,7 +22,7 @@ class Result:
         return {"scenario": self.scenario.to_json(), "metrics": self.metrics}
 
 
-def simulate(sc: Scenario, *, model: mujoco.MjModel | None = None) -> Result:
+def simulate(sc: Scenario, *, model: mujoco.MjModel | None = None, progress=None) -> Result:
     """Run a scenario (``model``: one compiled for its plant, to reuse) and measure it."""
-    traj = run_scenario(sc, model=model)
+    traj = run_scenario(sc, model=model, progress=progress)
     return Result(sc, traj, run_metrics(traj))

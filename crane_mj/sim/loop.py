@@ -62,7 +62,7 @@ def sensor_columns(model: mujoco.MjModel) -> list[str]:
 
 
 def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inputs: Inputs, *, hook=None,
-                    data: mujoco.MjData | None = None) -> Trajectory:
+                    data: mujoco.MjData | None = None, progress=None) -> Trajectory:
     """Run the crane in closed loop over ``inputs``.
 
     Parameters
@@ -73,6 +73,8 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
         with t in s, the state in m, m/s, rad, rad/s and the rope length in m.
     inputs : crane_mj.sim.inputs.Inputs (set points, disturbances, plans).
     hook : crane_mj.sim.hooks.StepHook, or None.
+    progress : called as ``progress(samples_done, samples)`` once per block of
+        steps (keep it cheap), or None.
 
     Raises
     ------
@@ -176,6 +178,8 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
         finally:
             if stop == samples:
                 _stepping[0] = None
+        if progress is not None:
+            progress(stop, samples)
         start = stop
 
     columns = {name: record[:, j] for j, name in enumerate(names)}  # views of the one record

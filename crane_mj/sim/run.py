@@ -24,14 +24,16 @@ def controllers_for(sc: Scenario) -> dict:
         raise UsageError(f"controller design failed: {exc}") from None
 
 
-def run_scenario(sc: Scenario, *, model: mujoco.MjModel | None = None, data: mujoco.MjData | None = None) -> Trajectory:
-    """The trajectory of a scenario (``model``: one compiled for its plant, to reuse)."""
+def run_scenario(sc: Scenario, *, model: mujoco.MjModel | None = None, data: mujoco.MjData | None = None,
+                 progress=None) -> Trajectory:
+    """The trajectory of a scenario (``model``: one compiled for its plant, to
+    reuse; ``progress``: see crane_mj.sim.loop.run_closed_loop)."""
     plant = plant_from_scenario(sc)
     model = model if model is not None else build_model(plant)
     data = data if data is not None else mujoco.MjData(model)
     inputs = inputs_from_scenario(sc, plant)
     hook = build_hook(sc, plant, inputs, model, data)
-    return run_closed_loop(model, plant, controllers_for(sc), inputs, hook=hook, data=data)
+    return run_closed_loop(model, plant, controllers_for(sc), inputs, hook=hook, data=data, progress=progress)
 
 
 __all__ = ["Plant", "controllers_for", "run_scenario"]
