@@ -165,3 +165,24 @@ def test_controllers_are_told_the_rope_length_while_hoisting():
     tr = run_closed_loop(model, plant, {"x": Probe()}, inputs, hook=build_hook(sc, plant, inputs, model, data), data=data)
     np.testing.assert_array_equal(np.array(seen), tr["rope_length"])
     assert tr["rope_length"][0] == 10.0 and tr["rope_length"][-1] == pytest.approx(8.0, abs=2e-3)
+
+
+def test_progress_is_reported_per_block_and_ends_at_the_last_sample():
+    import io
+
+    from crane_mj.progress import Progress
+
+    calls = []
+    tr = run_scenario(scn.resolve(({"sim": {"duration": 1.0}}, "t")), progress=lambda done, total: calls.append((done, total)))
+    assert calls[-1] == (len(tr), len(tr)) and [d for d, _ in calls] == sorted(d for d, _ in calls)
+    assert len(calls) == -(-len(tr) // 250)  # one per block of 250 steps
+    out = io.StringIO()
+    p = Progress("run", interval=0.0, quiet_below=0.0, stream=out)
+    p(500, 1001)
+    p(1001, 1001)
+    lines = out.getvalue().splitlines()
+    assert lines[0].startswith("run: 500/1001 steps (50 %)") and "ETA" in lines[0]
+    assert lines[1].startswith("run: 1001/1001 steps (100 %)") and "done in" in lines[1]
+    quiet = io.StringIO()
+    Progress("run", stream=quiet)(1001, 1001)  # short work prints nothing
+    assert quiet.getvalue() == ""
