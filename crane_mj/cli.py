@@ -16,6 +16,8 @@ def check_outputs(*paths, folders=()) -> None:
     created or written, the same path twice."""
     seen = {}
     for raw in [p for p in paths if p] + [f for f in folders if f]:
+        if raw in ("-", "/dev/stdout") and raw not in folders:
+            continue  # standard output (crane_mj.io writes text there)
         path = Path(raw)
         key = os.path.abspath(path)
         if key in seen:

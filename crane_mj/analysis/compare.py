@@ -3,17 +3,15 @@ input shaping, reported as a crane buyer reads it."""
 
 from __future__ import annotations
 
-import concurrent.futures as cf
-import os
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
 from ..errors import DivergenceError
-from ..io import write_json, write_text
+from ..io import staged_folder, write_json, write_text
 from ..labels import COLORS, LABELS
+from .pool import WorkerPool, capped_jobs, sigterm_as_interrupt
 from .simulate import simulate
 from .tables import fmt
 
@@ -39,23 +37,31 @@ def _run(args):
     return (name, shaper), result.metrics, signals, time.perf_counter() - t0
 
 
+OUTPUTS = ("report.md", "metrics.json", "compare.png")
+
+
 def compare(sc, out_dir, *, jobs=None, shaper=None, progress=True) -> dict:
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    """Write report.md, metrics.json and compare.png into ``out_dir``, as a
+    set: they replace the folder's old ones only once all are written."""
     shaped = shaper or (sc.shaping.shaper if sc.shaping.shaper != "none" else "zvd")
     tasks = [(sc, name, s) for name in COMPARED for s in ("none", shaped)]
+    keys = [(name, s) for _, name, s in tasks]
+    jobs, note = capped_jobs(jobs, len(tasks))
+    if progress and note:
+        print(f"crane-mj: {note}", file=sys.stderr)
     metrics, signals = {}, {}
     t0 = time.perf_counter()
-    with cf.ProcessPoolExecutor(max_workers=jobs or os.cpu_count() or 1) as pool:
-        for done, fut in enumerate(cf.as_completed([pool.submit(_run, t) for t in tasks]), 1):
-            key, m, sig, sec = fut.result()
-            metrics[key], signals[key] = m, sig
-            if progress:
-                print(f"[{done:2d}/{len(tasks)}] {key[0]} shaper {key[1]}: {sec:.1f} s", file=sys.stderr, flush=True)
-    _plot(out_dir / "compare.png", signals, shaped)
-    flat = {f"{n}/{s}": m for (n, s), m in metrics.items()}
-    write_json(out_dir / "metrics.json", {"scenario": sc.to_json(), "runs": flat})
-    write_text(out_dir / "report.md", _report(sc, metrics, shaped))
+    with sigterm_as_interrupt(), staged_folder(out_dir, names=OUTPUTS) as stage:
+        with WorkerPool(jobs) as pool:
+            for done, (_, (key, m, sig, sec)) in enumerate(pool.run([(_run, t) for t in tasks]), 1):
+                metrics[key], signals[key] = m, sig
+                if progress:
+                    print(f"[{done:2d}/{len(tasks)}] {key[0]} shaper {key[1]}: {sec:.1f} s", file=sys.stderr, flush=True)
+        metrics = {key: metrics[key] for key in keys}  # task order: the same scenario gives the same bytes
+        _plot(stage / "compare.png", signals, shaped)
+        flat = {f"{n}/{s}": m for (n, s), m in metrics.items()}
+        write_json(stage / "metrics.json", {"scenario": sc.to_json(), "runs": flat})
+        write_text(stage / "report.md", _report(sc, metrics, shaped))
     if progress:
         print(f"wrote {out_dir}/report.md, metrics.json, compare.png in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
     return flat

@@ -3,8 +3,6 @@ the chattering-free SMC variants as extra rows; tables, plots, metrics."""
 
 from __future__ import annotations
 
-import concurrent.futures as cf
-import os
 import sys
 import time
 from pathlib import Path
@@ -13,9 +11,10 @@ import numpy as np
 
 from .. import scenario as scn
 from ..errors import DivergenceError
-from ..io import write_json, write_text
+from ..io import staged_folder, write_json, write_text
 from ..plant import Plant
 from .kinematic import linear_angles, mujoco_angles
+from .pool import WorkerPool, capped_jobs, sigterm_as_interrupt
 from .simulate import simulate
 
 CASE_TITLES = {"none": "No disturbance", "white": "White noise in the input path", "sine": "Sinusoid 1e4 N, 0.05 Hz in the input path"}
@@ -64,44 +63,87 @@ def _figure(args):
     return path
 
 
+def output_names() -> list[str]:
+    """The files a reproduce run writes into its folder."""
+    return ["report.md", "metrics.json", "kinematic_theta_x.png", "kinematic_theta_y.png",
+            *(f"{case}_{axis}.png" for case in scn.THESIS_CASES for axis in ("x", "y"))]
+
+
+class _Progress:
+    """One line per finished run on stderr; on a terminal, one line rewritten."""
+
+    def __init__(self, on: bool):
+        self.on, self.tty, self.open = on, on and sys.stderr.isatty(), False
+
+    def __call__(self, text: str, *, final=False) -> None:
+        if not self.on:
+            return
+        if self.tty and not final:
+            print(f"\r{text}", end="", file=sys.stderr, flush=True)
+            self.open = True
+        else:
+            print(f"\r{text}" if self.tty else text, file=sys.stderr, flush=True)
+            self.open = False
+
+    def close(self) -> None:
+        """End a rewritten line, so that an error message starts on its own."""
+        if self.open:
+            print(file=sys.stderr, flush=True)
+            self.open = False
+
+
 def reproduce(out_dir, *, jobs=None, white_std=scn.WHITE_STD, white_bandwidth=scn.WHITE_BANDWIDTH, seed=0,
               duration=30.0, controllers=None, progress=True, keep_trajectories=False) -> dict:
-    """Run the matrix and write report.md, metrics.json and PNGs into ``out_dir``."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    jobs = jobs or os.cpu_count() or 1
+    """Run the matrix and write report.md, metrics.json and PNGs into ``out_dir``.
+
+    The files are written into a hidden sibling folder that replaces
+    ``out_dir`` only once all of them are there: a run that fails or is
+    interrupted leaves the previous results as they were.
+    """
     names = controllers or (*scn.THESIS_CONTROLLERS, *scn.EXTRA_CONTROLLERS)
     opts = {"white_std": white_std, "white_bandwidth": white_bandwidth, "seed": seed, "duration": duration}
     tasks = [(c, a, case, opts, keep_trajectories) for case in scn.THESIS_CASES for a in ("x", "y") for c in names]
-    metrics, signals, trajectories = {}, {}, {}
+    keys = [(c, a, case) for c, a, case, _, _ in tasks]
+    jobs, note = capped_jobs(jobs, len(tasks))
+    show = _Progress(progress)
+    if note:
+        show(f"crane-mj: {note}", final=True)
+    results = {}
     t0 = time.perf_counter()
-    with cf.ProcessPoolExecutor(max_workers=jobs) as pool:
-        kin = pool.submit(kinematic_check, out_dir)
-        futures = [pool.submit(run_matrix_entry, t) for t in tasks]
-        for done, fut in enumerate(cf.as_completed(futures), 1):
-            key, m, sig, traj, sec = fut.result()
-            metrics[key], signals[key] = m, sig
-            if traj is not None:
-                trajectories[key] = traj
-            if progress:
-                end = "" if sys.stderr.isatty() else "\n"
-                print(f"\r[{done:2d}/{len(tasks)}] {'/'.join(key):28s} {sec:5.2f} s", end=end, file=sys.stderr, flush=True)
-        if progress:
-            print(f"\rran {len(tasks)} runs in {time.perf_counter() - t0:.1f} s with {jobs} processes; plotting", file=sys.stderr)
-        figs = []
-        for case in scn.THESIS_CASES:
-            for axis in ("x", "y"):
-                runs = {c: signals[(c, axis, case)] for c in names}
-                title = f"{CASE_TITLES[case]}: {axis} axis (controllers designed on the x-axis model)"
-                figs.append(pool.submit(_figure, (out_dir / f"{case}_{axis}.png", runs, axis, title)))
-        for f in figs:
-            f.result()
-        kinematic = kin.result()
-    flat = {f"{c}/{a}/{case}": m for (c, a, case), m in metrics.items()}
-    write_json(out_dir / "metrics.json", {"runs": flat, "kinematic_check": kinematic, "settings": opts})
-    from .reproduce_report import render_report
+    with sigterm_as_interrupt(), staged_folder(out_dir, names=output_names()) as stage:
+        try:
+            with WorkerPool(jobs) as pool:
+                # The kinematic check last: a run that diverges is found before it.
+                calls = [(run_matrix_entry, t) for t in tasks] + [(kinematic_check, stage)]
+                done = 0
+                for i, res in pool.run(calls):
+                    if i == len(tasks):
+                        kinematic = res
+                        continue
+                    key, m, sig, traj, sec = res
+                    results[key] = res
+                    done += 1
+                    show(f"[{done:2d}/{len(tasks)}] {'/'.join(key):28s} {sec:5.2f} s")
+                show(f"ran {len(tasks)} runs in {time.perf_counter() - t0:.1f} s with {jobs} process{'es' * (jobs != 1)}; "
+                     "plotting", final=True)
+                figs = []
+                for case in scn.THESIS_CASES:
+                    for axis in ("x", "y"):
+                        runs = {c: results[(c, axis, case)][2] for c in names}
+                        title = f"{CASE_TITLES[case]}: {axis} axis (controllers designed on the x-axis model)"
+                        figs.append((_figure, (stage / f"{case}_{axis}.png", runs, axis, title)))
+                pool.map(figs)
+        finally:
+            show.close()
+        # Task order, not completion order: the same settings give the same bytes.
+        metrics = {key: results[key][1] for key in keys}
+        flat = {"/".join(key): m for key, m in metrics.items()}
+        write_json(stage / "metrics.json", {"runs": flat, "kinematic_check": kinematic, "settings": opts})
+        from .reproduce_report import render_report
 
-    write_text(out_dir / "report.md", render_report(metrics, names, kinematic, opts))
+        write_text(stage / "report.md", render_report(metrics, names, kinematic, opts))
+    trajectories = {key: results[key][3] for key in keys if results[key][3] is not None}
     if progress:
-        print(f"wrote {out_dir}/report.md, metrics.json and {len(figs) + 2} plots in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+        print(f"wrote {out_dir}/report.md, metrics.json and {len(figs) + 2} plots in {time.perf_counter() - t0:.1f} s",
+              file=sys.stderr)
     return {"metrics": flat, "kinematic": kinematic, "trajectories": trajectories}
