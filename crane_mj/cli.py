@@ -98,9 +98,14 @@ def _add_scenario_args(p):
 
 
 def resolve_scenario(args):
+    """The scenario of the command line; its warnings (settings that cannot
+    act within the run) go to stderr, one line each."""
     from .scenario import load_scenario
 
-    return load_scenario(args.scenario, args.set, preset=args.preset)
+    sc = load_scenario(args.scenario, args.set, preset=args.preset)
+    for text in sc.warnings():
+        print(f"crane-mj: warning: {text}", file=sys.stderr)
+    return sc
 
 
 def _add_media_args(p, video_required=False):

@@ -102,6 +102,11 @@ class Plant:
 def plant_from_scenario(sc: Scenario) -> Plant:
     """The plant a scenario asks for."""
     c = sc.crane
+    # MuJoCo keeps delay / timestep samples of each delayed command. One
+    # longer than the run cannot act (Scenario.warnings says so): it is cut to
+    # one step past the run, which no command reaches either, so that the
+    # forces are the same and 1e300 s does not ask for 1e303 samples.
+    longest_delay = (sc.sim.steps + 1) * sc.sim.timestep
     motors = {}
     for axis in AXES:
         drive = sc.drive(axis)
@@ -109,7 +114,7 @@ def plant_from_scenario(sc: Scenario) -> Plant:
         motors[axis] = Motor(
             force_limit=drive.effective_force_limit(moved),
             lag_time_constant=drive.time_constant if drive.lag == "first" else None,
-            delay=drive.delay,
+            delay=min(drive.delay, longest_delay),
             viscous=getattr(sc.friction, f"viscous_{axis}"),
             coulomb=getattr(sc.friction, f"coulomb_{axis}"),
         )
@@ -124,4 +129,7 @@ def plant_from_scenario(sc: Scenario) -> Plant:
 
 def delay_samples(delay: float, timestep: float) -> int:
     """History samples MuJoCo keeps for a delay (whole steps, at least one)."""
-    return max(1, int(math.ceil(delay / timestep - 1e-9)))
+    steps = delay / timestep
+    if not math.isfinite(steps):  # math.ceil would raise OverflowError
+        raise ValueError(f"a delay of {delay:g} s at {timestep:g} s steps is no number of samples")
+    return max(1, int(math.ceil(steps - 1e-9)))

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import typing
 
 from ..errors import UsageError
@@ -23,17 +24,19 @@ RULES = ("pos", "nonneg", "any")
 
 
 def field(default, kind="num", *, unit="", rule="any", doc="", choices=None, degrees=False, optional=None,
-          limit=None):
+          limit=None, minimum=None):
     """A schema field.
 
     ``default``: the one default of this value. ``unit``: SI unit inside
     (``rad`` for angles). ``limit``: largest allowed |value| (inside units).
+    ``minimum``: smallest allowed value where the rule alone lets through
+    values the physics cannot use (each element of a list).
     ``optional``: None is allowed (default: when the default is None).
     """
     if kind not in KINDS or rule not in RULES:
         raise ValueError(f"bad schema field: kind {kind!r}, rule {rule!r}")
     meta = {"kind": kind, "unit": unit, "rule": rule, "doc": doc, "choices": tuple(choices or ()), "degrees": degrees,
-            "optional": default is None if optional is None else optional, "limit": limit}
+            "optional": default is None if optional is None else optional, "limit": limit, "minimum": minimum}
     if isinstance(default, (list, tuple)):
         return dataclasses.field(default=tuple(default), metadata=meta)
     return dataclasses.field(default=default, metadata=meta)
@@ -44,15 +47,47 @@ def edge_key(f: dataclasses.Field) -> str:
     return f"{f.name}_deg" if f.metadata.get("degrees") else f.name
 
 
-def _number(name, value, rule, kind, limit=None):
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise UsageError(f"{name} must be a number, got {value!r}")
+def show(value, width: int = 60) -> str:
+    """``repr(value)`` for a one-line message: cut to about ``width``
+    characters, and never failing (Python refuses to write an integer of more
+    than 4300 digits, and a 400-digit one says nothing in a message)."""
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 200:  # past 60 digits
+        return f"an integer of about {int(value.bit_length() * math.log10(2)) + 1} digits"
+    try:
+        text = repr(value)
+    except ValueError:  # a huge integer inside a list or table
+        text = f"<a {type(value).__name__} too large to write>"
+    return text if len(text) <= width else text[: width - 3] + "..."
+
+
+def key_text(key) -> str:
+    """A key as a message names it: itself when it is a printable string,
+    else its repr (a key with a newline or a number must not break the line)."""
+    return key if isinstance(key, str) and key.isprintable() else show(key)
+
+
+def _with_unit(value: float, unit: str) -> str:
+    return f"{value:g} {unit}" if unit else f"{value:g}"
+
+
+def _number(name, value, rule, kind, limit=None, minimum=None, unit=""):
+    # numbers.Real: Python's int and float, and numpy's scalars from a Python caller.
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise UsageError(f"{name} must be a number, got {show(value)}")
     if kind == "int":
-        if not isinstance(value, int) and not (isinstance(value, float) and value.is_integer()):
-            raise UsageError(f"{name} must be a whole number, got {value!r}")
-        value = int(value)
+        if isinstance(value, numbers.Integral):
+            value = int(value)
+        else:
+            try:
+                whole = float(value).is_integer()
+            except OverflowError:
+                whole = False
+            if not whole:
+                raise UsageError(f"{name} must be a whole number, got {show(value)}")
+            value = int(value)
         if abs(value) > 2**63 - 1:
-            raise UsageError(f"{name} must be below 2^63, got {value:.3g}")
+            # Not float(value): an integer of 400 digits does not fit a float.
+            raise UsageError(f"{name} must be below 2^63, got {show(value)}")
     else:
         try:
             value = float(value)
@@ -64,8 +99,13 @@ def _number(name, value, rule, kind, limit=None):
         raise UsageError(f"{name} must be positive, got {value!r}")
     if rule == "nonneg" and value < 0:
         raise UsageError(f"{name} must be non-negative, got {value!r}")
-    if limit is not None and abs(value) > limit:
-        raise UsageError(f"{name} must be at most {limit:g} in size, got {value!r}")
+    low = minimum if minimum is not None else (-limit if rule == "any" and limit is not None else None)
+    if (minimum is not None and value < minimum) or (limit is not None and abs(value) > limit):
+        if low is not None and limit is not None:
+            raise UsageError(f"{name} must be between {low:g} and {_with_unit(limit, unit)}, got {value!r}")
+        if low is not None:
+            raise UsageError(f"{name} must be at least {_with_unit(low, unit)}, got {value!r}")
+        raise UsageError(f"{name} must be at most {_with_unit(limit, unit)}, got {value!r}")
     return value
 
 
@@ -77,41 +117,47 @@ def check_value(name: str, f: dataclasses.Field, value):
         if m["optional"]:
             return None
         raise UsageError(f"{name} must be set")
+    limits = {"limit": m["limit"], "minimum": m["minimum"], "unit": m["unit"]}
     if kind in ("num", "int"):
-        return _number(name, value, rule, kind, m["limit"])
+        return _number(name, value, rule, kind, **limits)
     if kind == "bool":
         if not isinstance(value, bool):
-            raise UsageError(f"{name} must be true or false, got {value!r}")
+            raise UsageError(f"{name} must be true or false, got {show(value)}")
         return value
     if kind == "str":
         if not isinstance(value, str) or value not in m["choices"]:
-            raise UsageError(f"{name} must be one of {', '.join(m['choices'])}, got {value!r}")
+            raise UsageError(f"{name} must be one of {', '.join(m['choices'])}, got {show(value)}")
         return value
     if kind == "axes":
         if isinstance(value, str):
             value = {"both": ("x", "y")}.get(value, (value,))
         if (not isinstance(value, (list, tuple)) or not value or any(a not in ("x", "y") for a in value)
                 or len(set(value)) != len(value)):
-            raise UsageError(f"{name} must be a list of distinct axes from x, y (or 'both'), got {value!r}")
+            raise UsageError(f"{name} must be a list of distinct axes from x, y (or 'both'), got {show(value)}")
         return tuple(value)
     if kind == "vec4":
         if not isinstance(value, (list, tuple)) or len(value) != 4:
-            raise UsageError(f"{name} must be a list of 4 numbers (the diagonal), got {value!r}")
-        return tuple(_number(name, v, rule, "num") for v in value)
+            raise UsageError(f"{name} must be a list of 4 numbers (the diagonal), got {show(value)}")
+        return tuple(_number(f"{name}[{i}]", v, rule, "num", **limits) for i, v in enumerate(value))
     if kind == "numlist":
         if not isinstance(value, (list, tuple)) or len(value) < 2:
-            raise UsageError(f"{name} must be a list of at least 2 numbers, got {value!r}")
-        values = tuple(_number(name, v, rule, "num") for v in value)
+            raise UsageError(f"{name} must be a list of at least 2 numbers, got {show(value)}")
+        values = tuple(_number(f"{name}[{i}]", v, rule, "num", **limits) for i, v in enumerate(value))
         if any(b <= a for a, b in zip(values, values[1:])):
-            raise UsageError(f"{name} must increase, got {list(values)}")
+            raise UsageError(f"{name} must increase, got {show(list(values))}")
         return values
     if kind == "waypoints":
         if not isinstance(value, (list, tuple)) or not all(isinstance(w, (list, tuple)) and len(w) == 3 for w in value):
-            raise UsageError(f"{name} must be a list of [t, x, y] triples, got {value!r}")
-        points = tuple(tuple(_number(name, v, "any", "num") for v in w) for w in value)
+            raise UsageError(f"{name} must be a list of [t, x, y] triples, got {show(value)}")
+        # Times in s (any size: a waypoint after the run is a warning, not an
+        # error), positions in m within the field's limit.
+        points = tuple((_number(f"{name}[{i}] time", w[0], "any", "num"),
+                        *(_number(f"{name}[{i}] {axis}", v, "any", "num", limit=m["limit"], unit="m")
+                          for axis, v in zip("xy", w[1:])))
+                       for i, w in enumerate(value))
         times = [p[0] for p in points]
         if any(t <= 0 for t in times) or any(b <= a for a, b in zip(times, times[1:])):
-            raise UsageError(f"{name} times must be positive and increasing, got {times}")
+            raise UsageError(f"{name} times must be positive and increasing, got {show(times)}")
         return points
     raise AssertionError(kind)  # pragma: no cover - KINDS is checked in field()
 
@@ -147,10 +193,13 @@ class Section:
         for key, value in table.items():
             f = by_edge.get(key)
             if f is None:
-                hint = f" (angles are given in degrees: {key}_deg)" if f"{key}_deg" in by_edge else ""
-                raise UsageError(f"unknown key {cls.section}.{key}{hint}; allowed: {', '.join(by_edge)}")
+                hint = (f" (angles are given in degrees: {key}_deg)" if isinstance(key, str) and f"{key}_deg" in by_edge
+                        else "")
+                raise UsageError(f"unknown key {cls.section}.{key_text(key)}{hint}; allowed: {', '.join(by_edge)}")
             if f.metadata["degrees"]:
-                value = _number(f"{cls.section}.{key}", value, "any", "num")
+                # The rule is checked here, in degrees under the key the user
+                # wrote; the same rule holds in radians inside (it is a sign).
+                value = _number(f"{cls.section}.{key}", value, f.metadata["rule"], "num")
                 limit = f.metadata["limit"]
                 if limit is not None and abs(value) >= math.degrees(limit):
                     raise UsageError(f"{cls.section}.{key} must be between -{math.degrees(limit):.6g} and "

@@ -13,7 +13,7 @@ import math
 
 from .. import thesis
 from ..errors import UsageError
-from .fields import Section, field
+from .fields import Section, field, show
 
 AXES = ("x", "y")
 
@@ -33,6 +33,36 @@ CONTROLLERS = tuple(CONTROLLER_OPTIONS)
 DISTURBANCE_KINDS = ("none", "white", "sine", "step")
 INTEGRATORS = ("RK4", "Euler", "implicit", "implicitfast")
 
+#: Most physics steps one run may take: 1e8 steps is hours of wall time and,
+#: at about 1 kB a step recorded, more memory than most machines have; a
+#: duration or timestep beyond it is a typo, not a run.
+MAX_STEPS = 10**8
+#: Shortest physics step, s: nothing in a crane moves within a microsecond,
+#: and the input shaper counts its delay (up to pi sqrt(l / g) ~ 1e4 s within
+#: the bounds below) in steps, which must fit a 64-bit integer.
+MIN_TIMESTEP = 1e-6
+
+# Bounds of the physical values, far beyond any crane (the thesis's masses are
+# 1.6e4 to 2e5 kg, its rope 10 m): within them every product the model and the
+# designs form stays finite and MuJoCo's mass matrix stays invertible; beyond
+# them MuJoCo warns of a singular inertia and numpy of overflows.
+MAX_MASS = 1e9  # kg
+ROPE_RANGE = (0.01, 1e4)  # m
+GRAVITY_RANGE = (1e-3, 1e3)  # m/s^2
+MAX_POSITION = 1e6  # m, set points and start positions
+RATE_RANGE = (1e-6, 1e6)  # speed (m/s) and acceleration (m/s^2) limits of a move
+#: Largest LQR/SMC weight: 1e29 past the thesis's largest (5e11); scipy's
+#: Riccati solver overflows on far larger ones instead of failing cleanly.
+MAX_WEIGHT = 1e40
+#: Largest servo bandwidth, rad/s: its square times a mass must stay finite.
+MAX_BANDWIDTH = 1e6
+#: The spreader sits this far above the container's centre of mass, m (the
+#: value of crane_mj.plant.model.SPREADER_GAP, which this bottom layer cannot
+#: import; a test keeps the two equal). A rope shorter than it, with some room
+#: for the spreader itself, draws the container inside the trolley.
+SPREADER_GAP = 1.4
+MIN_HANGING_ROPE = 1.5
+
 
 def check_axis(axis: str) -> None:
     if axis not in AXES:
@@ -44,11 +74,15 @@ class CraneParams(Section):
     """The crane's masses and rope (thesis Table 3.1)."""
 
     section = "crane"
-    bridge_mass: float = field(200_000.0, unit="kg", rule="pos", doc="bridge (girders, legs, end carriages), moves along x")
-    trolley_mass: float = field(40_000.0, unit="kg", rule="pos", doc="trolley, moves along y on the bridge")
-    payload_mass: float = field(16_000.0, unit="kg", rule="pos", doc="payload with hook, a point mass at the rope's end")
-    rope_length: float = field(10.0, unit="m", rule="pos", doc="pivot to payload (at t = 0 when hoisting)")
-    gravity: float = field(9.81, unit="m/s^2", rule="pos", doc="acts along -z")
+    bridge_mass: float = field(200_000.0, unit="kg", rule="pos", doc="bridge (girders, legs, end carriages), moves along x",
+                               limit=MAX_MASS)
+    trolley_mass: float = field(40_000.0, unit="kg", rule="pos", doc="trolley, moves along y on the bridge", limit=MAX_MASS)
+    payload_mass: float = field(16_000.0, unit="kg", rule="pos", doc="payload with hook, a point mass at the rope's end",
+                                limit=MAX_MASS)
+    rope_length: float = field(10.0, unit="m", rule="pos", doc="pivot to payload (at t = 0 when hoisting)",
+                               minimum=ROPE_RANGE[0], limit=ROPE_RANGE[1])
+    gravity: float = field(9.81, unit="m/s^2", rule="pos", doc="acts along -z", minimum=GRAVITY_RANGE[0],
+                           limit=GRAVITY_RANGE[1])
 
     def _check(self):
         # MuJoCo refuses bodies lighter than mjMINVAL; far below any crane.
@@ -76,7 +110,7 @@ class CraneParams(Section):
 class Sim(Section):
     section = "sim"
     duration: float = field(30.0, unit="s", rule="pos", doc="simulated time")
-    timestep: float = field(0.001, unit="s", rule="pos", doc="physics step (at most 0.1 s)")
+    timestep: float = field(0.001, unit="s", rule="pos", doc="physics step (at most 0.1 s)", limit=0.1)
     integrator: str = field("RK4", "str", choices=INTEGRATORS, doc="MuJoCo's integrator")
     control_period: float | None = field(None, unit="s", rule="pos",
                                          doc="controller tick, a whole number of steps (default one step)")
@@ -84,10 +118,16 @@ class Sim(Section):
                             doc="a sway angle beyond this stops the run as diverged")
 
     def _check(self):
-        if self.timestep > 0.1:
-            raise UsageError(f"sim.timestep must be at most 0.1 s, got {self.timestep}")
         if self.duration < self.timestep:
             raise UsageError(f"sim.duration must be at least one timestep ({self.timestep} s), got {self.duration}")
+        # Before anything counts steps: 30 s at 1e-300 s is 3e301 of them,
+        # which no integer, array or afternoon holds.
+        steps = self.duration / self.timestep
+        if steps > MAX_STEPS:
+            raise UsageError(f"sim.duration / sim.timestep is {steps:.3g} steps ({self.duration:g} s at {self.timestep:g} s); "
+                             f"a run may take at most {MAX_STEPS:.0e} steps: shorten sim.duration or lengthen sim.timestep")
+        if self.timestep < MIN_TIMESTEP:
+            raise UsageError(f"sim.timestep must be at least {MIN_TIMESTEP:g} s (and at most 0.1 s), got {self.timestep!r}")
         if self.control_period is not None:
             if self.control_period > self.duration:
                 raise UsageError(f"sim.control_period must be at most sim.duration ({self.duration:g} s), "
@@ -100,6 +140,12 @@ class Sim(Section):
     def steps(self) -> int:
         """Physics steps of the run (duration rounded to whole steps)."""
         return int(round(self.duration / self.timestep))
+
+    @property
+    def last_step(self) -> float:
+        """Time of the run's last physics step, s: a change at a later time
+        reaches only the final sample, which is recorded but not stepped."""
+        return (self.steps - 1) * self.timestep
 
     @property
     def control_ratio(self) -> int | None:
@@ -115,9 +161,9 @@ class Sim(Section):
 @dataclasses.dataclass(frozen=True)
 class Reference(Section):
     section = "reference"
-    x: float = field(1.0, unit="m", doc="x set point from t = 0")
-    y: float = field(0.0, unit="m", doc="y set point from t = 0")
-    waypoints: tuple = field((), "waypoints", doc="later set points [[t s, x m, y m], ...]")
+    x: float = field(1.0, unit="m", doc="x set point from t = 0", limit=MAX_POSITION)
+    y: float = field(0.0, unit="m", doc="y set point from t = 0", limit=MAX_POSITION)
+    waypoints: tuple = field((), "waypoints", doc="later set points [[t s, x m, y m], ...]", limit=MAX_POSITION)
     profile: str = field("step", "str", choices=("step", "smooth", "trapezoid"),
                          doc="shape of each move: step; smooth (minimum jerk over smooth_time); trapezoid (drive limits)")
     smooth_time: float = field(10.0, unit="s", rule="pos", doc="duration of a smooth move")
@@ -126,8 +172,8 @@ class Reference(Section):
 @dataclasses.dataclass(frozen=True)
 class Initial(Section):
     section = "initial"
-    x: float = field(0.0, unit="m")
-    y: float = field(0.0, unit="m")
+    x: float = field(0.0, unit="m", limit=MAX_POSITION)
+    y: float = field(0.0, unit="m", limit=MAX_POSITION)
     x_dot: float = field(0.0, unit="m/s")
     y_dot: float = field(0.0, unit="m/s")
     sway_x: float = field(0.0, unit="rad", degrees=True, limit=math.pi / 2, doc="theta_x")
@@ -146,13 +192,16 @@ class Controller(Section):
     name: str = field("lqr", "str", choices=CONTROLLERS, doc="the feedback law on both axes")
     design_axis: str = field("x", "str", choices=("x", "own"),
                              doc="x: designed once on the x-axis model and reused on y, as the thesis; own: per axis")
-    design_payload_mass: float | None = field(None, unit="kg", rule="pos", doc="payload the design assumes (mismatch)")
+    design_payload_mass: float | None = field(None, unit="kg", rule="pos", doc="payload the design assumes (mismatch)",
+                                              minimum=1e-3, limit=MAX_MASS)
     schedule: str = field("off", "str", choices=("off", "rope"), doc="rope: blend designs over the rope length")
     schedule_lengths: tuple = field((3.0, 5.0, 7.5, 10.0, 14.0, 20.0), "numlist", unit="m", rule="pos",
-                                    doc="grid of the schedule")
-    Q: tuple | None = field(None, "vec4", rule="nonneg", doc="LQR state weight diagonal (thesis 5e8, 1e2, 5e11, 1e2)")
-    R: float | None = field(None, rule="pos", doc="LQR input weight (thesis 0.1)")
-    Qs: tuple | None = field(None, "vec4", rule="pos", doc="SMC surface weight diagonal (thesis 2e3, 1e4, 2e6, 2e6)")
+                                    doc="grid of the schedule", minimum=ROPE_RANGE[0], limit=ROPE_RANGE[1])
+    Q: tuple | None = field(None, "vec4", rule="nonneg", doc="LQR state weight diagonal (thesis 5e8, 1e2, 5e11, 1e2)",
+                            limit=MAX_WEIGHT)
+    R: float | None = field(None, rule="pos", doc="LQR input weight (thesis 0.1)", limit=MAX_WEIGHT)
+    Qs: tuple | None = field(None, "vec4", rule="pos", doc="SMC surface weight diagonal (thesis 2e3, 1e4, 2e6, 2e6)",
+                             limit=MAX_WEIGHT)
     eta0: float | None = field(None, unit="1/s", rule="pos", doc="SMC reaching rate (1)")
     eta1: float | None = field(None, unit="N", rule="nonneg", doc="SMC disturbance bound (0)")
     phi: float | None = field(None, rule="pos", doc="boundary layer width (0.01)")
@@ -160,8 +209,8 @@ class Controller(Section):
     k2: float | None = field(None, rule="pos", doc="super-twisting gain (1.1)")
     discretization: str | None = field(None, "str", choices=("implicit", "explicit"), doc="super-twisting law")
     horizon: float | None = field(None, unit="s", rule="pos", doc="super-twisting prediction horizon (0.05)")
-    bandwidth: float | None = field(None, unit="rad/s", rule="pos", doc="servo bandwidth (3)")
-    damping: float | None = field(None, rule="pos", doc="servo damping ratio (1)")
+    bandwidth: float | None = field(None, unit="rad/s", rule="pos", doc="servo bandwidth (3)", limit=MAX_BANDWIDTH)
+    damping: float | None = field(None, rule="pos", doc="servo damping ratio (1)", limit=MAX_BANDWIDTH)
 
     def _check(self):
         allowed = CONTROLLER_OPTIONS[self.name]
@@ -214,9 +263,11 @@ class Drive(Section):
 
     section = "drive"
     force_limit: float | None = field(None, unit="N", rule="pos", doc="motor force limit (MJCF ctrlrange/forcerange)")
-    speed_limit: float | None = field(None, unit="m/s", rule="pos", doc="speed the drive governs to")
+    speed_limit: float | None = field(None, unit="m/s", rule="pos", doc="speed the drive governs to",
+                                      minimum=RATE_RANGE[0], limit=RATE_RANGE[1])
     accel_limit: float | None = field(None, unit="m/s^2", rule="pos",
-                                      doc="becomes the force limit (driven mass + payload) x accel_limit")
+                                      doc="becomes the force limit (driven mass + payload) x accel_limit",
+                                      minimum=RATE_RANGE[0], limit=RATE_RANGE[1])
     lag: str = field("none", "str", choices=("none", "first", "second"), doc="drive lag")
     time_constant: float = field(0.1, unit="s", rule="pos", doc="first-order lag (MJCF filterexact)")
     natural_frequency: float = field(10.0, unit="rad/s", rule="pos", doc="second-order lag")
@@ -259,12 +310,13 @@ class Friction(Section):
 class Hoist(Section):
     section = "hoist"
     target_length: float | None = field(None, unit="m", rule="pos",
-                                        doc="setting it adds a hoist slide along the rope and its servo")
+                                        doc="setting it adds a hoist slide along the rope and its servo",
+                                        minimum=ROPE_RANGE[0], limit=ROPE_RANGE[1])
     start: float = field(0.0, unit="s", rule="nonneg", doc="the hoist starts moving")
-    speed_limit: float = field(0.5, unit="m/s", rule="pos")
-    accel_limit: float = field(0.2, unit="m/s^2", rule="pos")
+    speed_limit: float = field(0.5, unit="m/s", rule="pos", minimum=RATE_RANGE[0], limit=RATE_RANGE[1])
+    accel_limit: float = field(0.2, unit="m/s^2", rule="pos", minimum=RATE_RANGE[0], limit=RATE_RANGE[1])
     force_limit: float | None = field(None, unit="N", rule="pos", doc="hoist motor force limit")
-    bandwidth: float = field(10.0, unit="rad/s", rule="pos", doc="hoist servo, critically damped")
+    bandwidth: float = field(10.0, unit="rad/s", rule="pos", doc="hoist servo, critically damped", limit=MAX_BANDWIDTH)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -332,7 +384,7 @@ class Scenario:
         changes = {}
         for section, table in mapping.items():
             if section not in SECTIONS:
-                raise UsageError(f"unknown section {section!r}; allowed: {', '.join(SECTIONS)}")
+                raise UsageError(f"unknown section {show(section)}; allowed: {', '.join(SECTIONS)}")
             changes[section] = SECTIONS[section].from_mapping(table, base=getattr(base, section))
         return dataclasses.replace(base, **changes)
 
@@ -371,9 +423,59 @@ class Scenario:
         nyquist = 0.5 / self.sim.timestep
         if d.kind == "white" and d.bandwidth >= nyquist:
             raise UsageError(f"disturbance.bandwidth must be below the Nyquist frequency {nyquist:g} Hz, got {d.bandwidth}")
+        # The noise is scaled by its filter's impulse response, computed over
+        # 20 periods of the corner frequency: a corner too low for that to fit
+        # the step budget would allocate without end.
+        lowest = 20.0 / (MAX_STEPS * self.sim.timestep)
+        if d.kind == "white" and d.bandwidth < lowest:
+            raise UsageError(f"disturbance.bandwidth must be at least {lowest:.3g} Hz at sim.timestep = {self.sim.timestep:g} s "
+                             f"(20 periods of the noise filter in at most {MAX_STEPS:.0e} steps), got {d.bandwidth!r}")
+        c = self.controller
+        # The super-twisting law divides by its horizon squared: below one
+        # physics step the prediction means nothing (and 1e-300 s squared is 0).
+        if c.horizon is not None and c.horizon < self.sim.timestep:
+            raise UsageError(f"controller.horizon must be at least sim.timestep ({self.sim.timestep:g} s), got {c.horizon!r}; "
+                             f"leave it unset for one control tick")
         if self.drive_x.lag == "second" or self.drive_y.lag == "second":
             for axis in AXES:
                 drive = self.drive(axis)
                 if drive.lag == "second" and drive.natural_frequency * self.sim.timestep > 0.5:
                     raise UsageError(f"drive_{axis}.natural_frequency x sim.timestep must be at most 0.5 for a stable "
                                      f"second-order lag, got {drive.natural_frequency * self.sim.timestep:g}")
+
+    def warnings(self) -> list[str]:
+        """Settings that are valid but cannot act within the run, one line
+        each naming the key and why (the command line prints them)."""
+        sim = self.sim
+        last = sim.last_step
+        run = f"the run's last step (t = {last:g} s, sim.duration = {sim.duration:g} s)"
+        out = []
+        for i, (t, _, _) in enumerate(self.reference.waypoints):
+            if t > last:
+                out.append(f"reference.waypoints[{i}] at t = {t:g} s comes after {run}: it cannot act")
+        d = self.disturbance
+        if (d.kind != "none" or d.payload_force_x or d.payload_force_y) and d.start > last:
+            out.append(f"disturbance.start = {d.start:g} s comes after {run}: the disturbance cannot act")
+        h = self.hoist
+        if h.target_length is not None:
+            if h.start > last:
+                out.append(f"hoist.start = {h.start:g} s comes after {run}: the hoist cannot move")
+            if h.target_length < MIN_HANGING_ROPE:
+                out.append(f"hoist.target_length = {h.target_length:g} m is shorter than about {MIN_HANGING_ROPE:g} m, "
+                           f"the {SPREADER_GAP:g} m from the container's centre to its spreader: "
+                           f"the container would be hoisted into the trolley")
+        if self.crane.rope_length < MIN_HANGING_ROPE:
+            out.append(f"crane.rope_length = {self.crane.rope_length:g} m is shorter than about {MIN_HANGING_ROPE:g} m, "
+                       f"the {SPREADER_GAP:g} m from the container's centre to its spreader: "
+                       f"the container is drawn inside the trolley")
+        w = self.wind
+        if w.gust_speed and w.gust_start > last:
+            out.append(f"wind.gust_start = {w.gust_start:g} s comes after {run}: the gust cannot blow")
+        for axis in AXES:
+            delay = self.drive(axis).delay
+            # A command reaches the drive after the delay in whole steps,
+            # rounded up as in crane_mj.plant.delay_samples: one due after the
+            # last step never arrives (compared in time: 1e300 s is no step count).
+            if delay > (sim.steps - 1 + 1e-9) * sim.timestep:
+                out.append(f"drive_{axis}.delay = {delay:g} s outlasts {run}: no command reaches the drive")
+        return out

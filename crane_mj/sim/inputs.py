@@ -5,9 +5,11 @@ force. The closed loop only indexes these."""
 from __future__ import annotations
 
 import dataclasses
+import os
 
 import numpy as np
 
+from ..errors import UsageError
 from ..plant import Plant
 from ..scenario import AXES, Scenario
 from .disturbance import matched_disturbance, payload_force, wind_velocity
@@ -65,7 +67,79 @@ def hoist_control(plant: Plant, length, speed, accel) -> np.ndarray:
     return (length - plant.crane.rope_length) + (accel + 2.0 * w * speed - g) / w**2
 
 
+#: Memory a run holds per physics step, bytes: measured 300 for the thesis's
+#: run and 700 with every part on (hoist, wind, noise, shaper, lags), in the
+#: record, these inputs, their lists in the loop and the derived columns; a
+#: CSV adds a copy of the table.
+BYTES_PER_STEP = 1024
+
+
+def run_memory(sc: Scenario) -> int:
+    """About the bytes a run of ``sc`` allocates (recorded trajectory, inputs,
+    the white-noise filter's impulse response, MuJoCo's delay histories)."""
+    sim = sc.sim
+    samples = sim.steps + 1
+    total = samples * BYTES_PER_STEP
+    d = sc.disturbance
+    if d.kind == "white":
+        # crane_mj.sim.disturbance.white_noise: 20 periods of the corner, and sosfilt's copy.
+        total += 2 * 8 * int(20.0 / (d.bandwidth * sim.timestep))
+    for axis in AXES:
+        delay = sc.drive(axis).delay
+        if delay > 0:
+            # In floats: 1e308 s over 1e-6 s steps is no integer (crane_mj.plant cuts it to the run).
+            total += 8 * int(min(samples + 1.0, delay / sim.timestep + 2.0))
+    return total
+
+
+def available_memory() -> int | None:
+    """Bytes this process may still allocate, or None where unknown.
+
+    Linux's MemAvailable (free memory plus the page cache it can drop) where
+    there is one, else the free pages (os.sysconf): free pages alone leave out
+    the cache, which on a machine up for a while is most of its memory. A
+    cgroup's limit (a container's) caps either.
+    """
+    found = []
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    found.append(int(line.split()[1]) * 1024)
+                    break
+    except (OSError, ValueError, IndexError):
+        pass
+    if not found:
+        try:
+            found.append(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_AVPHYS_PAGES"))
+        except (ValueError, OSError, AttributeError):  # not on this system
+            return None
+    try:
+        with open("/sys/fs/cgroup/memory.max", encoding="ascii") as f:
+            limit = f.read().strip()
+        with open("/sys/fs/cgroup/memory.current", encoding="ascii") as f:
+            used = int(f.read().strip())
+        if limit.isdigit():
+            found.append(max(0, int(limit) - used))
+    except (OSError, ValueError):
+        pass
+    return min(found)
+
+
+def check_memory(sc: Scenario) -> None:
+    """Refuse, before anything is allocated, a run whose record cannot fit
+    the memory this machine has free (it would fail hours in, or swap)."""
+    need = run_memory(sc)
+    free = available_memory()
+    if free is not None and need > free:
+        sim = sc.sim
+        raise UsageError(f"sim.duration = {sim.duration:g} s at sim.timestep = {sim.timestep:g} s is {sim.steps:.3g} steps, "
+                         f"about {need / 2**30:.3g} GiB to record; {free / 2**30:.3g} GiB of memory is free: "
+                         f"shorten sim.duration or lengthen sim.timestep")
+
+
 def inputs_from_scenario(sc: Scenario, plant: Plant) -> Inputs:
+    check_memory(sc)
     n = sc.sim.steps
     t = np.arange(n + 1) * sc.sim.timestep
     length, speed, accel = rope_length_plan(sc, t)
@@ -95,4 +169,5 @@ def per_axis(values: dict, axis: str, n: int) -> list:
     return v.tolist()
 
 
-__all__ = ["AXES", "Inputs", "hoist_control", "inputs_from_scenario", "per_axis", "rope_length_plan"]
+__all__ = ["AXES", "Inputs", "available_memory", "check_memory", "hoist_control", "inputs_from_scenario", "per_axis",
+           "rope_length_plan", "run_memory"]
