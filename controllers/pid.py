@@ -84,7 +84,15 @@ THESIS_PID = (
 
 
 class LQRPID(Controller):
-    """LQR-PID cascade (see the module docstring for the structure)."""
+    """LQR-PID cascade (see the module docstring for the structure).
+
+    The per-tick law is a closure made once per design (:func:`_one_pass`):
+    the four loops in one pass, their constants and states in the closure's
+    cells (cheaper to reach than attributes), the integrator skipped where
+    Ki = 0 and the filter where Kd = 0. It does the per-loop form's
+    arithmetic operation for operation (tests/test_pid_speed.py keeps that
+    form as the reference), so its output is the same to the bit.
+    """
 
     name = "lqr-pid"
     stateful = True
@@ -99,52 +107,90 @@ class LQRPID(Controller):
         self.reset()
 
     def reset(self):
-        self._integral = [0.0, 0.0, 0.0, 0.0]
-        self._filter = None
-        self._t_prev = None
-        self._band = None
-
-    def _integrate(self, i, e, dt):
-        """The EnI-weighted integral of loop i's error (see the module docstring)."""
-        g = self.loops[i]
-        if g.Ki:
-            w = 1.0 if g.EnI >= 1.0 else 1.0 - abs(self.K[i] * e) / (g.EnI * self._band)
-            if w > 0.0:
-                self._integral[i] += w * e * dt
-        return self._integral[i]
-
-    def _derivative(self, i, e, dt):
-        """Kd N s/(s + N) e by backward Euler: f' = N (e - f), D = Kd N (e - f)."""
-        g = self.loops[i]
-        if not g.Kd:
-            return 0.0
-        f = (self._filter[i] + g.N * dt * e) / (1.0 + g.N * dt)
-        self._filter[i] = f
-        return g.Kd * g.N * (e - f)
-
-    def _pid(self, i, e, dt):
-        g = self.loops[i]
-        return g.Kp * e + g.Ki * self._integrate(i, e, dt) + self._derivative(i, e, dt)
+        # A fresh closure is a fresh state; the loop looks ``__call__`` up once per run.
+        self._law = _one_pass(self.K, self.loops)
+        self.__call__ = self._law
 
     def __call__(self, t, s, r, l=None):
-        K = self.K
-        if self._t_prev is None:
-            self._band = abs(K[0]) * (abs(r - s[0]) or 1.0)
+        return self._law(t, s, r, l)
+
+    def __getstate__(self):  # the closure does not pickle: a copy starts afresh
+        return {"K": self.K, "loops": self.loops}
+
+    def __setstate__(self, state):
+        self.K, self.loops = state["K"], state["loops"]
+        self.reset()
+
+
+def _one_pass(K, loops):
+    """The law with its state, as a closure (see LQRPID)."""
+    K0, K1, K2, K3 = K
+    ratio = K0 / K1
+    (kp0, ki0, kd0, n0, en0), (kp1, ki1, kd1, n1, en1), (kp2, ki2, kd2, n2, en2), (kp3, ki3, kd3, n3, en3) = (
+        (g.Kp, g.Ki, g.Kd, g.N, g.EnI) for g in loops)
+    # EnI = 100 % switches the adaptation off (see the module docstring).
+    ad0, ad1, ad2, ad3 = (g.EnI < 1.0 for g in loops)
+    t_prev = band = None
+    i0 = i1 = i2 = i3 = 0.0  # integrals
+    f0 = f1 = f2 = f3 = 0.0  # derivative filters, set at the first call (no kick)
+
+    def law(t, s, r, l=None):
+        nonlocal t_prev, band, i0, i1, i2, i3, f0, f1, f2, f3
+        first = t_prev is None
+        if first:
+            band = abs(K0) * (abs(r - s[0]) or 1.0)
             dt = 0.0
         else:
-            dt = t - self._t_prev
-        self._t_prev = t
+            dt = t - t_prev
+        t_prev = t
         e0, e2, e3 = r - s[0], -s[2], -s[3]
-        first = self._filter is None
-        if first:  # start the derivative filters at rest: no kick
-            self._filter = [e0, 0.0, e2, e3]
-        p0 = self.loops[0]
-        v_ref = K[0] / K[1] * (p0.Kp * e0 + self._derivative(0, e0, dt))
-        e1 = v_ref - s[1]
         if first:
-            self._filter[1] = e1
-        u = K[0] * p0.Ki * self._integrate(0, e0, dt) + K[1] * self._pid(1, e1, dt)
-        return u + K[2] * self._pid(2, e2, dt) + K[3] * self._pid(3, e3, dt)
+            f0, f2, f3 = e0, e2, e3
+        # Position loop: P and D make the velocity reference, its I acts beside the cascade.
+        d0 = 0.0
+        if kd0:
+            f0 = (f0 + n0 * dt * e0) / (1.0 + n0 * dt)
+            d0 = kd0 * n0 * (e0 - f0)
+        e1 = ratio * (kp0 * e0 + d0) - s[1]
+        if first:
+            f1 = e1
+        if ki0:
+            w = 1.0 - abs(K0 * e0) / (en0 * band) if ad0 else 1.0
+            if w > 0.0:
+                i0 += w * e0 * dt
+        u = K0 * ki0 * i0
+        # Velocity loop.
+        if ki1:
+            w = 1.0 - abs(K1 * e1) / (en1 * band) if ad1 else 1.0
+            if w > 0.0:
+                i1 += w * e1 * dt
+        d = 0.0
+        if kd1:
+            f1 = (f1 + n1 * dt * e1) / (1.0 + n1 * dt)
+            d = kd1 * n1 * (e1 - f1)
+        u = u + K1 * (kp1 * e1 + ki1 * i1 + d)
+        # Angle loop.
+        if ki2:
+            w = 1.0 - abs(K2 * e2) / (en2 * band) if ad2 else 1.0
+            if w > 0.0:
+                i2 += w * e2 * dt
+        d = 0.0
+        if kd2:
+            f2 = (f2 + n2 * dt * e2) / (1.0 + n2 * dt)
+            d = kd2 * n2 * (e2 - f2)
+        u = u + K2 * (kp2 * e2 + ki2 * i2 + d)
+        # Angular-velocity loop.
+        if ki3:
+            w = 1.0 - abs(K3 * e3) / (en3 * band) if ad3 else 1.0
+            if w > 0.0:
+                i3 += w * e3 * dt
+        d = 0.0
+        if kd3:
+            f3 = (f3 + n3 * dt * e3) / (1.0 + n3 * dt)
+            d = kd3 * n3 * (e3 - f3)
+        return u + K3 * (kp3 * e3 + ki3 * i3 + d)
+
+    return law
 
 
 def lqr_pid(A, B, *, Q=THESIS_Q, R=THESIS_R, loops=THESIS_PID) -> LQRPID:
