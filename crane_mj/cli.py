@@ -305,6 +305,10 @@ def main(argv=None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
+        if not getattr(args, "video", None) and "mujoco" not in sys.modules:
+            # Nothing will be rendered: MuJoCo need not load an OpenGL backend
+            # (an osmesa or egl that is not installed must not break a run).
+            os.environ["MUJOCO_GL"] = "disable"
         return args.func(args)
     except UsageError as exc:
         print(f"crane-mj: error: {exc}", file=sys.stderr)

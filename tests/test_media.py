@@ -196,8 +196,21 @@ def test_importing_the_media_sets_no_gl_backend():
 
 def test_unknown_mujoco_gl_from_the_command_line(tmp_path):
     env = {"MUJOCO_GL": "bogus", "PATH": "/usr/bin:/bin"}
-    proc = subprocess.run([sys.executable, "-m", "crane_mj", "run", "--quiet"], env=env, capture_output=True, text=True, timeout=120)
+    argv = [sys.executable, "-m", "crane_mj", "run", "--quiet", "--set", "sim.duration=1", "--video", str(tmp_path / "v.mp4")]
+    proc = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "MUJOCO_GL" in proc.stderr and "Traceback" not in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and not (tmp_path / "v.mp4").exists()
+
+
+@pytest.mark.parametrize("gl", ["osmesa", "bogus"])
+@pytest.mark.parametrize("command", [["run", "--quiet", "--set", "sim.duration=1"], ["linearize"]])
+def test_commands_that_do_not_render_ignore_the_gl_backend(gl, command, tmp_path):
+    # Bug: MUJOCO_GL=osmesa without OSMesa broke every command (MuJoCo loads
+    # its backend on import); a run with no video needs none.
+    env = {"MUJOCO_GL": gl, "PATH": "/usr/bin:/bin"}
+    proc = subprocess.run([sys.executable, "-m", "crane_mj", *command], env=env, capture_output=True, text=True,
+                          timeout=120, cwd=tmp_path)
+    assert proc.returncode == 0 and proc.stderr == ""
 
 
 @pytest.mark.parametrize("argv, needle", [
