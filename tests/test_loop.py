@@ -186,3 +186,14 @@ def test_progress_is_reported_per_block_and_ends_at_the_last_sample():
     quiet = io.StringIO()
     Progress("run", stream=quiet)(1001, 1001)  # short work prints nothing
     assert quiet.getvalue() == ""
+
+
+def test_record_every_keeps_every_nth_sample_of_the_same_run_and_the_last():
+    layer = {"sim": {"duration": 2.0005}, "reference": {"y": 1.0}, "controller": {"name": "lqr-smc"},
+             "disturbance": {"kind": "sine", "amplitude": 1e4, "frequency": 0.5}}
+    full = _run(layer)
+    thin = _run({**layer, "sim": {"duration": 2.0005, "record_every": 7}})
+    kept = np.append(np.arange(0, len(full), 7), len(full) - 1)
+    assert np.array_equal(thin.t, full.t[kept]) and thin.t[-1] == full.t[-1]
+    for name in full.names:
+        assert np.array_equal(thin[name], full[name][kept], equal_nan=True), name

@@ -281,7 +281,7 @@ def test_a_delay_that_ends_on_the_last_step_acts_and_is_not_warned():
 
 def test_the_largest_delay_at_the_shortest_step_is_estimated():
     sc = scn.load_scenario(None, ["sim.timestep=1e-6", "sim.duration=0.01", "drive_x.delay=1.7976931348623157e308"])
-    assert sim_inputs.run_memory(sc) == pytest.approx(10_001 * (sim_inputs.BYTES_PER_STEP + 8), rel=0.01)
+    assert sim_inputs.run_memory(sc) == pytest.approx(10_001 * (sim_inputs.BYTES_PER_STEP + sim_inputs.BYTES_PER_SAMPLE + 8), rel=0.01)
     assert plant_from_scenario(sc).motor_x.delay == pytest.approx(0.010001)
 
 
@@ -290,15 +290,33 @@ def test_delay_samples_refuses_what_is_no_count():
         delay_samples(1e300, 1e-300)
 
 
+@pytest.mark.parametrize("every", [1, 10])
+def test_the_memory_estimate_bounds_what_a_run_allocates(every):
+    # What Python and numpy allocate for a run and its metrics (tracemalloc
+    # sees numpy's buffers), against the estimate: above it, and within 3x.
+    import tracemalloc
+
+    from crane_mj.analysis.simulate import simulate
+
+    sc = scn.load_scenario(None, ["sim.duration=20", f"sim.record_every={every}", "reference.y=1"])
+    simulate(sc)  # imports and caches outside the measurement
+    tracemalloc.start()
+    result = simulate(sc)
+    result.trajectory.table()  # the CSV's copy
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak <= sim_inputs.run_memory(sc) <= 3 * peak
+
+
 def test_a_run_too_large_for_memory_is_refused_before_it_starts(monkeypatch, capsys):
-    assert sim_inputs.run_memory(scn.Scenario()) == pytest.approx(30_001 * sim_inputs.BYTES_PER_STEP, rel=0.01)
     free = sim_inputs.available_memory()
     assert free is None or free > 0
     monkeypatch.setattr(sim_inputs, "available_memory", lambda: 10 * 2**20)  # 10 MiB free
     from crane_mj.sim.run import run_scenario
 
+    need = sim_inputs.run_memory(scn.Scenario()) / 2**30
     with pytest.raises(UsageError, match=r"sim\.duration = 30 s at sim\.timestep = 0\.001 s is 3e\+04 steps, about "
-                                         r"0\.0286 GiB to record; 0\.00977 GiB of memory is free"):
+                                         rf"{need:.3g} GiB to record; 0\.00977 GiB of memory is free"):
         run_scenario(scn.Scenario())
     assert main(["run", "--quiet"]) == 2
     err = capsys.readouterr().err

@@ -116,6 +116,8 @@ class Sim(Section):
                                          doc="controller tick, a whole number of steps (default one step)")
     max_sway: float = field(math.radians(60.0), unit="rad", rule="pos", degrees=True,
                             doc="a sway angle beyond this stops the run as diverged")
+    record_every: int = field(1, "int", rule="pos", limit=10**9,
+                              doc="record every Nth physics step (and the last); metrics see that resolution")
 
     def _check(self):
         if self.duration < self.timestep:

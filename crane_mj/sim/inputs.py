@@ -37,6 +37,7 @@ class Inputs:
     initial: tuple = (0.0,) * 8
     control_ratio: int = 1
     max_sway: float = np.radians(60.0)
+    record_every: int = 1
 
     @property
     def steps(self) -> int:
@@ -67,11 +68,14 @@ def hoist_control(plant: Plant, length, speed, accel) -> np.ndarray:
     return (length - plant.crane.rope_length) + (accel + 2.0 * w * speed - g) / w**2
 
 
-#: Memory a run holds per physics step, bytes: measured 300 for the thesis's
-#: run and 700 with every part on (hoist, wind, noise, shaper, lags), in the
-#: record, these inputs, their lists in the loop and the derived columns; a
-#: CSV adds a copy of the table.
-BYTES_PER_STEP = 1024
+#: Memory a run holds, bytes: per physics step for the inputs (time, set
+#: points, disturbances, the rope plan, and the hoist's and the wind's when
+#: they are on), and per recorded sample for the record, its derived columns
+#: and the copies a CSV or the metrics make. Measured on one-hour thesis runs
+#: (3.6 M steps; the process's imports take about 150 MB): 305 MB peak with
+#: sim.record_every = 10 (43 B per step), 965 MB with every sample (226 B).
+BYTES_PER_STEP = 48
+BYTES_PER_SAMPLE = 448
 
 
 def run_memory(sc: Scenario) -> int:
@@ -79,7 +83,7 @@ def run_memory(sc: Scenario) -> int:
     the white-noise filter's impulse response, MuJoCo's delay histories)."""
     sim = sc.sim
     samples = sim.steps + 1
-    total = samples * BYTES_PER_STEP
+    total = samples * BYTES_PER_STEP + (samples // sim.record_every + 1) * BYTES_PER_SAMPLE
     d = sc.disturbance
     if d.kind == "white":
         # crane_mj.sim.disturbance.white_noise: 20 periods of the corner, and sosfilt's copy.
@@ -135,7 +139,7 @@ def check_memory(sc: Scenario) -> None:
         sim = sc.sim
         raise UsageError(f"sim.duration = {sim.duration:g} s at sim.timestep = {sim.timestep:g} s is {sim.steps:.3g} steps, "
                          f"about {need / 2**30:.3g} GiB to record; {free / 2**30:.3g} GiB of memory is free: "
-                         f"shorten sim.duration or lengthen sim.timestep")
+                         f"shorten sim.duration, lengthen sim.timestep or record fewer samples (sim.record_every)")
 
 
 def inputs_from_scenario(sc: Scenario, plant: Plant) -> Inputs:
@@ -155,18 +159,19 @@ def inputs_from_scenario(sc: Scenario, plant: Plant) -> Inputs:
         initial=sc.initial.generalized(),
         control_ratio=sc.sim.control_ratio,
         max_sway=sc.sim.max_sway,
+        record_every=sc.sim.record_every,
     )
 
 
-def per_axis(values: dict, axis: str, n: int) -> list:
-    """values[axis] (or zeros) as a list of n floats."""
+def per_axis(values: dict, axis: str, zeros: np.ndarray) -> np.ndarray:
+    """values[axis] as an array of floats, or ``zeros`` (its shape is the run's)."""
     v = values.get(axis)
     if v is None:
-        return [0.0] * n
+        return zeros
     v = np.asarray(v, dtype=float)
-    if v.shape != (n,):
-        raise ValueError(f"{axis}: expected {n} samples, got shape {v.shape}")
-    return v.tolist()
+    if v.shape != zeros.shape:
+        raise ValueError(f"{axis}: expected {len(zeros)} samples, got shape {v.shape}")
+    return v
 
 
 __all__ = ["AXES", "Inputs", "available_memory", "check_memory", "hoist_control", "inputs_from_scenario", "per_axis",

@@ -90,10 +90,13 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
     n = inputs.steps
     samples = n + 1
     ratio = inputs.control_ratio
-    rx = per_axis(inputs.reference, "x", samples)
-    ry = per_axis(inputs.reference, "y", samples)
-    wx = per_axis(inputs.matched, "x", samples)
-    wy = per_axis(inputs.matched, "y", samples)
+    zeros = np.zeros(samples)
+    # Per-sample inputs as arrays; each block of steps reads them as lists
+    # (indexing a list is cheap, and a block's lists are all that is kept).
+    rx, ry = (per_axis(inputs.reference, a, zeros) for a in ("x", "y"))
+    wx, wy = (per_axis(inputs.matched, a, zeros) for a in ("x", "y"))
+    every = inputs.record_every
+    kept = np.unique(np.append(np.arange(0, samples, every), n))  # the recorded samples (the last always)
 
     d = data if data is not None else mujoco.MjData(model)
     mujoco.mj_resetData(model, d)
@@ -115,7 +118,7 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
     l0 = plant.crane.rope_length
     names = [*LOOP_COLUMNS, *sensor_columns(model)]
     width = len(names)
-    record = np.empty((samples, width))
+    record = np.empty((len(kept), width))
     limits = _Limits(names, inputs.max_sway)
 
     qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl
@@ -139,60 +142,61 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
     # two ctrl writes, and two appends to a flat C array of doubles (the
     # commands, then MuJoCo's sensors as bytes: no Python objects kept); the
     # last sample (t = duration) is recorded with its control tick but not stepped.
-    start = 0
+    all_samples = every == 1
+    start = row = 0
     while start < samples:
         stop = min(start + CHECK_EVERY, samples)
         buf = array.array("d")
         put, append = buf.fromlist, buf.frombytes
+        brx, bry, bwx, bwy = (a[start:stop].tolist() for a in (rx, ry, wx, wy))
         for k in range(start, stop):
+            j = k - start
             if tick or k % ratio == 0:
                 q = qpos.tolist()
                 v = qvel.tolist()
                 t = k * dt
                 l = l0 + q[ih] if has_hoist else l0
                 if fx is not None:
-                    ux = fx(t, (q[iqx], v[ivx], q[iqax], v[ivax]), rx[k], l)
+                    ux = fx(t, (q[iqx], v[ivx], q[iqax], v[ivax]), brx[j], l)
                 if fy is not None:
-                    uy = fy(t, (q[iqy], v[ivy], q[iqay], v[ivay]), ry[k], l)
+                    uy = fy(t, (q[iqy], v[ivy], q[iqay], v[ivay]), bry[j], l)
                 if gx is not None:
                     sx = gx.sigma
                 if gy is not None:
                     sy = gy.sigma
             if hook is None:
-                ctrl[iux] = ux + wx[k]
-                ctrl[iuy] = uy + wy[k]
+                ctrl[iux] = ux + bwx[j]
+                ctrl[iuy] = uy + bwy[j]
             else:
                 hx, hy = hook(k, ux, uy)
-                ctrl[iux] = hx + wx[k]
-                ctrl[iuy] = hy + wy[k]
-            put([ux, uy, sx, sy])
+                ctrl[iux] = hx + bwx[j]
+                ctrl[iuy] = hy + bwy[j]
+            keep = all_samples or k % every == 0 or k == n
+            if keep:
+                put([ux, uy, sx, sy])
             if k == n:
                 mujoco.mj_forward(model, d)  # the sensors of the last sample, not stepped
                 append(sensors)
                 break
             step(model, d)
-            append(sensors)
-        record[start:stop] = np.frombuffer(buf, float).reshape(-1, width)
+            if keep:
+                append(sensors)
+        block = np.frombuffer(buf, float).reshape(-1, width)
+        record[row:row + len(block)] = block
         try:
-            _check(d, record, start, stop, dt, warnings_before, limits)
+            _check(d, record[row:row + len(block)], kept[row:row + len(block)], start, dt, warnings_before, limits)
         finally:
             if stop == samples:
                 _stepping[0] = None
+        row += len(block)
         if progress is not None:
             progress(stop, samples)
         start = stop
 
     columns = {name: record[:, j] for j, name in enumerate(names)}  # views of the one record
-    zeros = np.zeros(samples)
-    for axis in ("x", "y"):
-        columns[f"ref_{axis}"] = _column(inputs.reference, axis, zeros)
-        columns[f"w_{axis}"] = _column(inputs.matched, axis, zeros)
-    return Trajectory(t=inputs.t.copy(), columns=derived_columns(columns, plant, pivot), plant=plant, pivot=pivot)
-
-
-def _column(values: dict, axis: str, zeros: np.ndarray) -> np.ndarray:
-    v = values.get(axis)
-    return zeros if v is None else np.asarray(v, dtype=float)
+    for axis, r, w in (("x", rx, wx), ("y", ry, wy)):
+        columns[f"ref_{axis}"], columns[f"w_{axis}"] = r[kept], w[kept]
+    return Trajectory(t=inputs.t[kept], columns=derived_columns(columns, plant, pivot), plant=plant, pivot=pivot)
 
 
 class _Limits:
@@ -213,10 +217,10 @@ class _Limits:
 _WARNING_NAMES = {int(v): k for k, v in mujoco.mjtWarning.__members__.items() if k != "mjNWARNING"}
 
 
-def _check(d, record, start, stop, dt, warnings_before, limits) -> None:
-    """Raise DivergenceError for the block [start, stop) of samples, naming the
-    first bad sample's time and the cause."""
-    block = record[start:stop]
+def _check(d, block, samples, start, dt, warnings_before, limits) -> None:
+    """Raise DivergenceError for a block of recorded rows (``samples``: their
+    sample numbers; the block's steps began at ``start``), naming the first
+    bad sample's time and the cause."""
     candidates = []
     if int(d.warning.number.sum()) != warnings_before:
         # MuJoCo warns (and may reset the state, or zero a bad control) and
@@ -227,13 +231,13 @@ def _check(d, record, start, stop, dt, warnings_before, limits) -> None:
         candidates.append((k, f"MuJoCo warned ({', '.join(kinds)}): {message.split(' Time =')[0].strip()}"))
     if not (np.isfinite(block[:, :2]).all() and np.isfinite(block[:, 4:]).all()):
         bad = limits.bad_rows(block)
-        candidates.append((start + int(bad[0]), "a controller or the state produced a non-finite value"))
+        candidates.append((int(samples[bad[0]]), "a controller or the state produced a non-finite value"))
     sway = np.abs(block[:, limits.sway])
     over = np.nonzero((sway > limits.max_sway).any(axis=1))[0] if sway.max(initial=0.0) > limits.max_sway else ()
     if len(over):
         i = int(over[0])
         axis = "x" if sway[i, 0] > limits.max_sway else "y"
-        candidates.append((start + i, f"the sway angle theta_{axis} reached {math.degrees(sway[i].max()):.1f} deg, "
+        candidates.append((int(samples[i]), f"the sway angle theta_{axis} reached {math.degrees(sway[i].max()):.1f} deg, "
                                       f"beyond sim.max_sway_deg = {math.degrees(limits.max_sway):g}"))
     if not candidates:
         return
