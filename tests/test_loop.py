@@ -124,11 +124,18 @@ def test_every_plant_variant_compiles_and_steps_without_a_warning(variant):
     model = build_model(plant)
     data = mujoco.MjData(model)
     data.qpos[model.joint("sway_x").qposadr[0]] = 0.05
-    data.ctrl[:] = 1e4
+    data.ctrl[[model.actuator("drive_x").id, model.actuator("drive_y").id]] = 1e4  # the hoist servo holds 0
     mujoco.mj_step(model, data, nstep=2000)
     assert data.warning.number.sum() == 0 and np.isfinite(data.qpos).all()
-    assert plant.variant() == ("ideal" if variant == "ideal" else plant.variant())
-    assert (variant == "ideal") == plant.is_ideal
+    # What the scenario switched on reached the compiled model.
+    assert (variant == "ideal") == plant.is_ideal == (plant.variant() == "ideal")
+    names = [model.sensor(i).name for i in range(model.nsensor)]
+    assert ("hoist" in names) == (plant.hoist is not None) == ("hoist" in plant.variant())
+    assert (model.opt.density > 0) == (plant.wind is not None)
+    for axis in ("x", "y"):
+        act = model.actuator(f"drive_{axis}")
+        assert bool(act.ctrllimited[0]) == (plant.motor(axis).force_limit is not None)
+        assert (act.dyntype[0] != 0) == (plant.motor(axis).lag_time_constant is not None)
 
 
 def test_delay_is_whole_steps_of_the_command():
@@ -197,3 +204,61 @@ def test_record_every_keeps_every_nth_sample_of_the_same_run_and_the_last():
     assert np.array_equal(thin.t, full.t[kept]) and thin.t[-1] == full.t[-1]
     for name in full.names:
         assert np.array_equal(thin[name], full[name][kept], equal_nan=True), name
+
+
+def test_a_divergence_mujoco_alone_sees_is_dated_at_its_step():
+    # A 1e16 N step from 3.1237 s: MuJoCo's control check trips at the first
+    # step that holds it, mid-block, with no bad value in the record before.
+    layer = {"disturbance": {"kind": "step", "amplitude": 1e16, "start": 3.1237, "axes": ["x"]}, "sim": {"duration": 6.0}}
+    with pytest.raises(DivergenceError, match=r"at t = 3\.124 s: MuJoCo warned \(mjWARN_BADCTRL\)") as exc:
+        _run(layer)
+    assert exc.value.time == pytest.approx(3.124, abs=1e-12)
+
+
+def test_the_speed_governor_bounds_a_lagging_drive():
+    # The governor bounds the drive's output: with the lag in MuJoCo it holds
+    # the filter's input and state (before, a 0.2 s lag let 1.28 m/s through).
+    tr = _run({"reference": {"x": 20.0}, "drive_x": {"speed_limit": 1.0, "lag": "first", "time_constant": 0.2},
+               "sim": {"duration": 30.0}})
+    assert np.abs(tr["x_dot"]).max() < 1.0 * 1.02  # the governor's 2 % margin
+    assert np.abs(tr["x_dot"]).max() > 0.95
+
+
+def test_the_speed_governor_refuses_a_transport_delay():
+    from crane_mj.errors import UsageError
+
+    with pytest.raises(UsageError, match="speed_limit cannot be combined"):
+        scn.resolve(({"drive_x": {"speed_limit": 1.0, "delay": 0.1}}, "t"))
+
+
+def test_the_second_order_lag_filters_the_disturbance_as_the_first_order_does():
+    # A matched disturbance is in the drive's input: both lags filter it.
+    for drive in ({"lag": "first", "time_constant": 0.1}, {"lag": "second", "natural_frequency": 10.0, "damping_ratio": 1.0}):
+        tr = _run({"controller": {"name": "none"}, "drive_x": drive, "sim": {"duration": 2.0},
+                   "disturbance": {"kind": "step", "amplitude": 1e4, "axes": ["x"]}})
+        assert 0 < tr["u_x"][0] < 0.02 * 1e4 and tr["u_x"][-1] == pytest.approx(1e4, rel=1e-3), drive
+
+
+def test_a_reused_model_keeps_no_wind_from_the_last_run():
+    import dataclasses
+
+    from crane_mj.sim.inputs import inputs_from_scenario
+    from crane_mj.sim.loop import run_closed_loop
+    from crane_mj.sim.run import controllers_for
+
+    windy = scn.resolve(({"wind": {"speed": 10.0}, "sim": {"duration": 2.0}}, "t"))
+    plant = plant_from_scenario(windy)
+    model = build_model(plant)
+    run_scenario(windy, model=model)
+    assert model.opt.wind[0] == 10.0
+    still = dataclasses.replace(inputs_from_scenario(windy, plant), wind=None)  # the same plant, no wind input
+    reused = run_closed_loop(model, plant, controllers_for(windy), still)
+    fresh = run_closed_loop(build_model(plant), plant, controllers_for(windy), still)
+    assert model.opt.wind[0] == 0.0
+    assert np.array_equal(reused["theta_y"], fresh["theta_y"]) and np.array_equal(reused["x"], fresh["x"])
+
+
+def test_a_model_compiled_for_another_plant_is_refused():
+    windy = scn.resolve(({"wind": {"speed": 10.0}, "sim": {"duration": 1.0}}, "t"))
+    with pytest.raises(ValueError, match="compiled for another plant"):
+        run_scenario(scn.resolve(({"sim": {"duration": 1.0}}, "t")), model=build_model(plant_from_scenario(windy)))

@@ -414,6 +414,11 @@ class Scenario:
         return self.replace(controller=self.controller.with_name(name))
 
     def _check(self):
+        for axis in AXES:
+            drive = self.drive(axis)
+            if drive.speed_limit is not None and drive.delay > 0:
+                raise UsageError(f"drive_{axis}.speed_limit cannot be combined with drive_{axis}.delay: the speed governor "
+                                 "acts on the drive's output, which MuJoCo's transport delay lies beyond; set one of them")
         ref = self.reference
         for k, axis in enumerate(AXES):
             start = getattr(self.initial, axis)

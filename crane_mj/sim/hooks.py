@@ -14,7 +14,7 @@ import math
 import mujoco
 
 from ..plant import Plant
-from ..plant.model import AXIS_JOINTS
+from ..plant.model import AXIS_ACTUATORS, AXIS_JOINTS
 from ..scenario import AXES, Scenario
 from .inputs import Inputs
 
@@ -38,10 +38,16 @@ class SecondOrderLag:
 
 class SpeedGovernor:
     """Past 98 % of the speed limit the drive only lets through the force that
-    brings the speed back to the limit: -M / tau (v - v_max sign v)."""
+    brings the speed back to the limit: -M / tau (v - v_max sign v).
 
-    def __init__(self, speed_limit: float, moved_mass: float, qvel, dof: int):
+    It bounds the drive's output, as a frequency converter's speed limit
+    does: with a first-order lag compiled into the motor (whose output is its
+    filter state) both the filter's input and its state are held to the bound.
+    """
+
+    def __init__(self, speed_limit: float, moved_mass: float, qvel, dof: int, act=None, act_index: int | None = None):
         self.vmax, self.gain, self.qvel, self.dof = speed_limit, moved_mass / SPEED_GOVERNOR_TAU, qvel, dof
+        self.act, self.act_index = act, act_index
 
     def __call__(self, command: float) -> float:
         v = self.qvel[self.dof]
@@ -49,7 +55,11 @@ class SpeedGovernor:
         if abs(v) < 0.98 * vmax:
             return command
         governor = -self.gain * (v - math.copysign(vmax, v))
-        return min(command, governor) if v > 0 else max(command, governor)
+        bound = min if v > 0 else max
+        if self.act is not None:
+            i = self.act_index
+            self.act[i] = bound(float(self.act[i]), governor)
+        return bound(command, governor)
 
 
 class StepHook:
@@ -83,7 +93,11 @@ def build_hook(sc: Scenario, plant: Plant, inputs: Inputs, model: mujoco.MjModel
             chain.append(SecondOrderLag(drive.natural_frequency, drive.damping_ratio, plant.timestep))
         if drive.speed_limit is not None:
             moved = plant.crane.driven_mass(axis) + plant.crane.payload_mass
-            chain.append(SpeedGovernor(drive.speed_limit, moved, data.qvel, int(model.joint(AXIS_JOINTS[axis][0]).dofadr[0])))
+            motor = model.actuator(AXIS_ACTUATORS[axis])
+            lagged = plant.motor(axis).lag_time_constant is not None
+            chain.append(SpeedGovernor(drive.speed_limit, moved, data.qvel, int(model.joint(AXIS_JOINTS[axis][0]).dofadr[0]),
+                                       act=data.act if lagged else None,
+                                       act_index=int(model.actuator_actadr[motor.id]) if lagged else None))
         if chain:
             filters[axis] = chain
     writers = []

@@ -30,25 +30,18 @@ CHECK_EVERY = 250
 #: Columns the loop writes itself, before MuJoCo's sensors in each row.
 LOOP_COLUMNS = ("u_cmd_x", "u_cmd_y", "sigma_x", "sigma_y")
 
-# MuJoCo's warnings, caught instead of printed to stderr and MUJOCO_LOG.TXT
-# (mujoco.set_mju_user_warning is process-wide; installed at the first run),
-# each with the simulation time of the data being stepped when it came: the
-# time of the step that went wrong, since MuJoCo warns before it resets.
+# MuJoCo's warnings during a run, caught instead of printed to stderr and
+# MUJOCO_LOG.TXT (mujoco.set_mju_user_warning is process-wide: installed for
+# the run, MuJoCo's default put back after it), each with the simulation time
+# of the data being stepped: the time of the step that went wrong, since
+# MuJoCo warns before it resets.
 _warnings: collections.deque = collections.deque(maxlen=16)
 _stepping: list = [None]
-_handler_installed = False
 
 
 def _on_warning(message: str) -> None:
     d = _stepping[0]
     _warnings.append((message, math.nan if d is None else float(d.time)))
-
-
-def _install_warning_handler() -> None:
-    global _handler_installed
-    if not _handler_installed:
-        mujoco.set_mju_user_warning(_on_warning)
-        _handler_installed = True
 
 
 def sensor_columns(model: mujoco.MjModel) -> list[str]:
@@ -82,7 +75,6 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
         became non-finite, or a sway angle passed ``inputs.max_sway``; with
         the time of the first bad sample and the cause.
     """
-    _install_warning_handler()
     unknown = set(controllers or {}) - {"x", "y"}
     if unknown:
         raise ValueError(f"controllers for unknown axes {sorted(unknown)}; axes are x and y")
@@ -100,6 +92,7 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
 
     d = data if data is not None else mujoco.MjData(model)
     mujoco.mj_resetData(model, d)
+    model.opt.wind[:] = 0.0  # a model is reused across runs: no wind left from the last one
     crane = CraneState(model, d)
     has_hoist = "hoist" in crane.qpos_index
     crane.set_generalized(inputs.initial)
@@ -142,56 +135,55 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
     # two ctrl writes, and two appends to a flat C array of doubles (the
     # commands, then MuJoCo's sensors as bytes: no Python objects kept); the
     # last sample (t = duration) is recorded with its control tick but not stepped.
-    all_samples = every == 1
-    start = row = 0
-    while start < samples:
-        stop = min(start + CHECK_EVERY, samples)
-        buf = array.array("d")
-        put, append = buf.fromlist, buf.frombytes
-        brx, bry, bwx, bwy = (a[start:stop].tolist() for a in (rx, ry, wx, wy))
-        for k in range(start, stop):
-            j = k - start
-            if tick or k % ratio == 0:
-                q = qpos.tolist()
-                v = qvel.tolist()
-                t = k * dt
-                l = l0 + q[ih] if has_hoist else l0
-                if fx is not None:
-                    ux = fx(t, (q[iqx], v[ivx], q[iqax], v[ivax]), brx[j], l)
-                if fy is not None:
-                    uy = fy(t, (q[iqy], v[ivy], q[iqay], v[ivay]), bry[j], l)
-                if gx is not None:
-                    sx = gx.sigma
-                if gy is not None:
-                    sy = gy.sigma
-            if hook is None:
-                ctrl[iux] = ux + bwx[j]
-                ctrl[iuy] = uy + bwy[j]
-            else:
-                hx, hy = hook(k, ux, uy)
-                ctrl[iux] = hx + bwx[j]
-                ctrl[iuy] = hy + bwy[j]
-            keep = all_samples or k % every == 0 or k == n
-            if keep:
-                put([ux, uy, sx, sy])
-            if k == n:
-                mujoco.mj_forward(model, d)  # the sensors of the last sample, not stepped
-                append(sensors)
-                break
-            step(model, d)
-            if keep:
-                append(sensors)
-        block = np.frombuffer(buf, float).reshape(-1, width)
-        record[row:row + len(block)] = block
-        try:
+    mujoco.set_mju_user_warning(_on_warning)
+    try:
+        all_samples = every == 1
+        start = row = 0
+        while start < samples:
+            stop = min(start + CHECK_EVERY, samples)
+            buf = array.array("d")
+            put, append = buf.fromlist, buf.frombytes
+            brx, bry, bwx, bwy = (a[start:stop].tolist() for a in (rx, ry, wx, wy))
+            for k in range(start, stop):
+                j = k - start
+                if tick or k % ratio == 0:
+                    q = qpos.tolist()
+                    v = qvel.tolist()
+                    t = k * dt
+                    l = l0 + q[ih] if has_hoist else l0
+                    if fx is not None:
+                        ux = fx(t, (q[iqx], v[ivx], q[iqax], v[ivax]), brx[j], l)
+                    if fy is not None:
+                        uy = fy(t, (q[iqy], v[ivy], q[iqay], v[ivay]), bry[j], l)
+                    if gx is not None:
+                        sx = gx.sigma
+                    if gy is not None:
+                        sy = gy.sigma
+                if hook is None:
+                    ctrl[iux] = ux + bwx[j]
+                    ctrl[iuy] = uy + bwy[j]
+                else:  # the hook's drive dynamics see the disturbance too: it is in the drive's input
+                    ctrl[iux], ctrl[iuy] = hook(k, ux + bwx[j], uy + bwy[j])
+                keep = all_samples or k % every == 0 or k == n
+                if keep:
+                    put([ux, uy, sx, sy])
+                if k == n:
+                    mujoco.mj_forward(model, d)  # the sensors of the last sample, not stepped
+                    append(sensors)
+                    break
+                step(model, d)
+                if keep:
+                    append(sensors)
+            block = np.frombuffer(buf, float).reshape(-1, width)
+            record[row:row + len(block)] = block
             _check(d, record[row:row + len(block)], kept[row:row + len(block)], start, dt, warnings_before, limits)
-        finally:
-            if stop == samples:
-                _stepping[0] = None
-        row += len(block)
-        if progress is not None:
-            progress(stop, samples)
-        start = stop
+            row += len(block)
+            if progress is not None:
+                progress(stop, samples)
+            start = stop
+    finally:
+        _stepping[0] = None
+        mujoco.set_mju_user_warning(None)  # MuJoCo's own handler again
 
     columns = {name: record[:, j] for j, name in enumerate(names)}  # views of the one record
     for axis, r, w in (("x", rx, wx), ("y", ry, wy)):
@@ -241,6 +233,5 @@ def _check(d, block, samples, start, dt, warnings_before, limits) -> None:
                                       f"beyond sim.max_sway_deg = {math.degrees(limits.max_sway):g}"))
     if not candidates:
         return
-    _stepping[0] = None
     k, why = min(candidates)
     raise DivergenceError(f"at t = {k * dt:.3f} s: {why}", time=k * dt)

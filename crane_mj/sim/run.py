@@ -29,7 +29,11 @@ def run_scenario(sc: Scenario, *, model: mujoco.MjModel | None = None, data: muj
     """The trajectory of a scenario (``model``: one compiled for its plant, to
     reuse; ``progress``: see crane_mj.sim.loop.run_closed_loop)."""
     plant = plant_from_scenario(sc)
-    model = model if model is not None else build_model(plant)
+    if model is None:
+        model = build_model(plant)
+    elif not _compiled_for(model, plant):
+        raise ValueError(f"the model was compiled for another plant than this scenario's ({plant.variant()}); "
+                         "build it with crane_mj.plant.build_model(plant_from_scenario(scenario))")
     data = data if data is not None else mujoco.MjData(model)
     inputs = inputs_from_scenario(sc, plant)
     hook = build_hook(sc, plant, inputs, model, data)
@@ -37,3 +41,14 @@ def run_scenario(sc: Scenario, *, model: mujoco.MjModel | None = None, data: muj
 
 
 __all__ = ["Plant", "controllers_for", "run_scenario"]
+
+
+def _compiled_for(model: mujoco.MjModel, plant: Plant) -> bool:
+    """Whether ``model`` has what ``plant`` compiles in (a check of the parts
+    a scenario switches on, not of every number)."""
+    has_hoist = plant.hoist is not None
+    return (model.opt.timestep == plant.timestep and (model.opt.density > 0) == (plant.wind is not None)
+            and model.nu == 2 + has_hoist
+            and all(bool(model.actuator(f"drive_{a}").ctrllimited[0]) == (plant.motor(a).force_limit is not None)
+                    and (model.actuator(f"drive_{a}").dyntype[0] != 0) == (plant.motor(a).lag_time_constant is not None)
+                    for a in ("x", "y")))

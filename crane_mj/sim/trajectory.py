@@ -13,7 +13,7 @@ import dataclasses
 
 import numpy as np
 
-from ..plant import Plant
+from ..plant import Motor, Plant
 from ..scenario import AXES, check_axis
 
 #: Units of the columns (the CSV header carries them).
@@ -78,11 +78,14 @@ class Trajectory:
                 "sigma": c[f"sigma_{axis}"]}
 
     def drive_force(self, axis: str) -> np.ndarray:
-        """(n,) force the drive delivered for the controller, N: what MuJoCo
-        applied less the matched disturbance added to the drive's input
-        (exactly the command for the thesis's ideal drive)."""
+        """(n,) force the drive delivered for the controller, N (the effort
+        metrics are of it): the command itself on the thesis's ideal motor
+        (a matched disturbance then adds to it exactly); MuJoCo's applied
+        force on a real drive (limit, lag, delay), whose output cannot be
+        split into the controller's share and a disturbance's."""
         check_axis(axis)
-        return self.columns[f"u_{axis}"] - self.columns[f"w_{axis}"]
+        ideal = self.plant.motor(axis) == Motor()
+        return self.columns[f"u_cmd_{axis}"] if ideal else self.columns[f"u_{axis}"]
 
     def state(self, axis: str) -> np.ndarray:
         """(n, 4) [position, velocity, angle, rate] of ``axis``."""
