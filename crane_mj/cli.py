@@ -305,11 +305,20 @@ def main(argv=None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
-        if not getattr(args, "video", None) and "mujoco" not in sys.modules:
-            # Nothing will be rendered: MuJoCo need not load an OpenGL backend
-            # (an osmesa or egl that is not installed must not break a run).
-            os.environ["MUJOCO_GL"] = "disable"
-        return args.func(args)
+        if getattr(args, "video", None) or "mujoco" in sys.modules:
+            return args.func(args)
+        # Nothing will be rendered: MuJoCo need not load an OpenGL backend (an
+        # osmesa or egl that is not installed must not break a run). Put the
+        # user's setting back after, for a caller of main() in Python.
+        saved = os.environ.get("MUJOCO_GL")
+        os.environ["MUJOCO_GL"] = "disable"
+        try:
+            return args.func(args)
+        finally:
+            if saved is None:
+                os.environ.pop("MUJOCO_GL", None)
+            else:
+                os.environ["MUJOCO_GL"] = saved
     except UsageError as exc:
         print(f"crane-mj: error: {exc}", file=sys.stderr)
         return 2

@@ -1,6 +1,6 @@
 """Beyond the thesis: drives, friction, both axes, hoisting, wind, input shaping.
 
-The drive is compiled into MuJoCo (first-order lag = filterexact with
+The drive is compiled into MuJoCo (first-order lag = filter, or filterexact off RK4, with
 actearly, transport delay = actuator delay, force limit = ctrlrange and
 forcerange, hoist = affine servo actuator, wind = the ellipsoid fluid model
 on the payload's "sail" geom); the second-order lag and the speed governor

@@ -364,11 +364,19 @@ def test_settings_that_do_not_matter_or_still_act_are_not_warned(sets):
     assert scn.load_scenario(None, sets).warnings() == []
 
 
-def test_the_spreader_gap_is_the_models():
-    from crane_mj.plant.model import SPREADER_GAP
+def test_the_warned_rope_length_clears_the_models_spreader():
+    import mujoco
+
+    from crane_mj.plant import build_model
     from crane_mj.scenario import schema
 
-    assert schema.SPREADER_GAP == SPREADER_GAP and schema.MIN_HANGING_ROPE > SPREADER_GAP
+    # The spreader the model draws sits SPREADER_GAP above the payload; the
+    # shortest rope not warned about keeps it below the pivot.
+    model = build_model()
+    d = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, d)
+    gap = d.geom("spreader").xpos[2] - d.site("payload").xpos[2]
+    assert gap == pytest.approx(schema.SPREADER_GAP, abs=1e-12) and schema.MIN_HANGING_ROPE > gap
 
 
 # ---- the command line ------------------------------------------------------------------------

@@ -2,7 +2,7 @@
 along x_t(t) = t, y_t(t) = t (1 + sin t) with no feedback on the sway, payload
 angles from the linear model against MuJoCo's nonlinear physics.
 
-MuJoCo is driven through its motors: each step the runner solves for the two
+MuJoCo is driven through its motors (its own loop: no controller, no scenario): each step solves for the two
 motor forces that give the slides the prescribed acceleration (computed
 torque from MuJoCo's own mass matrix), plus a stiff PD on the slide error to
 hold them on the path.

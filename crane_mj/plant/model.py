@@ -8,6 +8,7 @@ import mujoco
 import numpy as np
 
 from ..scenario import check_axis
+from ..scenario.schema import SPREADER_GAP
 from .plant import Plant, delay_samples
 
 SCENE_XML = "scene.xml"
@@ -21,7 +22,6 @@ GENERALIZED_JOINTS = ("bridge_x", "trolley_y", "sway_x", "sway_y")
 
 # Vertical layout of the hanging visuals relative to the payload's centre of
 # mass (a 20 ft container, 2.59 m tall, with a spreader on top).
-SPREADER_GAP = 1.4
 _FOLLOW_HEIGHT = 4.0
 # The sphere that carries the wind drag: its radius only sets MuJoCo's
 # projected area (the drag coefficient is scaled to it) and an added mass of

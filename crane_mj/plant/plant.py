@@ -2,7 +2,7 @@
 description that a trajectory carries and a model can be rebuilt from.
 
 What MuJoCo can do itself is here: force limits (ctrlrange/forcerange), a
-first-order drive lag (filterexact), a transport delay (actuator delay),
+first-order drive lag (filter, or filterexact off RK4), a transport delay (actuator delay),
 slide friction (damping/frictionloss), the hoist (an affine servo actuator)
 and wind drag on the payload (the ellipsoid fluid model). What MuJoCo lacks
 (a second-order lag, the speed governor) is a per-step hook of the closed
@@ -14,7 +14,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from ..scenario import AXES, INTEGRATORS, CraneParams, Scenario, check_axis
+from ..scenario import AXES, INTEGRATORS, CraneParams, Hoist, Scenario, Sim, Wind, check_axis
 
 
 @dataclasses.dataclass(frozen=True)
@@ -23,7 +23,7 @@ class Motor:
 
     #: N, applied to ctrlrange and forcerange (command plus matched disturbance).
     force_limit: float | None = None
-    #: s, first-order lag of the force (MuJoCo ``dyntype="filterexact"``, actearly).
+    #: s, first-order lag of the force (MuJoCo ``dyntype`` filter under RK4, filterexact otherwise; actearly).
     lag_time_constant: float | None = None
     #: s, transport delay (MuJoCo actuator ``delay`` with a history of ``nsample``).
     delay: float = 0.0
@@ -38,7 +38,7 @@ class HoistServo:
     (natural frequency ``bandwidth`` rad/s) tuned for ``payload_mass``."""
 
     payload_mass: float
-    bandwidth: float = 10.0
+    bandwidth: float = Hoist.bandwidth  # the defaults are the scenario schema's
     force_limit: float | None = None
 
     @property
@@ -51,9 +51,9 @@ class HoistServo:
 class FluidDrag:
     """Drag 1/2 rho C_d A |v_rel| v_rel on the payload, v_rel = wind - payload velocity."""
 
-    air_density: float = 1.225
-    drag_coefficient: float = 1.1
-    area: float = 15.7
+    air_density: float = Wind.air_density  # the defaults are the scenario schema's
+    drag_coefficient: float = Wind.drag_coefficient
+    area: float = Wind.area
 
     @property
     def drag_gain(self) -> float:
@@ -66,8 +66,8 @@ class Plant:
     """The crane's parameters, the numerics, and what the model compiles in."""
 
     crane: CraneParams = dataclasses.field(default_factory=CraneParams)
-    timestep: float = 0.001
-    integrator: str = "RK4"
+    timestep: float = Sim.timestep
+    integrator: str = Sim.integrator
     motor_x: Motor = dataclasses.field(default_factory=Motor)
     motor_y: Motor = dataclasses.field(default_factory=Motor)
     hoist: HoistServo | None = None

@@ -57,9 +57,9 @@ MAX_WEIGHT = 1e40
 #: Largest servo bandwidth, rad/s: its square times a mass must stay finite.
 MAX_BANDWIDTH = 1e6
 #: The spreader sits this far above the container's centre of mass, m (the
-#: value of crane_mj.plant.model.SPREADER_GAP, which this bottom layer cannot
-#: import; a test keeps the two equal). A rope shorter than it, with some room
-#: for the spreader itself, draws the container inside the trolley.
+#: layout crane_mj.plant.model builds; it is here so that the scenario can
+#: warn about it). A rope shorter than it, with some room for the spreader
+#: itself, draws the container inside the trolley.
 SPREADER_GAP = 1.4
 MIN_HANGING_ROPE = 1.5
 
@@ -271,7 +271,7 @@ class Drive(Section):
                                       doc="becomes the force limit (driven mass + payload) x accel_limit",
                                       minimum=RATE_RANGE[0], limit=RATE_RANGE[1])
     lag: str = field("none", "str", choices=("none", "first", "second"), doc="drive lag")
-    time_constant: float = field(0.1, unit="s", rule="pos", doc="first-order lag (MJCF filterexact)")
+    time_constant: float = field(0.1, unit="s", rule="pos", doc="first-order lag (MJCF filter under RK4, filterexact otherwise)")
     natural_frequency: float = field(10.0, unit="rad/s", rule="pos", doc="second-order lag")
     damping_ratio: float = field(0.7, rule="pos", doc="second-order lag")
     delay: float = field(0.0, unit="s", rule="nonneg", doc="transport delay (MJCF actuator delay), whole steps (rounded up)")

@@ -4,7 +4,7 @@ timed on the pendulum's half period, so that the sway they excite cancels.
 
 Tuned from the pendulum frequency sqrt(g / l) of the rope length planned at
 each instant (a hoisting crane re-tunes as it goes), undamped; the scenario
-chooses g or the payload-dependent g (1 + m_p / M) (crane_mj.reference).
+chooses g or the payload-dependent g (1 + m_p / M) (crane_mj.sim.reference).
 """
 
 from __future__ import annotations
