@@ -51,6 +51,11 @@ SINUSOID = {
 #: "checked here"): the thesis prints its x-axis figures for y instead.
 LINEAR_SMC_Y_MSE = 0.0837
 
+#: Classic SMC's chattering as the thesis reports it (spec section 2): a
+#: switching term of about this many N peak to peak at its 1 kHz control rate.
+CHATTERING_PEAK_TO_PEAK = 5e5
+CONTROL_PERIOD = 1e-3  # s
+
 #: Sinusoid of the thesis's protocol (section 3).
 SINE_AMPLITUDE = 1.0e4  # N
 SINE_FREQUENCY = 0.05  # Hz

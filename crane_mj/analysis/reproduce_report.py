@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from .. import thesis
 from ..labels import LABELS
 from .tables import fmt
@@ -68,7 +70,30 @@ def _tolerances() -> str:
     return f"{t['rise_time']:g} s / {t['overshoot']:g} m / {t['mse']:g}"
 
 
+def _design_facts() -> dict:
+    """|S B| of the thesis's SMC and the fastest LQR pole, on the x-axis model (the designs of every run)."""
+    from .. import controllers as ctl
+    from ..plant.analytic import axis_matrices
+    from ..scenario import CraneParams
+
+    A, B = axis_matrices(CraneParams(), "x")
+    _, _, S = ctl.sliding_surface(A, B)
+    _, poles = ctl.lqr_gain(A, B)
+    return {"SB": abs(float(S @ B.ravel())), "fastest_pole": float(abs(poles).max())}
+
+
+def _white_ordering(m, have) -> str:
+    """Whether the white-noise MSE ranks as the thesis's on each axis: LQR > LQR-PID > LQR-SMC."""
+    if not (have("lqr") and have("lqr-pid") and have("lqr-smc")):
+        return ""
+    held = [a for a in "xy" if m("lqr", a, "white", "mse") > m("lqr-pid", a, "white", "mse") > m("lqr-smc", a, "white", "mse")]
+    if len(held) == 2:
+        return "; here that ordering holds on both axes"
+    return f"; here that ordering holds on {' and '.join(held) or 'neither axis'}"
+
+
 def render_report(metrics, names, kinematic, opts) -> str:
+    design = _design_facts()
     m = lambda c, a, case, k: metrics[(c, a, case)][k]  # noqa: E731
     have = lambda c: c in names  # noqa: E731
     out = ["# Thesis reproduction on the MuJoCo crane", "",
@@ -125,8 +150,12 @@ def render_report(metrics, names, kinematic, opts) -> str:
             _effort_table(metrics, names, "none"), ""]
     if have("lqr-smc") and have("smc-boundary") and have("smc-twisting"):
         tv = m("lqr-smc", "x", "none", "u_total_variation")
-        out += [f"Classic SMC chatters at {fmt(tv)} N/s on x, as the thesis reports (a switching term of about 5e5 N peak to "
-                f"peak at 1 kHz). The boundary-layer and super-twisting variants on the same surface cut that by "
+        # A switching term that flips every 1 ms step makes TV = its peak to peak x 1000 per second.
+        pp = tv * thesis.CONTROL_PERIOD
+        verdict = ("as the thesis reports" if abs(pp / thesis.CHATTERING_PEAK_TO_PEAK - 1) < 0.5 else
+                   f"where the thesis reports about {thesis.CHATTERING_PEAK_TO_PEAK:.0e} N")
+        out += [f"Classic SMC chatters at {fmt(tv)} N/s on x, a switching term of about {pp:.1e} N peak to peak at "
+                f"1 kHz, {verdict}. The boundary-layer and super-twisting variants on the same surface cut that by "
                 f"{tv / m('smc-boundary', 'x', 'none', 'u_total_variation'):.0f}x and "
                 f"{tv / m('smc-twisting', 'x', 'none', 'u_total_variation'):.0f}x with MSE within "
                 f"{100 * max(abs(m(v, 'x', 'none', 'mse') / m('lqr-smc', 'x', 'none', 'mse') - 1) for v in ('smc-boundary', 'smc-twisting')):.1f} %. "
@@ -141,12 +170,15 @@ def render_report(metrics, names, kinematic, opts) -> str:
             "without it), so the intensity must be large against the LQR's peak force "
             + (f"({m('lqr', 'x', 'none', 'u_peak'):.2g} N); " if have("lqr") else "; ")
             + f"{opts['white_std']:g} N makes the noise-driven error of the same order as the step's own, while |S B| w stays "
-            "below SMC's reaching rate eta0 = 1 for all but the rare 2.4-sigma peaks, so SMC's matched-disturbance "
-            "rejection is tested, not assumed. 10 Hz is far above every closed-loop pole (< 1.2 rad/s) and far below the "
+            f"below SMC's reaching rate eta0 = 1 for all but the {1 / (design['SB'] * opts['white_std']):.2g}-sigma peaks, "
+            "so SMC's matched-disturbance rejection is tested, not assumed. "
+            f"{opts['white_bandwidth']:g} Hz is {opts['white_bandwidth'] * 2 * math.pi / design['fastest_pole']:.0f} times "
+            f"the fastest closed-loop pole ({design['fastest_pole']:.2g} rad/s) and below the "
             "500 Hz Nyquist limit of the 1 kHz loop. The thesis's LQR figures (MSE "
             f"{fmt(thesis.WHITE_NOISE[('lqr', 'x')]['mse'])}, {thesis.WHITE_NOISE[('lqr', 'x')]['peak']:.2f} m peak) imply still "
             "stronger low-frequency noise than ours, so compare the ordering (LQR worst, then LQR-PID, SMC at its "
             "no-disturbance value), not the absolute LQR and LQR-PID numbers"
+            + _white_ordering(m, have)
             + (f"; here LQR's MSE rises by {m('lqr', 'x', 'white', 'mse') - m('lqr', 'x', 'none', 'mse'):+.4f} and SMC's by "
                f"{m('lqr-smc', 'x', 'white', 'mse') - m('lqr-smc', 'x', 'none', 'mse'):+.4f}." if have("lqr") and have("lqr-smc") else ".")
             + _pid_below_smc(m, have), "",
@@ -166,7 +198,8 @@ def render_report(metrics, names, kinematic, opts) -> str:
         verdict = ("rejects the matched sinusoid completely on x" if abs(rise) <= thesis.TOLERANCE["mse"] else
                    f"does not reject the matched sinusoid completely on x (MSE {rise:+.4f})")
         para.append(f"LQR-SMC {verdict} ({fmt(m('lqr-smc', 'x', 'sine', 'mse'))} against "
-                    f"{fmt(m('lqr-smc', 'x', 'none', 'mse'))} without it): |S B w| = 0.04 is far below eta0 = 1.")
+                    f"{fmt(m('lqr-smc', 'x', 'none', 'mse'))} without it): |S B w| = "
+                    f"{design['SB'] * thesis.SINE_AMPLITUDE:.2g} against eta0 = 1.")
     if have("lqr-pid"):
         para.append("LQR-PID's figures differ from the thesis's for the reason given in section 1.")
     out += [" ".join(para), "", _effort_table(metrics, names, "sine"), ""]
