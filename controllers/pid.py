@@ -86,12 +86,13 @@ THESIS_PID = (
 class LQRPID(Controller):
     """LQR-PID cascade (see the module docstring for the structure).
 
-    The per-tick law is a closure made once per design (:func:`_one_pass`):
-    the four loops in one pass, their constants and states in the closure's
-    cells (cheaper to reach than attributes), the integrator skipped where
-    Ki = 0 and the filter where Kd = 0. It does the per-loop form's
-    arithmetic operation for operation (tests/test_pid_speed.py keeps that
-    form as the reference), so its output is the same to the bit.
+    The per-tick law is a closure made once per design (:func:`_one_pass`),
+    the velocity and sway loops closures of their own (:func:`_pid_loop`):
+    constants and states sit in closure cells (cheaper to reach than
+    attributes), the integrator is skipped where Ki = 0 and the filter where
+    Kd = 0. It does the per-loop form's arithmetic operation for operation
+    (tests/test_pid_speed.py keeps that form as the reference), so its output
+    is the same to the bit.
     """
 
     name = "lqr-pid"
@@ -122,20 +123,42 @@ class LQRPID(Controller):
         self.reset()
 
 
+def _pid_loop(K, gains):
+    """One loop's PID through its LQR gain K, as a closure keeping its
+    integral and derivative filter: ``term(e, dt, band, first)`` returns
+    K (Kp e + Ki int(w e dt) + Kd N s/(s + N) e), with the EnI weight w."""
+    kp, ki, kd, n, eni = gains.Kp, gains.Ki, gains.Kd, gains.N, gains.EnI
+    adapts = eni < 1.0  # EnI = 100 % switches the adaptation off (see the module docstring)
+    integral = f = 0.0
+
+    def term(e, dt, band, first):
+        nonlocal integral, f
+        if ki:
+            w = 1.0 - abs(K * e) / (eni * band) if adapts else 1.0
+            if w > 0.0:
+                integral += w * e * dt
+        d = 0.0
+        if kd:
+            # Kd N s/(s + N) by backward Euler, the filter started at rest (no kick).
+            f = (e if first else f) + n * dt * e
+            f = f / (1.0 + n * dt)
+            d = kd * n * (e - f)
+        return K * (kp * e + ki * integral + d)
+    return term
+
+
 def _one_pass(K, loops):
     """The law with its state, as a closure (see LQRPID)."""
     K0, K1, K2, K3 = K
     ratio = K0 / K1
-    (kp0, ki0, kd0, n0, en0), (kp1, ki1, kd1, n1, en1), (kp2, ki2, kd2, n2, en2), (kp3, ki3, kd3, n3, en3) = (
-        (g.Kp, g.Ki, g.Kd, g.N, g.EnI) for g in loops)
-    # EnI = 100 % switches the adaptation off (see the module docstring).
-    ad0, ad1, ad2, ad3 = (g.EnI < 1.0 for g in loops)
+    p0 = loops[0]
+    kp0, ki0, kd0, n0, en0, ad0 = p0.Kp, p0.Ki, p0.Kd, p0.N, p0.EnI, p0.EnI < 1.0
+    velocity, angle, rate = _pid_loop(K1, loops[1]), _pid_loop(K2, loops[2]), _pid_loop(K3, loops[3])
     t_prev = band = None
-    i0 = i1 = i2 = i3 = 0.0  # integrals
-    f0 = f1 = f2 = f3 = 0.0  # derivative filters, set at the first call (no kick)
+    i0 = f0 = 0.0  # the position loop's integral and derivative filter
 
     def law(t, s, r, l=None):
-        nonlocal t_prev, band, i0, i1, i2, i3, f0, f1, f2, f3
+        nonlocal t_prev, band, i0, f0
         first = t_prev is None
         if first:
             band = abs(K0) * (abs(r - s[0]) or 1.0)
@@ -143,52 +166,21 @@ def _one_pass(K, loops):
         else:
             dt = t - t_prev
         t_prev = t
-        e0, e2, e3 = r - s[0], -s[2], -s[3]
-        if first:
-            f0, f2, f3 = e0, e2, e3
+        e0 = r - s[0]
         # Position loop: P and D make the velocity reference, its I acts beside the cascade.
         d0 = 0.0
         if kd0:
-            f0 = (f0 + n0 * dt * e0) / (1.0 + n0 * dt)
+            f0 = ((e0 if first else f0) + n0 * dt * e0) / (1.0 + n0 * dt)
             d0 = kd0 * n0 * (e0 - f0)
         e1 = ratio * (kp0 * e0 + d0) - s[1]
-        if first:
-            f1 = e1
         if ki0:
             w = 1.0 - abs(K0 * e0) / (en0 * band) if ad0 else 1.0
             if w > 0.0:
                 i0 += w * e0 * dt
         u = K0 * ki0 * i0
-        # Velocity loop.
-        if ki1:
-            w = 1.0 - abs(K1 * e1) / (en1 * band) if ad1 else 1.0
-            if w > 0.0:
-                i1 += w * e1 * dt
-        d = 0.0
-        if kd1:
-            f1 = (f1 + n1 * dt * e1) / (1.0 + n1 * dt)
-            d = kd1 * n1 * (e1 - f1)
-        u = u + K1 * (kp1 * e1 + ki1 * i1 + d)
-        # Angle loop.
-        if ki2:
-            w = 1.0 - abs(K2 * e2) / (en2 * band) if ad2 else 1.0
-            if w > 0.0:
-                i2 += w * e2 * dt
-        d = 0.0
-        if kd2:
-            f2 = (f2 + n2 * dt * e2) / (1.0 + n2 * dt)
-            d = kd2 * n2 * (e2 - f2)
-        u = u + K2 * (kp2 * e2 + ki2 * i2 + d)
-        # Angular-velocity loop.
-        if ki3:
-            w = 1.0 - abs(K3 * e3) / (en3 * band) if ad3 else 1.0
-            if w > 0.0:
-                i3 += w * e3 * dt
-        d = 0.0
-        if kd3:
-            f3 = (f3 + n3 * dt * e3) / (1.0 + n3 * dt)
-            d = kd3 * n3 * (e3 - f3)
-        return u + K3 * (kp3 * e3 + ki3 * i3 + d)
+        u = u + velocity(e1, dt, band, first)
+        u = u + angle(-s[2], dt, band, first)
+        return u + rate(-s[3], dt, band, first)
 
     return law
 
