@@ -1,0 +1,348 @@
+"""The scenario's sections: frozen dataclasses, one per table of a scenario
+file, with the unit, rule and the one default of every value, and the
+bounds they are held to."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from .. import thesis
+from ..errors import UsageError
+from .fields import Section, field, show
+
+AXES = ("x", "y")
+
+#: Controller names as scenarios spell them, and the design options each
+#: takes (the keyword options of its design function in crane_mj.controllers;
+#: a test keeps the two in step).
+CONTROLLER_OPTIONS = {
+    "none": (),
+    "lqr": ("Q", "R"),
+    "lqr-pid": ("Q", "R"),
+    "lqr-smc": ("Qs", "eta0", "eta1"),
+    "smc-boundary": ("Qs", "eta0", "eta1", "phi"),
+    "smc-twisting": ("Qs", "k1", "k2", "discretization", "horizon"),
+    "servo": ("bandwidth", "damping"),
+}
+CONTROLLERS = tuple(CONTROLLER_OPTIONS)
+DISTURBANCE_KINDS = ("none", "white", "sine", "step")
+INTEGRATORS = ("RK4", "Euler", "implicit", "implicitfast")
+
+#: Most physics steps one run may take: 1e8 steps is hours of wall time and,
+#: at about 1 kB a step recorded, more memory than most machines have; a
+#: duration or timestep beyond it is a typo, not a run.
+MAX_STEPS = 10**8
+#: Shortest physics step, s: nothing in a crane moves within a microsecond,
+#: and the input shaper counts its delay (up to pi sqrt(l / g) ~ 1e4 s within
+#: the bounds below) in steps, which must fit a 64-bit integer.
+MIN_TIMESTEP = 1e-6
+
+# Bounds of the physical values, far beyond any crane (the thesis's masses are
+# 1.6e4 to 2e5 kg, its rope 10 m): within them every product the model and the
+# designs form stays finite and MuJoCo's mass matrix stays invertible; beyond
+# them MuJoCo warns of a singular inertia and numpy of overflows.
+MAX_MASS = 1e9  # kg
+ROPE_RANGE = (0.01, 1e4)  # m
+GRAVITY_RANGE = (1e-3, 1e3)  # m/s^2
+MAX_POSITION = 1e6  # m, set points and start positions
+RATE_RANGE = (1e-6, 1e6)  # speed (m/s) and acceleration (m/s^2) limits of a move
+#: Largest LQR/SMC weight: 1e29 past the thesis's largest (5e11); scipy's
+#: Riccati solver overflows on far larger ones instead of failing cleanly.
+MAX_WEIGHT = 1e40
+#: Largest servo bandwidth, rad/s: its square times a mass must stay finite.
+MAX_BANDWIDTH = 1e6
+#: The spreader sits this far above the container's centre of mass, m (the
+#: layout crane_mj.plant.model builds; it is here so that the scenario can
+#: warn about it). A rope shorter than it, with some room for the spreader
+#: itself, draws the container inside the trolley.
+SPREADER_GAP = 1.4
+MIN_HANGING_ROPE = 1.5
+
+
+def check_axis(axis: str) -> None:
+    if axis not in AXES:
+        raise ValueError(f"axis must be 'x' or 'y', got {axis!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class CraneParams(Section):
+    """The crane's masses and rope (thesis Table 3.1)."""
+
+    section = "crane"
+    bridge_mass: float = field(200_000.0, unit="kg", rule="pos", doc="bridge (girders, legs, end carriages), moves along x",
+                               limit=MAX_MASS)
+    trolley_mass: float = field(40_000.0, unit="kg", rule="pos", doc="trolley, moves along y on the bridge", limit=MAX_MASS)
+    payload_mass: float = field(16_000.0, unit="kg", rule="pos", doc="payload with hook, a point mass at the rope's end",
+                                limit=MAX_MASS)
+    rope_length: float = field(10.0, unit="m", rule="pos", doc="pivot to payload (at t = 0 when hoisting)",
+                               minimum=ROPE_RANGE[0], limit=ROPE_RANGE[1])
+    gravity: float = field(9.81, unit="m/s^2", rule="pos", doc="acts along -z", minimum=GRAVITY_RANGE[0],
+                           limit=GRAVITY_RANGE[1])
+
+    def _check(self):
+        # MuJoCo refuses bodies lighter than mjMINVAL; far below any crane.
+        for name in ("bridge_mass", "trolley_mass", "payload_mass"):
+            if getattr(self, name) < 1e-3:
+                raise UsageError(f"crane.{name} must be at least 1e-3 kg, got {getattr(self, name)!r}")
+
+    @property
+    def driven_mass_x(self) -> float:
+        """Mass moved by the x drive without the payload, kg (bridge + trolley)."""
+        return self.bridge_mass + self.trolley_mass
+
+    @property
+    def driven_mass_y(self) -> float:
+        """Mass moved by the y drive without the payload, kg (trolley)."""
+        return self.trolley_mass
+
+    def driven_mass(self, axis: str) -> float:
+        """Driven mass of ``axis`` ('x' or 'y') in kg, the thesis's M."""
+        check_axis(axis)
+        return self.driven_mass_x if axis == "x" else self.driven_mass_y
+
+
+@dataclasses.dataclass(frozen=True)
+class Sim(Section):
+    section = "sim"
+    duration: float = field(30.0, unit="s", rule="pos", doc="simulated time")
+    timestep: float = field(0.001, unit="s", rule="pos", doc="physics step (at most 0.1 s)", limit=0.1)
+    integrator: str = field("RK4", "str", choices=INTEGRATORS, doc="MuJoCo's integrator")
+    control_period: float | None = field(None, unit="s", rule="pos",
+                                         doc="controller tick, a whole number of steps (default one step)")
+    max_sway: float = field(math.radians(60.0), unit="rad", rule="pos", degrees=True,
+                            doc="a sway angle beyond this stops the run as diverged")
+    record_every: int = field(1, "int", rule="pos", limit=10**9,
+                              doc="record every Nth physics step (and the last); metrics see that resolution")
+
+    def _check(self):
+        if self.duration < self.timestep:
+            raise UsageError(f"sim.duration must be at least one timestep ({self.timestep} s), got {self.duration}")
+        # Before anything counts steps: 30 s at 1e-300 s is 3e301 of them,
+        # which no integer, array or afternoon holds.
+        steps = self.duration / self.timestep
+        if steps > MAX_STEPS:
+            raise UsageError(f"sim.duration / sim.timestep is {steps:.3g} steps ({self.duration:g} s at {self.timestep:g} s); "
+                             f"a run may take at most {MAX_STEPS:.0e} steps: shorten sim.duration or lengthen sim.timestep")
+        if self.timestep < MIN_TIMESTEP:
+            raise UsageError(f"sim.timestep must be at least {MIN_TIMESTEP:g} s (and at most 0.1 s), got {self.timestep!r}")
+        if self.control_period is not None:
+            if self.control_period > self.duration:
+                raise UsageError(f"sim.control_period must be at most sim.duration ({self.duration:g} s), "
+                                 f"got {self.control_period:g}")
+            if self.control_ratio is None:
+                raise UsageError(f"sim.control_period must be a whole number of sim.timestep ({self.timestep} s), "
+                                 f"got {self.control_period}")
+
+    @property
+    def steps(self) -> int:
+        """Physics steps of the run (duration rounded to whole steps)."""
+        return int(round(self.duration / self.timestep))
+
+    @property
+    def last_step(self) -> float:
+        """Time of the run's last physics step, s: a change at a later time
+        reaches only the final sample, which is recorded but not stepped."""
+        return (self.steps - 1) * self.timestep
+
+    @property
+    def control_ratio(self) -> int | None:
+        """Physics steps per control tick (None if the period is not a whole number of them)."""
+        if self.control_period is None:
+            return 1
+        ratio = round(self.control_period / self.timestep)
+        if ratio < 1 or abs(ratio * self.timestep - self.control_period) > 1e-9 * self.control_period:
+            return None
+        return int(ratio)
+
+
+@dataclasses.dataclass(frozen=True)
+class Reference(Section):
+    section = "reference"
+    x: float = field(1.0, unit="m", doc="x set point from t = 0", limit=MAX_POSITION)
+    y: float = field(0.0, unit="m", doc="y set point from t = 0", limit=MAX_POSITION)
+    waypoints: tuple = field((), "waypoints", doc="later set points [[t s, x m, y m], ...]", limit=MAX_POSITION)
+    profile: str = field("step", "str", choices=("step", "smooth", "trapezoid"),
+                         doc="shape of each move: step; smooth (minimum jerk over smooth_time); trapezoid (drive limits)")
+    smooth_time: float = field(10.0, unit="s", rule="pos", doc="duration of a smooth move")
+
+
+@dataclasses.dataclass(frozen=True)
+class Initial(Section):
+    section = "initial"
+    x: float = field(0.0, unit="m", limit=MAX_POSITION)
+    y: float = field(0.0, unit="m", limit=MAX_POSITION)
+    x_dot: float = field(0.0, unit="m/s")
+    y_dot: float = field(0.0, unit="m/s")
+    sway_x: float = field(0.0, unit="rad", degrees=True, limit=math.pi / 2, doc="theta_x")
+    sway_y: float = field(0.0, unit="rad", degrees=True, limit=math.pi / 2, doc="theta_y")
+    sway_x_rate: float = field(0.0, unit="rad/s", degrees=True)
+    sway_y_rate: float = field(0.0, unit="rad/s", degrees=True)
+
+    def generalized(self) -> tuple:
+        """[x, y, theta_x, theta_y, x_dot, y_dot, theta_x_dot, theta_y_dot]."""
+        return (self.x, self.y, self.sway_x, self.sway_y, self.x_dot, self.y_dot, self.sway_x_rate, self.sway_y_rate)
+
+
+@dataclasses.dataclass(frozen=True)
+class Controller(Section):
+    section = "controller"
+    name: str = field("lqr", "str", choices=CONTROLLERS, doc="the feedback law on both axes")
+    design_axis: str = field("x", "str", choices=("x", "own"),
+                             doc="x: designed once on the x-axis model and reused on y, as the thesis; own: per axis")
+    design_payload_mass: float | None = field(None, unit="kg", rule="pos", doc="payload the design assumes (mismatch)",
+                                              minimum=1e-3, limit=MAX_MASS)
+    schedule: str = field("off", "str", choices=("off", "rope"), doc="rope: blend designs over the rope length")
+    schedule_lengths: tuple = field((3.0, 5.0, 7.5, 10.0, 14.0, 20.0), "numlist", unit="m", rule="pos",
+                                    doc="grid of the schedule", minimum=ROPE_RANGE[0], limit=ROPE_RANGE[1])
+    Q: tuple | None = field(None, "vec4", rule="nonneg", doc="LQR state weight diagonal (thesis 5e8, 1e2, 5e11, 1e2)",
+                            limit=MAX_WEIGHT)
+    R: float | None = field(None, rule="pos", doc="LQR input weight (thesis 0.1)", limit=MAX_WEIGHT)
+    Qs: tuple | None = field(None, "vec4", rule="pos", doc="SMC surface weight diagonal (thesis 2e3, 1e4, 2e6, 2e6)",
+                             limit=MAX_WEIGHT)
+    eta0: float | None = field(None, unit="1/s", rule="pos", doc="SMC reaching rate (1)")
+    eta1: float | None = field(None, unit="N", rule="nonneg", doc="SMC disturbance bound (0)")
+    phi: float | None = field(None, rule="pos", doc="boundary layer width (0.01)")
+    k1: float | None = field(None, rule="pos", doc="super-twisting gain (1.5)")
+    k2: float | None = field(None, rule="pos", doc="super-twisting gain (1.1)")
+    discretization: str | None = field(None, "str", choices=("implicit", "explicit"), doc="super-twisting law")
+    horizon: float | None = field(None, unit="s", rule="pos", doc="super-twisting prediction horizon (0.05)")
+    bandwidth: float | None = field(None, unit="rad/s", rule="pos", doc="servo bandwidth (3)", limit=MAX_BANDWIDTH)
+    damping: float | None = field(None, rule="pos", doc="servo damping ratio (1)", limit=MAX_BANDWIDTH)
+
+    def _check(self):
+        allowed = CONTROLLER_OPTIONS[self.name]
+        for key in self.option_names():
+            if getattr(self, key) is not None and key not in allowed:
+                raise UsageError(f"controller.{key} is not an option of controller {self.name!r}; "
+                                 f"its options: {', '.join(allowed) or 'none'}")
+        if self.schedule == "rope" and self.name == "none":
+            raise UsageError('controller.schedule = "rope" needs a controller')
+
+    @staticmethod
+    def option_names() -> tuple[str, ...]:
+        return tuple(sorted({o for opts in CONTROLLER_OPTIONS.values() for o in opts}))
+
+    def options(self) -> dict:
+        """The chosen controller's design options that are set."""
+        return {k: (list(v) if isinstance(v, tuple) else v) for k in CONTROLLER_OPTIONS[self.name]
+                if (v := getattr(self, k)) is not None}
+
+    def with_name(self, name: str) -> "Controller":
+        """Controller ``name`` at its default options; design axis, design payload and schedule kept."""
+        if name not in CONTROLLERS:
+            raise UsageError(f"unknown controller {name!r}; allowed: {', '.join(CONTROLLERS)}")
+        if name == self.name:
+            return self
+        return Controller(name=name, design_axis=self.design_axis, design_payload_mass=self.design_payload_mass,
+                          schedule=self.schedule if name != "none" else "off", schedule_lengths=self.schedule_lengths)
+
+
+@dataclasses.dataclass(frozen=True)
+class Disturbance(Section):
+    section = "disturbance"
+    kind: str = field("none", "str", choices=DISTURBANCE_KINDS,
+                      doc="matched force added to the drive command: white noise, sinusoid or step")
+    amplitude: float = field(thesis.SINE_AMPLITUDE, unit="N", doc="sinusoid or step amplitude")
+    frequency: float = field(thesis.SINE_FREQUENCY, unit="Hz", rule="pos", doc="sinusoid frequency")
+    phase: float = field(0.0, unit="rad", degrees=True, doc="sinusoid phase")
+    std: float = field(1.0e4, unit="N", rule="nonneg", doc="white-noise standard deviation")
+    bandwidth: float = field(10.0, unit="Hz", rule="pos", doc="white-noise bandwidth (4th-order Butterworth)")
+    seed: int = field(0, "int", rule="nonneg", doc="white-noise seed")
+    start: float = field(0.0, unit="s", rule="nonneg", doc="the disturbance acts from this time")
+    axes: tuple = field(("x", "y"), "axes", doc="axes it acts on")
+    payload_force_x: float = field(0.0, unit="N", doc="unmatched horizontal force on the payload from start")
+    payload_force_y: float = field(0.0, unit="N", doc="unmatched horizontal force on the payload from start")
+
+
+@dataclasses.dataclass(frozen=True)
+class Drive(Section):
+    """One axis's drive; all off means the thesis's ideal force actuator."""
+
+    section = "drive"
+    force_limit: float | None = field(None, unit="N", rule="pos", doc="motor force limit (MJCF ctrlrange/forcerange)")
+    speed_limit: float | None = field(None, unit="m/s", rule="pos", doc="speed the drive governs to",
+                                      minimum=RATE_RANGE[0], limit=RATE_RANGE[1])
+    accel_limit: float | None = field(None, unit="m/s^2", rule="pos",
+                                      doc="becomes the force limit (driven mass + payload) x accel_limit",
+                                      minimum=RATE_RANGE[0], limit=RATE_RANGE[1])
+    lag: str = field("none", "str", choices=("none", "first", "second"), doc="drive lag")
+    time_constant: float = field(0.1, unit="s", rule="pos", doc="first-order lag (MJCF filter under RK4, filterexact otherwise)")
+    natural_frequency: float = field(10.0, unit="rad/s", rule="pos", doc="second-order lag")
+    damping_ratio: float = field(0.7, rule="pos", doc="second-order lag")
+    delay: float = field(0.0, unit="s", rule="nonneg", doc="transport delay (MJCF actuator delay), whole steps (rounded up)")
+
+    def is_ideal(self) -> bool:
+        return (self.force_limit is None and self.speed_limit is None and self.accel_limit is None
+                and self.lag == "none" and self.delay == 0)
+
+    def effective_force_limit(self, moved_mass: float) -> float | None:
+        """The tighter of the force limit and moved_mass * accel_limit (N)."""
+        limits = [f for f in (self.force_limit, None if self.accel_limit is None else moved_mass * self.accel_limit)
+                  if f is not None]
+        return min(limits) if limits else None
+
+
+@dataclasses.dataclass(frozen=True)
+class DriveX(Drive):
+    section = "drive_x"
+
+
+@dataclasses.dataclass(frozen=True)
+class DriveY(Drive):
+    section = "drive_y"
+
+
+@dataclasses.dataclass(frozen=True)
+class Friction(Section):
+    """Slide friction the controllers do not know about."""
+
+    section = "friction"
+    viscous_x: float = field(0.0, unit="N s/m", rule="nonneg", doc="bridge slide damping")
+    viscous_y: float = field(0.0, unit="N s/m", rule="nonneg", doc="trolley slide damping")
+    coulomb_x: float = field(0.0, unit="N", rule="nonneg", doc="bridge slide frictionloss")
+    coulomb_y: float = field(0.0, unit="N", rule="nonneg", doc="trolley slide frictionloss")
+
+
+@dataclasses.dataclass(frozen=True)
+class Hoist(Section):
+    section = "hoist"
+    target_length: float | None = field(None, unit="m", rule="pos",
+                                        doc="setting it adds a hoist slide along the rope and its servo",
+                                        minimum=ROPE_RANGE[0], limit=ROPE_RANGE[1])
+    start: float = field(0.0, unit="s", rule="nonneg", doc="the hoist starts moving")
+    speed_limit: float = field(0.5, unit="m/s", rule="pos", minimum=RATE_RANGE[0], limit=RATE_RANGE[1])
+    accel_limit: float = field(0.2, unit="m/s^2", rule="pos", minimum=RATE_RANGE[0], limit=RATE_RANGE[1])
+    force_limit: float | None = field(None, unit="N", rule="pos", doc="hoist motor force limit")
+    bandwidth: float = field(10.0, unit="rad/s", rule="pos", doc="hoist servo, critically damped", limit=MAX_BANDWIDTH)
+
+
+@dataclasses.dataclass(frozen=True)
+class Wind(Section):
+    """Drag 1/2 rho C_d A |v_rel| v_rel on the payload (MuJoCo's fluid model)."""
+
+    section = "wind"
+    speed: float = field(0.0, unit="m/s", doc="steady wind")
+    direction: float = field(0.0, unit="rad", degrees=True, doc="0 = +x, 90 = +y")
+    gust_speed: float = field(0.0, unit="m/s", doc="peak of a (1 - cos) gust on top of the steady wind")
+    gust_start: float = field(0.0, unit="s", rule="nonneg")
+    gust_duration: float = field(10.0, unit="s", rule="pos")
+    drag_coefficient: float = field(1.1, rule="pos", doc="a box broadside: about 1.1")
+    area: float = field(15.7, unit="m^2", rule="pos", doc="a 20 ft container's side, 6.06 x 2.59")
+    air_density: float = field(1.225, unit="kg/m^3", rule="pos")
+
+    def is_calm(self) -> bool:
+        return self.speed == 0 and self.gust_speed == 0
+
+
+@dataclasses.dataclass(frozen=True)
+class Shaping(Section):
+    section = "shaping"
+    shaper: str = field("none", "str", choices=("none", "zv", "zvd", "ei"), doc="input shaper on the reference")
+    vtol: float = field(0.05, rule="pos", doc="EI shaper's tolerated vibration")
+    frequency: str = field("pendulum", "str", choices=("pendulum", "coupled"),
+                           doc="pendulum: sqrt(g/l); coupled: sqrt(g (1 + m_p/M) / l)")
+
+
+SECTIONS = {cls.section: cls for cls in (CraneParams, Sim, Reference, Initial, Controller, Disturbance, DriveX, DriveY,
+                                         Friction, Hoist, Wind, Shaping)}
