@@ -138,16 +138,40 @@ def _check_media_args(args):
         raise UsageError(f"video path must end in .mp4 or .gif, got {args.video}")
 
 
-def _write_media(args, runs):
-    """runs: [(group, label, Trajectory)]."""
-    if args.rrd:
+def _write_media(args, runs, *, rrd=None, video=None, quiet=False):
+    """runs: [(group, label, Trajectory)] into ``rrd`` and ``video`` (default:
+    the command line's paths), with the video's progress on stderr."""
+    from .progress import Progress
+
+    rrd = args.rrd if rrd is None else rrd
+    video = args.video if video is None else video
+    if rrd:
         from .media.record import write_recording
 
-        write_recording(args.rrd, runs)
-    if args.video:
+        write_recording(rrd, runs)
+    if video:
         from .media.video import render_video
 
-        render_video(args.video, [(label, traj) for _, label, traj in runs], size=args.size, fps=args.fps, camera=args.camera)
+        render_video(video, [(label, traj) for _, label, traj in runs], size=args.size, fps=args.fps, camera=args.camera,
+                     progress=None if quiet else Progress("video", "frames"))
+
+
+def _wrote(paths, quiet=False) -> None:
+    """One line on stderr naming what was written, with its size."""
+    if quiet:
+        return
+    done = [f"{p} ({_size(p)})" for p in paths if p and p not in ("-", "/dev/stdout")]
+    if done:
+        print("wrote " + ", ".join(done), file=sys.stderr)
+
+
+def _size(path) -> str:
+    n = float(Path(path).stat().st_size)
+    for unit in ("B", "kB", "MB", "GB"):
+        if n < 1000 or unit == "GB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1000
+    return ""  # pragma: no cover
 
 
 def _add_run(sub):
@@ -170,6 +194,7 @@ def _add_render(sub):
 
 def _cmd_render(args) -> int:
     from .analysis.simulate import simulate
+    from .io import output_set
     from .labels import LABELS
 
     _check_media_args(args)
@@ -183,7 +208,9 @@ def _cmd_render(args) -> int:
         except UsageError as exc:
             raise UsageError(f"--controllers: {exc}") from None
     runs = [("", LABELS.get(name, name), simulate(one).trajectory) for name, one in variants]
-    _write_media(args, runs)
+    with output_set(args.rrd, args.video) as (rrd, video):
+        _write_media(args, runs, rrd=rrd, video=video)
+    _wrote((args.rrd, args.video))
     return 0
 
 
@@ -192,7 +219,7 @@ def _cmd_run(args) -> int:
 
     from .analysis.simulate import simulate
     from .analysis.tables import metrics_table
-    from .io import atomic_path, write_json
+    from .io import output_set, write_json
     from .labels import LABELS
 
     _check_media_args(args)
@@ -201,14 +228,16 @@ def _cmd_run(args) -> int:
     from .progress import Progress
 
     result = simulate(sc, progress=None if args.quiet else Progress("run"))
-    if args.csv:
-        header, table = result.trajectory.table()
-        with atomic_path(args.csv) as tmp:
-            np.savetxt(tmp, table, delimiter=",", header=",".join(header), comments="", fmt="%.10g")
-    if args.json:
-        write_json(args.json, result.to_json())
     name = sc.controller.name
-    _write_media(args, [("", LABELS.get(name, name), result.trajectory)])
+    # The run's outputs are one set: written to temporary names, renamed together.
+    with output_set(args.csv, args.json, args.rrd, args.video) as (csv, js, rrd, video):
+        if csv:
+            header, table = result.trajectory.table()
+            np.savetxt(csv, table, delimiter=",", header=",".join(header), comments="", fmt="%.10g")
+        if js:
+            write_json(js, result.to_json())
+        _write_media(args, [("", LABELS.get(name, name), result.trajectory)], rrd=rrd, video=video, quiet=args.quiet)
+    _wrote((args.csv, args.json, args.rrd, args.video), args.quiet)
     if not args.quiet:
         c = sc.controller
         print(f"controller {c.name} (designed on {'the x axis' if c.design_axis == 'x' else 'each axis'}), "
@@ -257,18 +286,24 @@ def _cmd_reproduce(args) -> int:
     out = reproduce(args.out, jobs=args.jobs, white_std=args.white_std, white_bandwidth=args.white_bandwidth, seed=args.seed,
                     duration=args.duration, keep_trajectories=bool(args.rrd or args.video))
     if args.rrd or args.video:
+        from .io import output_set
         from .labels import LABELS
+        from .progress import Progress
 
         trajs = out["trajectories"]
-        if args.rrd:  # every run, one tab per case and axis
-            from .media.record import write_recording
+        with output_set(args.rrd, args.video) as (rrd, video):
+            if rrd:  # every run, one tab per case and axis
+                from .media.record import write_recording
 
-            write_recording(args.rrd, [(f"{case}_{axis}", LABELS.get(c, c), tr) for (c, axis, case), tr in trajs.items()])
-        if args.video:  # the controllers side by side on the headline case (x axis, no disturbance)
-            from .media.video import render_video
+                print(f"recording {len(trajs)} runs", file=sys.stderr)
+                write_recording(rrd, [(f"{case}_{axis}", LABELS.get(c, c), tr) for (c, axis, case), tr in trajs.items()])
+            if video:  # the controllers side by side on the headline case (x axis, no disturbance)
+                from .media.video import render_video
 
-            runs = [(LABELS.get(c, c), tr) for (c, axis, case), tr in trajs.items() if axis == "x" and case == "none"]
-            render_video(args.video, runs, size=args.size, fps=args.fps, camera=args.camera)
+                runs = [(LABELS.get(c, c), tr) for (c, axis, case), tr in trajs.items() if axis == "x" and case == "none"]
+                render_video(video, runs, size=args.size, fps=args.fps, camera=args.camera,
+                             progress=Progress("video", "frames"))
+        _wrote((args.rrd, args.video))
     return 0
 
 

@@ -155,6 +155,16 @@ def atomic_path(path: os.PathLike | str):
         raise
 
 
+@contextlib.contextmanager
+def output_set(*paths):
+    """Temporary paths for a set of outputs (None left out), renamed into
+    place together once the block has written them all: if any writer fails,
+    none of the set's files appear."""
+    with contextlib.ExitStack() as stack:
+        # Each atomic_path renames as its context exits, after the whole block.
+        yield [None if p is None else stack.enter_context(atomic_path(p)) for p in paths]
+
+
 def write_text(path, text: str) -> None:
     if is_stdout(path):
         sys.stdout.write(text)

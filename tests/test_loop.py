@@ -262,3 +262,35 @@ def test_a_model_compiled_for_another_plant_is_refused():
     windy = scn.resolve(({"wind": {"speed": 10.0}, "sim": {"duration": 1.0}}, "t"))
     with pytest.raises(ValueError, match="compiled for another plant"):
         run_scenario(scn.resolve(({"sim": {"duration": 1.0}}, "t")), model=build_model(plant_from_scenario(windy)))
+
+
+def test_a_runs_outputs_are_a_set(tmp_path, capsys, monkeypatch):
+    # Bug: a failing --json left the CSV written. Now none of the set appears.
+    import crane_mj.io
+
+    def broken(path, obj):
+        raise OSError(28, "No space left on device", str(path))
+
+    monkeypatch.setattr(crane_mj.io, "write_json", broken)
+    argv = ["run", "--quiet", "--set", "sim.duration=1", "--csv", str(tmp_path / "t.csv"), "--json", str(tmp_path / "m.json")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "No space left on device" in err and len(err.strip().splitlines()) == 1
+    assert list(tmp_path.iterdir()) == []
+    monkeypatch.undo()
+    assert main(argv[:1] + argv[2:]) == 0  # without --quiet: it says what it wrote
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.json", "t.csv"]
+    assert "wrote " in capsys.readouterr().err
+
+
+def test_leaving_the_rails_stops_the_run_at_the_first_sample_beyond():
+    # The runway's ends come from the MJCF's rails: a set point past them is
+    # a crane that would leave its rails, not a result.
+    from crane_mj.plant.model import travel_limits
+
+    low, high = travel_limits(build_model())["x"]
+    assert (low, high) == (-10.0, 50.0)  # assets/crane.xml: rails centred at x = 20, 30 m half-length
+    with pytest.raises(DivergenceError, match=r"the bridge left its runway: x = 50\.0\d* m, beyond \[-10, 50\] m") as exc:
+        _run({"reference": {"x": 60.0}})
+    before = _run({"reference": {"x": 60.0}, "sim": {"duration": exc.value.time - 0.001}})
+    assert before["x"].max() <= high < before["x"][-1] + before["x_dot"][-1] * 0.0011

@@ -187,7 +187,7 @@ def _scenes(runs, width: int, height: int, camera: str) -> list[_Scene]:
     return scenes
 
 
-def _render(path: str, runs: list, size, fps: float, camera: str) -> int:
+def _render(path: str, runs: list, size, fps: float, camera: str, progress=None) -> int:
     """Render ``runs`` [(label, Trajectory)] tiled into ``path``; the number of frames.
 
     Raises :class:`_NoContext` if no GL context can be made here; every
@@ -211,6 +211,8 @@ def _render(path: str, runs: list, size, fps: float, camera: str) -> int:
                                         ffmpeg_params=["-preset", "ultrafast"])
             try:
                 for i in range(n_frames):
+                    if progress is not None:
+                        progress(i, n_frames)
                     if len(scenes) == 1:
                         # A copy: the GIF writer may keep the frames it is given, and the buffer is reused.
                         writer.append_data(scenes[0].frame(indices[0][i]).copy())
@@ -220,6 +222,8 @@ def _render(path: str, runs: list, size, fps: float, camera: str) -> int:
                         r, c = divmod(j, cols)
                         canvas[r * th:(r + 1) * th, c * tw:(c + 1) * tw] = scene.frame(idx[i])
                     writer.append_data(canvas)
+                if progress is not None:
+                    progress(n_frames, n_frames)
             finally:
                 writer.close()
     finally:
@@ -283,13 +287,15 @@ def _render_in(backend: str, *args) -> int:
                 os.environ[k] = v
 
 
-def render_video(path, runs, *, size=(1280, 720), fps: float = 30.0, camera: str = "follow", backends=None) -> int:
+def render_video(path, runs, *, size=(1280, 720), fps: float = 30.0, camera: str = "follow", backends=None,
+                 progress=None) -> int:
     """Write an MP4 (H.264) or, for a .gif path, a GIF of ``runs`` side by side.
 
     ``runs``: list of (label, Trajectory), each drawn with its own plant's
     model. ``size``: (width, height) in pixels; ``fps``: frames per second of
     simulation time; ``backends``: MUJOCO_GL values to try, in order (default:
-    the current one, then egl, then osmesa).
+    the current one, then egl, then osmesa); ``progress``: called as
+    ``progress(frames_done, frames)`` while rendering in this process.
     Returns the number of frames. Raises :class:`RenderError` if no OpenGL
     backend works, ``UsageError`` for a bad camera, fps or path, and
     ``OSError`` if the file cannot be written.
@@ -311,7 +317,7 @@ def render_video(path, runs, *, size=(1280, 720), fps: float = 30.0, camera: str
     for backend in candidates:
         if _normal(backend) == here:
             try:
-                return _render(*args)
+                return _render(*args, progress=progress)
             except _NoContext:
                 pass  # MuJoCo here cannot make a GL context; a fresh process with a clean import decides, below
         reason = _probe(backend)

@@ -181,6 +181,16 @@ def build_model(plant: Plant | None = None) -> mujoco.MjModel:
     return build_spec(plant).compile()
 
 
+def travel_limits(model: mujoco.MjModel) -> dict[str, tuple[float, float]]:
+    """How far each slide can go, m, from the MJCF's geometry: the bridge
+    along its runway rails, the trolley along its girders."""
+    rail = model.geom("rail_left")
+    girder = model.geom("girder_front")
+    x0, hx = float(rail.pos[0]), float(rail.size[0])
+    hy = float(girder.size[1])
+    return {"x": (x0 - hx, x0 + hx), "y": (-hy, hy)}
+
+
 class CraneState:
     """Named access to the crane's state in an (MjModel, MjData) pair.
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from ..errors import DivergenceError
 from ..plant import Plant
-from ..plant.model import AXIS_ACTUATORS, CraneState
+from ..plant.model import AXIS_ACTUATORS, CraneState, travel_limits
 from .inputs import Inputs, per_axis
 from .trajectory import Trajectory, derived_columns
 
@@ -112,7 +112,7 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
     names = [*LOOP_COLUMNS, *sensor_columns(model)]
     width = len(names)
     record = np.empty((len(kept), width))
-    limits = _Limits(names, inputs.max_sway)
+    limits = _Limits(names, inputs.max_sway, travel_limits(model))
 
     qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl
     # The sensors as raw bytes: appending them costs a copy, no Python floats.
@@ -194,9 +194,10 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
 class _Limits:
     """Where, in a record row, the values the divergence check bounds sit."""
 
-    def __init__(self, names, max_sway):
+    def __init__(self, names, max_sway, travel):
         self.sway = [names.index("theta_x"), names.index("theta_y")]
         self.max_sway = max_sway
+        self.travel = [(axis, names.index(axis), *travel[axis]) for axis in ("x", "y")]
         # The sliding variables (NaN for controllers without one) sit at 2:4.
         assert tuple(names[:4]) == LOOP_COLUMNS
 
@@ -231,6 +232,12 @@ def _check(d, block, samples, start, dt, warnings_before, limits) -> None:
         axis = "x" if sway[i, 0] > limits.max_sway else "y"
         candidates.append((int(samples[i]), f"the sway angle theta_{axis} reached {math.degrees(sway[i].max()):.1f} deg, "
                                       f"beyond sim.max_sway_deg = {math.degrees(limits.max_sway):g}"))
+    for axis, col, low, high in limits.travel:
+        pos = block[:, col]
+        if pos.min(initial=low) < low or pos.max(initial=high) > high:
+            i = int(np.nonzero((pos < low) | (pos > high))[0][0])
+            where = "the bridge left its runway" if axis == "x" else "the trolley left its girders"
+            candidates.append((int(samples[i]), f"{where}: {axis} = {pos[i]:.6g} m, beyond [{low:g}, {high:g}] m"))
     if not candidates:
         return
     k, why = min(candidates)
