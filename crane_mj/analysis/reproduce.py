@@ -38,17 +38,17 @@ def run_matrix_entry(args):
     return (controller, axis, case), result.metrics[axis], signals, result.trajectory if keep else None, time.perf_counter() - t0
 
 
-def kinematic_check(out_dir: Path) -> dict:
+def kinematic_check(out_dir: Path, seconds: float = KINEMATIC_SECONDS) -> dict:
     """The thesis's kinematic check (figures 3.2/3.3): its figures into ``out_dir`` and its figures of merit."""
     plant = Plant()
-    t, ax, ay, track = mujoco_angles(plant, KINEMATIC_SECONDS)
+    t, ax, ay, track = mujoco_angles(plant, seconds)
     lx, ly = linear_angles(plant.crane, t)
     from ..media.plots import kinematic_figure
 
     kinematic_figure(out_dir / "kinematic_theta_x.png", t, lx, ax, "theta_x")
     kinematic_figure(out_dir / "kinematic_theta_y.png", t, ly, ay, "theta_y")
     part = np.nonzero(np.abs(np.degrees(ay - ly)) > 1.0)[0]
-    return {"seconds": KINEMATIC_SECONDS, "max_abs_diff_theta_x_deg": float(np.degrees(np.abs(ax - lx).max())),
+    return {"seconds": seconds, "max_abs_diff_theta_x_deg": float(np.degrees(np.abs(ax - lx).max())),
             "max_abs_diff_theta_y_deg": float(np.degrees(np.abs(ay - ly).max())),
             "theta_y_parts_1deg_at_s": float(t[part[0]]) if len(part) else None,
             "theta_y_at_parting_deg": float(np.degrees(ay[part[0]])) if len(part) else None,
@@ -114,7 +114,7 @@ def reproduce(out_dir, *, jobs=None, white_std=scn.WHITE_STD, white_bandwidth=sc
         try:
             with WorkerPool(jobs) as pool:
                 # The kinematic check last: a run that diverges is found before it.
-                calls = [(run_matrix_entry, t) for t in tasks] + [(kinematic_check, stage)]
+                calls = [(run_matrix_entry, t) for t in tasks] + [(kinematic_check, stage, min(KINEMATIC_SECONDS, duration))]
                 done = 0
                 for i, res in pool.run(calls):
                     if i == len(tasks):

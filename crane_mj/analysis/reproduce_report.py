@@ -208,9 +208,11 @@ def render_report(metrics, names, kinematic, opts) -> str:
             "The trolley follows x_t = t, y_t = t (1 + sin t) (computed-torque through the motors; largest slide tracking "
             f"error {kinematic['slide_tracking_error_m']:.2e} m). theta_x stays zero in both models (x_t has no acceleration; "
             f"largest difference {kinematic['max_abs_diff_theta_x_deg']:.2e} deg). theta_y from the linear model and from "
-            "MuJoCo part as theta_y grows: they differ by more than 1 deg from t = "
-            f"{fmt(kinematic['theta_y_parts_1deg_at_s'])} s, when theta_y is {fmt(kinematic['theta_y_at_parting_deg'])} deg; "
-            f"over {kinematic['seconds']:g} s the largest difference is {kinematic['max_abs_diff_theta_y_deg']:.1f} deg.", "",
+            + (f"MuJoCo part as theta_y grows: they differ by more than 1 deg from t = "
+               f"{fmt(kinematic['theta_y_parts_1deg_at_s'])} s, when theta_y is {fmt(kinematic['theta_y_at_parting_deg'])} deg; "
+               if kinematic["theta_y_parts_1deg_at_s"] is not None else
+               "MuJoCo stay within 1 deg of each other in this short check; ")
+            + f"over {kinematic['seconds']:g} s the largest difference is {kinematic['max_abs_diff_theta_y_deg']:.1f} deg.", "",
             "![theta_x](kinematic_theta_x.png)", "![theta_y](kinematic_theta_y.png)", ""]
 
     out += ["## Plots", ""]
