@@ -15,11 +15,14 @@ def check_outputs(*paths, folders=()) -> None:
     a directory where a file goes, a parent that is a file or cannot be
     created or written, the same path twice."""
     seen = {}
+    stdout = [p for p in paths if p in ("-", "/dev/stdout")]
+    if len(stdout) > 1:
+        raise UsageError("only one output can go to standard output ('-')")
     for raw in [p for p in paths if p] + [f for f in folders if f]:
-        if raw in ("-", "/dev/stdout") and raw not in folders:
+        if raw in stdout:
             continue  # standard output (crane_mj.io writes text there)
         path = Path(raw)
-        key = os.path.abspath(path)
+        key = os.path.realpath(path)  # one file through two names (a symlink) is the same path
         if key in seen:
             raise UsageError(f"output {raw} is given twice")
         seen[key] = raw
@@ -32,8 +35,22 @@ def check_outputs(*paths, folders=()) -> None:
             existing = existing.parent
         if not existing.is_dir():
             raise UsageError(f"output {raw}: {existing} is a file, not a directory")
-        if not os.access(existing, os.W_OK | os.X_OK):
+        if not _writable(existing):
             raise UsageError(f"output {raw}: {existing} is not writable")
+
+
+def _writable(folder: Path) -> bool:
+    """Whether a file can be made in ``folder`` (tried: os.access says yes to
+    root on a read-only file system or in /sys)."""
+    import tempfile
+
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".crane-mj-probe.", dir=folder)
+    except OSError:
+        return False
+    os.close(fd)
+    os.unlink(probe)
+    return True
 
 
 class _Parser(argparse.ArgumentParser):
@@ -178,7 +195,7 @@ def _add_run(sub):
     p = sub.add_parser("run", help="run one scenario headless and report its metrics")
     _add_scenario_args(p)
     p.add_argument("--json", metavar="PATH", help="write the resolved scenario and the metrics")
-    p.add_argument("--csv", metavar="PATH", help="write the trajectory, one row per physics step")
+    p.add_argument("--csv", metavar="PATH", help="write the trajectory, one row per recorded sample (every physics step unless sim.record_every)")
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
     _add_media_args(p)
     p.set_defaults(func=_cmd_run)
@@ -193,12 +210,12 @@ def _add_render(sub):
 
 
 def _cmd_render(args) -> int:
+    _check_media_args(args)  # first: before MuJoCo is imported, so that the video renders in this process
+    check_outputs(args.rrd, args.video)
     from .analysis.simulate import simulate
     from .io import output_set
     from .labels import LABELS
 
-    _check_media_args(args)
-    check_outputs(args.rrd, args.video)
     sc = resolve_scenario(args)
     names = args.controllers.split(",") if args.controllers else [sc.controller.name]
     variants = []
@@ -215,6 +232,8 @@ def _cmd_render(args) -> int:
 
 
 def _cmd_run(args) -> int:
+    _check_media_args(args)  # first: before MuJoCo is imported, so that a video renders in this process
+    check_outputs(args.json, args.csv, args.rrd, args.video)
     import numpy as np
 
     from .analysis.simulate import simulate
@@ -222,8 +241,6 @@ def _cmd_run(args) -> int:
     from .io import output_set, write_json
     from .labels import LABELS
 
-    _check_media_args(args)
-    check_outputs(args.json, args.csv, args.rrd, args.video)
     sc = resolve_scenario(args)
     from .progress import Progress
 
@@ -240,9 +257,11 @@ def _cmd_run(args) -> int:
     _wrote((args.csv, args.json, args.rrd, args.video), args.quiet)
     if not args.quiet:
         c = sc.controller
+        # With an output on standard output the summary goes to stderr, so a pipe gets the output alone.
+        out = sys.stderr if any(p in ("-", "/dev/stdout") for p in (args.csv, args.json)) else sys.stdout
         print(f"controller {c.name} (designed on {'the x axis' if c.design_axis == 'x' else 'each axis'}), "
-              f"disturbance {sc.disturbance.kind}, {sc.sim.duration:g} s")
-        print(metrics_table(result.metrics))
+              f"disturbance {sc.disturbance.kind}, {sc.sim.duration:g} s", file=out)
+        print(metrics_table(result.metrics), file=out)
     return 0
 
 
@@ -275,13 +294,13 @@ def _add_reproduce(sub):
 
 
 def _cmd_reproduce(args) -> int:
+    _check_media_args(args)  # first: before MuJoCo is imported, so that a video renders in this process
     from .analysis.reproduce import reproduce
 
     if args.white_bandwidth >= 500:
         raise UsageError(f"--white-bandwidth must be below the 500 Hz Nyquist limit of the 1 kHz loop, got {args.white_bandwidth:g}")
     if args.seed < 0:
         raise UsageError(f"--seed must be non-negative, got {args.seed}")
-    _check_media_args(args)
     check_outputs(args.rrd, args.video, folders=(args.out,))
     out = reproduce(args.out, jobs=args.jobs, white_std=args.white_std, white_bandwidth=args.white_bandwidth, seed=args.seed,
                     duration=args.duration, keep_trajectories=bool(args.rrd or args.video))

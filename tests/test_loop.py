@@ -285,12 +285,27 @@ def test_a_runs_outputs_are_a_set(tmp_path, capsys, monkeypatch):
 
 def test_leaving_the_rails_stops_the_run_at_the_first_sample_beyond():
     # The runway's ends come from the MJCF's rails: a set point past them is
-    # a crane that would leave its rails, not a result.
+    # refused before the run; a crane pushed past them stops the run.
+    from crane_mj.errors import UsageError
     from crane_mj.plant.model import travel_limits
 
     low, high = travel_limits(build_model())["x"]
     assert (low, high) == (-10.0, 50.0)  # assets/crane.xml: rails centred at x = 20, 30 m half-length
-    with pytest.raises(DivergenceError, match=r"the bridge left its runway: x = 50\.0\d* m, beyond \[-10, 50\] m") as exc:
+    with pytest.raises(UsageError, match=r"the set point x = 60 m .* beyond the runway, \[-10, 50\] m"):
         _run({"reference": {"x": 60.0}})
-    before = _run({"reference": {"x": 60.0}, "sim": {"duration": exc.value.time - 0.001}})
+    with pytest.raises(UsageError, match=r"initial.y = 20 m is beyond the bridge's girders"):
+        _run({"initial": {"y": 20.0}, "reference": {"y": 0.0}})
+    push = {"controller": {"name": "none"}, "disturbance": {"kind": "step", "amplitude": 1e5, "axes": ["x"]}}
+    with pytest.raises(DivergenceError, match=r"the bridge left its runway: x = 50\.0\d* m, beyond \[-10, 50\] m") as exc:
+        _run(push)
+    before = _run({**push, "sim": {"duration": exc.value.time - 0.001}})
     assert before["x"].max() <= high < before["x"][-1] + before["x_dot"][-1] * 0.0011
+
+
+def test_thinned_recording_still_dates_a_divergence_at_its_step():
+    # Every step is checked, whatever is kept: the same time as a full record.
+    with pytest.raises(DivergenceError) as full:
+        _run({"sim": {"control_period": 2.0}})
+    with pytest.raises(DivergenceError) as thin:
+        _run({"sim": {"control_period": 2.0, "record_every": 1000}})
+    assert thin.value.time == full.value.time and str(thin.value) == str(full.value)

@@ -137,7 +137,6 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
     # last sample (t = duration) is recorded with its control tick but not stepped.
     mujoco.set_mju_user_warning(_on_warning)
     try:
-        all_samples = every == 1
         start = row = 0
         while start < samples:
             stop = min(start + CHECK_EVERY, samples)
@@ -164,20 +163,20 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
                     ctrl[iuy] = uy + bwy[j]
                 else:  # the hook's drive dynamics see the disturbance too: it is in the drive's input
                     ctrl[iux], ctrl[iuy] = hook(k, ux + bwx[j], uy + bwy[j])
-                keep = all_samples or k % every == 0 or k == n
-                if keep:
-                    put([ux, uy, sx, sy])
+                put([ux, uy, sx, sy])
                 if k == n:
                     mujoco.mj_forward(model, d)  # the sensors of the last sample, not stepped
                     append(sensors)
                     break
                 step(model, d)
-                if keep:
-                    append(sensors)
+                append(sensors)
+            # Every sample of the block is checked; the kept ones recorded.
             block = np.frombuffer(buf, float).reshape(-1, width)
-            record[row:row + len(block)] = block
-            _check(d, record[row:row + len(block)], kept[row:row + len(block)], start, dt, warnings_before, limits)
-            row += len(block)
+            _check(d, block, np.arange(start, start + len(block)), start, dt, warnings_before, limits)
+            rows = kept[row:row + len(block)]
+            rows = rows[rows < start + len(block)] - start
+            record[row:row + len(rows)] = block[rows]
+            row += len(rows)
             if progress is not None:
                 progress(stop, samples)
             start = stop

@@ -6,6 +6,7 @@ import mujoco
 
 from ..errors import UsageError
 from ..plant import Plant, build_model, plant_from_scenario
+from ..plant.model import travel_limits
 from ..scenario import Scenario
 from .design import design_controllers
 from .hooks import build_hook
@@ -36,6 +37,7 @@ def run_scenario(sc: Scenario, *, model: mujoco.MjModel | None = None, data: muj
                          "build it with crane_mj.plant.build_model(plant_from_scenario(scenario))")
     data = data if data is not None else mujoco.MjData(model)
     inputs = inputs_from_scenario(sc, plant)
+    _check_travel(inputs, travel_limits(model))
     hook = build_hook(sc, plant, inputs, model, data)
     return run_closed_loop(model, plant, controllers_for(sc), inputs, hook=hook, data=data, progress=progress)
 
@@ -52,3 +54,18 @@ def _compiled_for(model: mujoco.MjModel, plant: Plant) -> bool:
             and all(bool(model.actuator(f"drive_{a}").ctrllimited[0]) == (plant.motor(a).force_limit is not None)
                     and (model.actuator(f"drive_{a}").dyntype[0] != 0) == (plant.motor(a).lag_time_constant is not None)
                     for a in ("x", "y")))
+
+
+def _check_travel(inputs, limits) -> None:
+    """Refuse a start or a set point beyond the rails (one line, before running)."""
+    for k, axis in enumerate(("x", "y")):
+        low, high = limits[axis]
+        where = "the runway" if axis == "x" else "the bridge's girders"
+        start = inputs.initial[k]
+        if not low <= start <= high:
+            raise UsageError(f"initial.{axis} = {start:g} m is beyond {where}, [{low:g}, {high:g}] m")
+        r = inputs.reference[axis]
+        if len(r) and not (low <= r.min() and r.max() <= high):
+            far = r.max() if r.max() > high else r.min()
+            raise UsageError(f"the set point {axis} = {far:g} m (reference or waypoints) is beyond {where}, "
+                             f"[{low:g}, {high:g}] m")

@@ -13,7 +13,7 @@ import dataclasses
 
 import numpy as np
 
-from ..plant import Motor, Plant
+from ..plant import Plant
 from ..scenario import AXES, check_axis
 
 #: Units of the columns (the CSV header carries them).
@@ -79,13 +79,15 @@ class Trajectory:
 
     def drive_force(self, axis: str) -> np.ndarray:
         """(n,) force the drive delivered for the controller, N (the effort
-        metrics are of it): the command itself on the thesis's ideal motor
-        (a matched disturbance then adds to it exactly); MuJoCo's applied
-        force on a real drive (limit, lag, delay), whose output cannot be
-        split into the controller's share and a disturbance's."""
+        metrics are of it): the command itself where MuJoCo applied exactly
+        the command plus the matched disturbance (the thesis's ideal motor);
+        otherwise (a limit, lag, delay or governor acted) MuJoCo's applied
+        force, whose output cannot be split into the controller's share and a
+        disturbance's."""
         check_axis(axis)
-        ideal = self.plant.motor(axis) == Motor()
-        return self.columns[f"u_cmd_{axis}"] if ideal else self.columns[f"u_{axis}"]
+        c = self.columns
+        applied, command = c[f"u_{axis}"], c[f"u_cmd_{axis}"]
+        return command if np.array_equal(applied, command + c[f"w_{axis}"]) else applied
 
     def state(self, axis: str) -> np.ndarray:
         """(n, 4) [position, velocity, angle, rate] of ``axis``."""
