@@ -309,3 +309,21 @@ def test_thinned_recording_still_dates_a_divergence_at_its_step():
     with pytest.raises(DivergenceError) as thin:
         _run({"sim": {"control_period": 2.0, "record_every": 1000}})
     assert thin.value.time == full.value.time and str(thin.value) == str(full.value)
+
+
+def test_energy_growing_with_no_input_stops_the_run(monkeypatch):
+    free = {"controller": {"name": "none"}, "initial": {"sway_x_deg": 10.0}, "sim": {"duration": 20.0}}
+    tr = _run(free)  # RK4 conserves it (3e-14 over 60 s): no false alarm
+    assert np.degrees(np.abs(tr["theta_x"]).max()) == pytest.approx(10.0, rel=1e-6)
+    # An integrator that pumps energy in (each step's velocities 0.1 % too large) is caught.
+    real = mujoco.mj_step
+
+    def pumping(m, d, *args):
+        real(m, d, *args)
+        d.qvel[:] *= 1.001
+
+    monkeypatch.setattr(mujoco, "mj_step", pumping)
+    with pytest.raises(DivergenceError, match="the energy grew by .* J with no input"):
+        _run(free)
+    with_input = {**free, "controller": {"name": "lqr"}}  # with a controller, energy may rise: no energy check
+    _run({**with_input, "sim": {"duration": 1.0}})

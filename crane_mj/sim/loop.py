@@ -27,6 +27,11 @@ from .trajectory import Trajectory, derived_columns
 
 # Warnings, diverging states and the sway bound are checked once per this many steps.
 CHECK_EVERY = 250
+#: Growth of the energy of a crane with no input that counts as divergence, as
+#: a fraction of m g l plus the initial kinetic energy: 1 %, far above the
+#: integrators' own drift (RK4 3e-14 over 60 s; semi-implicit Euler's bounded
+#: O(h w) wobble, 1e-3 at 1 ms), far below what an unstable run reaches.
+ENERGY_GROWTH = 0.01
 #: Columns the loop writes itself, before MuJoCo's sensors in each row.
 LOOP_COLUMNS = ("u_cmd_x", "u_cmd_y", "sigma_x", "sigma_y")
 
@@ -128,6 +133,18 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
     ux = uy = 0.0
     sx = sy = nan
     warnings_before = int(d.warning.number.sum())
+    # With no input at all (no controller, disturbance, wind, payload force or
+    # hoist plan) the crane's energy cannot grow: if it does, the numerics
+    # diverged. MuJoCo's energy is computed for such a run only.
+    free = (cx is None and cy is None and not inputs.matched and inputs.payload_force is None and inputs.wind is None
+            and inputs.hoist_ctrl is None)
+    flags = int(model.opt.enableflags)
+    if free:
+        model.opt.enableflags = flags | int(mujoco.mjtEnableBit.mjENBL_ENERGY)
+        mujoco.mj_forward(model, d)
+        c = plant.crane
+        limits.energy = (float(d.energy.sum()), ENERGY_GROWTH * (c.payload_mass * c.gravity * c.rope_length
+                                                                 + abs(float(d.energy[1]))))
     _warnings.clear()
     _stepping[0] = d
 
@@ -183,6 +200,7 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
     finally:
         _stepping[0] = None
         mujoco.set_mju_user_warning(None)  # MuJoCo's own handler again
+        model.opt.enableflags = flags
 
     columns = {name: record[:, j] for j, name in enumerate(names)}  # views of the one record
     for axis, r, w in (("x", rx, wx), ("y", ry, wy)):
@@ -197,6 +215,7 @@ class _Limits:
         self.sway = [names.index("theta_x"), names.index("theta_y")]
         self.max_sway = max_sway
         self.travel = [(axis, names.index(axis), *travel[axis]) for axis in ("x", "y")]
+        self.energy = None  # (initial J, allowed growth J) of a run with no input
         # The sliding variables (NaN for controllers without one) sit at 2:4.
         assert tuple(names[:4]) == LOOP_COLUMNS
 
@@ -231,6 +250,13 @@ def _check(d, block, samples, start, dt, warnings_before, limits) -> None:
         axis = "x" if sway[i, 0] > limits.max_sway else "y"
         candidates.append((int(samples[i]), f"the sway angle theta_{axis} reached {math.degrees(sway[i].max()):.1f} deg, "
                                       f"beyond sim.max_sway_deg = {math.degrees(limits.max_sway):g}"))
+    if limits.energy is not None:
+        e0, allowed = limits.energy
+        grown = float(d.energy.sum()) - e0
+        if grown > allowed:
+            # MuJoCo's energy is of the last step; date it at the block's end.
+            candidates.append((int(samples[-1]), f"the energy grew by {grown:.3g} J with no input "
+                                                 f"(more than {allowed:.3g} J): the integration is unstable"))
     for axis, col, low, high in limits.travel:
         pos = block[:, col]
         if pos.min(initial=low) < low or pos.max(initial=high) > high:
