@@ -213,7 +213,7 @@ def check_built(build):
 # ---- building scenarios ----------------------------------------------------------
 
 #: Cases each property tried in this session (printed by test_report_counts).
-COUNTS = {"mapping": 0, "set": 0, "file": 0, "run": 0}
+COUNTS = {"mapping": 0, "set": 0, "file": 0, "run": 0, "run_mixed": 0}
 
 
 @settings(FAST, max_examples=600)
@@ -291,6 +291,27 @@ def test_valid_set_lines_run_from_the_command_line(lines, capsys):
     assert out == ""
     shown = [w for w in caught if issubclass(w.category, (RuntimeWarning, UserWarning))]
     assert not shown, (argv, [str(w.message) for w in shown])
+
+
+@settings(FAST, max_examples=25, suppress_health_check=list(HealthCheck))
+@given(valid=run_lines(), extra=st.lists(set_lines(), max_size=3))
+def test_any_set_lines_run_or_fail_in_one_line(valid, extra, capsys):
+    # Valid lines with arbitrary ones (valid or not) mixed in, run end to end:
+    # a run (0), one line and exit 2, or a divergence (3); never a traceback.
+    from crane_mj.cli import main
+
+    COUNTS["run_mixed"] += 1
+    argv = ["run", "--quiet", "--set", "sim.duration=0.05"]
+    for line in valid + [x for x in extra if not x.startswith(("sim.duration", "sim.timestep", "sim.record"))]:
+        argv += ["--set", line]
+    argv += ["--set", "sim.duration=0.05"]  # the last word: short whatever was drawn
+    with warnings.catch_warnings(record=True):
+        warnings.simplefilter("always")
+        rc = main(argv)
+    out, err = capsys.readouterr()
+    problems = [line for line in err.splitlines() if not line.startswith("crane-mj: warning: ")]
+    assert rc in (0, 2, 3) and len(problems) <= 1 and "Traceback" not in err, (rc, argv, err)
+    assert (rc == 0) == (not problems), (rc, err)
 
 
 def test_report_counts():
