@@ -229,3 +229,16 @@ def test_compare_rewrites_its_folder_as_a_whole(tmp_path, capsys):
     assert (out / "notes.txt").read_text() == "mine\n"  # what is not ours stays
     assert (out / "report.md").read_text() != "stale\n"
     assert _hidden(tmp_path) == [] and _hidden(out) == []
+
+
+def test_a_single_run_stops_at_sigterm_and_leaves_no_files(tmp_path):
+    # SIGTERM unwinds a plain run as Ctrl-C does: exit 130, no temporary outputs.
+    proc = subprocess.Popen([sys.executable, "-m", "crane_mj", "run", "--set", "sim.duration=300", "--csv", "a.csv"],
+                            cwd=tmp_path, stderr=subprocess.PIPE, text=True)
+    first = proc.stderr.readline()  # the first progress line: the run is under way
+    assert first.startswith("run: "), first
+    t0 = time.perf_counter()
+    proc.send_signal(signal.SIGTERM)
+    rest = proc.communicate(timeout=10)[1]
+    assert proc.returncode == 130 and time.perf_counter() - t0 < 3.0 and "interrupted" in rest
+    assert list(tmp_path.iterdir()) == []
