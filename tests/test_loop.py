@@ -327,3 +327,16 @@ def test_energy_growing_with_no_input_stops_the_run(monkeypatch):
         _run(free)
     with_input = {**free, "controller": {"name": "lqr"}}  # with a controller, energy may rise: no energy check
     _run({**with_input, "sim": {"duration": 1.0}})
+
+
+def test_a_read_only_place_is_refused_before_the_run(capsys, monkeypatch):
+    # os.access says yes to root there; trying to make a file says no.
+    import crane_mj.analysis.simulate
+
+    def no_run(*args, **kwargs):
+        raise AssertionError("the run started")
+
+    monkeypatch.setattr(crane_mj.analysis.simulate, "simulate", no_run)
+    assert main(["run", "--quiet", "--json", "/proc/crane-mj-x.json"]) == 2
+    err = capsys.readouterr().err
+    assert "is not writable" in err and len(err.strip().splitlines()) == 1
