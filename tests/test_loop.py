@@ -331,12 +331,14 @@ def test_energy_growing_with_no_input_stops_the_run(monkeypatch):
 
 def test_a_read_only_place_is_refused_before_the_run(capsys, monkeypatch):
     # os.access says yes to root there; trying to make a file says no.
-    import crane_mj.analysis.simulate
+    import sys
+
+    import crane_mj.analysis.simulate  # noqa: F401 - the module, whose name the package's function shadows
 
     def no_run(*args, **kwargs):
         raise AssertionError("the run started")
 
-    monkeypatch.setattr(crane_mj.analysis.simulate, "simulate", no_run)
+    monkeypatch.setattr(sys.modules["crane_mj.analysis.simulate"], "simulate", no_run)
     assert main(["run", "--quiet", "--json", "/proc/crane-mj-x.json"]) == 2
     err = capsys.readouterr().err
     assert "is not writable" in err and len(err.strip().splitlines()) == 1
