@@ -342,3 +342,37 @@ def test_a_read_only_place_is_refused_before_the_run(capsys, monkeypatch):
     assert main(["run", "--quiet", "--json", "/proc/crane-mj-x.json"]) == 2
     err = capsys.readouterr().err
     assert "is not writable" in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_slow_control_tick_meets_the_per_step_hook():
+    # The command is held over a 5 ms tick; the second-order lag (a hook) still
+    # filters command + disturbance every physics step.
+    from crane_mj.sim.hooks import SecondOrderLag
+
+    tr = _run({"sim": {"control_period": 0.005, "duration": 2.0},
+               "drive_x": {"lag": "second", "natural_frequency": 20.0, "damping_ratio": 0.7},
+               "disturbance": {"kind": "sine", "amplitude": 5e3, "frequency": 1.0, "axes": ["x"]}})
+    held = tr["u_cmd_x"]
+    assert np.array_equal(held[:5], np.repeat(held[0], 5)) and held[5] != held[4]  # held between ticks
+    lag = SecondOrderLag(20.0, 0.7, tr.plant.timestep)
+    offline = np.array([lag(u + w) for u, w in zip(held, tr["w_x"])])
+    np.testing.assert_array_equal(tr["u_x"], offline)
+
+
+def test_shaping_while_hoisting_uses_the_rope_length_planned_at_each_instant():
+    # A ZV-shaped move during hoisting: the second half of each reference
+    # change comes half a pendulum period later, the period of the rope
+    # planned at that instant (independently: pi sqrt(l(t) / g)).
+    from crane_mj.sim.inputs import rope_length_plan
+
+    layer = {"reference": {"x": 0.0, "waypoints": [[5.0, 2.0, 0.0]]}, "shaping": {"shaper": "zv"},
+             "hoist": {"target_length": 5.0, "start": 1.0}, "sim": {"duration": 12.0}}
+    sc = scn.resolve((layer, "t"))
+    tr = run_scenario(sc)
+    t = tr.t
+    l, _, _ = rope_length_plan(sc, t)
+    delay = np.pi * np.sqrt(l / sc.crane.gravity)
+    unshaped = np.where(t >= 5.0, 2.0, 0.0)
+    shifted = np.where(t - np.rint(delay / 1e-3) * 1e-3 >= 5.0 - 1e-9, 2.0, 0.0)
+    np.testing.assert_array_equal(tr["ref_x"], 0.5 * unshaped + 0.5 * shifted)
+    assert 1.0 < delay[int(6.0 / 1e-3)] < np.pi * np.sqrt(10.0 / 9.81)  # shorter than the 10 m rope's

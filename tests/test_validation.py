@@ -281,7 +281,9 @@ def test_a_delay_that_ends_on_the_last_step_acts_and_is_not_warned():
 
 def test_the_largest_delay_at_the_shortest_step_is_estimated():
     sc = scn.load_scenario(None, ["sim.timestep=1e-6", "sim.duration=0.01", "drive_x.delay=1.7976931348623157e308"])
-    assert sim_inputs.run_memory(sc) == pytest.approx(10_001 * (sim_inputs.BYTES_PER_STEP + sim_inputs.BYTES_PER_SAMPLE + 8), rel=0.01)
+    # The delay's history is cut to the run: at most one double per sample (and two) more than no delay.
+    extra = sim_inputs.run_memory(sc) - sim_inputs.run_memory(sc.replace(drive_x=sc.drive_x.replace(delay=0.0)))
+    assert 0 < extra <= 8 * (10_001 + 2)
     assert plant_from_scenario(sc).motor_x.delay == pytest.approx(0.010001)
 
 

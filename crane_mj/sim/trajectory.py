@@ -109,7 +109,8 @@ def derived_columns(columns: dict, plant: Plant, pivot) -> dict:
     out = dict(columns)
     out["payload_dx"] = columns["payload_x"] - columns["x"] - pivot[0]
     out["payload_dy"] = columns["payload_y"] - columns["y"] - pivot[1]
-    out["rope_length"] = plant.crane.rope_length + (columns["hoist"] if "hoist" in columns else 0.0 * columns["x"])
+    l0 = plant.crane.rope_length
+    out["rope_length"] = l0 + columns["hoist"] if "hoist" in columns else np.full(len(columns["x"]), l0)
     return out
 
 
