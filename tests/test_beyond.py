@@ -407,6 +407,25 @@ def test_shaper_residual_vibration_constraints():
         assert (lo, hi) == (pytest.approx(r0, abs=1e-5), pytest.approx(2 - r0, abs=1e-5))
 
 
+def test_a_step_at_t0_is_shaped():
+    """Regression: the default set-point step at t = 0 was not shaped at all
+    (the delayed impulses read the post-step value at sample 0), so
+    shaping.shaper = zvd gave the same run as none."""
+    from crane_mj.sim.inputs import inputs_from_scenario
+    from crane_mj.plant import plant_from_scenario
+
+    sc = scn.resolve(({"shaping": {"shaper": "zv"}, "reference": {"x": 2.0}, "initial": {"x": 0.5}}, "t"))
+    inputs = inputs_from_scenario(sc, plant_from_scenario(sc))
+    t, r = inputs.t, inputs.reference["x"]
+    half = math.pi * math.sqrt(10.0 / 9.81)  # the 10 m pendulum's half period, s
+    # ZV: half the step (from the start at 0.5 m) until half a period has passed, then all of it.
+    assert np.all(r[t < half - 1e-3] == 0.5 + 0.5 * 1.5)
+    assert np.all(r[t > half + 1e-3] == 2.0)
+    plain = _sim({"sim": {"duration": 3.0}}).trajectory["x"]
+    shaped = _sim({"sim": {"duration": 3.0}, "shaping": {"shaper": "zvd"}}).trajectory["x"]
+    assert np.abs(plain - shaped).max() > 0.1  # ZVD's first impulse is a quarter of the 1 m step
+
+
 def test_input_shaping_cuts_open_loop_residual_sway():
     base = {"controller": {"name": "servo"}, "reference": {"x": 20.0, "profile": "trapezoid"},
             "drive_x": {"speed_limit": 1.5, "accel_limit": 0.3}, "sim": {"duration": 40.0}}

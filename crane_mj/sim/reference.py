@@ -41,7 +41,7 @@ def references(sc: Scenario, t: np.ndarray, rope_length_plan: np.ndarray) -> dic
     targets = [(0.0, ref.x, ref.y), *ref.waypoints]
     out = {}
     for k, axis in enumerate(AXES):
-        previous = getattr(sc.initial, axis)
+        start = previous = getattr(sc.initial, axis)
         r = np.full_like(t, previous)
         drive = sc.drive(axis)
         for target in targets:
@@ -50,5 +50,6 @@ def references(sc: Scenario, t: np.ndarray, rope_length_plan: np.ndarray) -> dic
                 r += delta * _unit_move(t, target[0], ref.profile, ref.smooth_time, delta, drive.speed_limit,
                                         drive.accel_limit)
             previous = target[1 + k]
-        out[axis] = shape(r, t[1] - t[0], sc.shaping.shaper, rope_length_plan, shaping_gravity(sc, axis), sc.shaping.vtol)
+        out[axis] = shape(r, t[1] - t[0], sc.shaping.shaper, rope_length_plan, shaping_gravity(sc, axis), sc.shaping.vtol,
+                          before=start)
     return out

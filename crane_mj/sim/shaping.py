@@ -30,8 +30,14 @@ def pendulum_half_period(rope_length, gravity: float):
     return np.pi / np.sqrt(gravity / np.asarray(rope_length, dtype=float))
 
 
-def shape(reference: np.ndarray, dt: float, kind: str, rope_length, gravity: float, vtol: float = 0.05) -> np.ndarray:
-    """r_s(t) = sum_i A_i r(t - t_i(l(t))); ``rope_length`` scalar or per sample."""
+def shape(reference: np.ndarray, dt: float, kind: str, rope_length, gravity: float, vtol: float = 0.05,
+          before: float | None = None) -> np.ndarray:
+    """r_s(t) = sum_i A_i r(t - t_i(l(t))); ``rope_length`` scalar or per sample.
+
+    ``before`` is the reference before t = 0 (the start position; default
+    r[0]): an impulse delayed past t = 0 reads it, so that a set-point step
+    at t = 0 is shaped like any other.
+    """
     if kind == "none":
         return np.asarray(reference, dtype=float)
     r = np.asarray(reference, dtype=float)
@@ -39,7 +45,8 @@ def shape(reference: np.ndarray, dt: float, kind: str, rope_length, gravity: flo
     half = np.broadcast_to(pendulum_half_period(rope_length, gravity), r.shape)
     k = np.arange(len(r))
     out = np.zeros_like(r)
+    first = r[0] if before is None else float(before)
     for a, h in zip(amps, halves):
-        idx = np.clip(k - np.rint(h * half / dt).astype(int), 0, None)
-        out += a * r[idx]
+        idx = k - np.rint(h * half / dt).astype(int)
+        out += a * np.where(idx < 0, first, r[np.clip(idx, 0, None)])
     return out
