@@ -359,10 +359,13 @@ def test_a_slow_control_tick_meets_the_per_step_hook():
     np.testing.assert_array_equal(tr["u_x"], offline)
 
 
-def test_shaping_while_hoisting_uses_the_rope_length_planned_at_each_instant():
-    # A ZV-shaped move during hoisting: the second half of each reference
-    # change comes half a pendulum period later, the period of the rope
-    # planned at that instant (independently: pi sqrt(l(t) / g)).
+def test_shaping_while_hoisting_spaces_the_impulses_half_a_swing_apart_in_phase():
+    # A ZV-shaped step during hoisting: the second half comes when the
+    # pendulum's phase, int sqrt(g / l(t)) dt over the planned rope, has
+    # advanced by pi since the step (computed here independently, with
+    # scipy's trapezoid rule on the plan).
+    from scipy.integrate import cumulative_trapezoid
+
     from crane_mj.sim.inputs import rope_length_plan
 
     layer = {"reference": {"x": 0.0, "waypoints": [[5.0, 2.0, 0.0]]}, "shaping": {"shaper": "zv"},
@@ -371,8 +374,10 @@ def test_shaping_while_hoisting_uses_the_rope_length_planned_at_each_instant():
     tr = run_scenario(sc)
     t = tr.t
     l, _, _ = rope_length_plan(sc, t)
-    delay = np.pi * np.sqrt(l / sc.crane.gravity)
-    unshaped = np.where(t >= 5.0, 2.0, 0.0)
-    shifted = np.where(t - np.rint(delay / 1e-3) * 1e-3 >= 5.0 - 1e-9, 2.0, 0.0)
-    np.testing.assert_array_equal(tr["ref_x"], 0.5 * unshaped + 0.5 * shifted)
-    assert 1.0 < delay[int(6.0 / 1e-3)] < np.pi * np.sqrt(10.0 / 9.81)  # shorter than the 10 m rope's
+    phase = cumulative_trapezoid(np.sqrt(9.81 / l), t, initial=0.0)
+    crossing = t[np.searchsorted(phase, phase[int(5.0 / 1e-3)] + np.pi)]
+    r = tr["ref_x"]
+    assert np.all(r[t < 5.0] == 0.0) and np.all(r[(t >= 5.0) & (t < crossing - 2e-3)] == 1.0)
+    assert np.all(r[t > crossing + 2e-3] == 2.0)  # within two samples: the sum's rule and the shaper's differ there
+    # A half swing of the shortening rope is shorter than the 10 m rope's, longer than the 5 m rope's.
+    assert np.pi * np.sqrt(5.0 / 9.81) < crossing - 5.0 < np.pi * np.sqrt(10.0 / 9.81)

@@ -8,7 +8,7 @@ import numpy as np
 
 from ..scenario import AXES, Scenario
 from .profiles import minimum_jerk, trapezoid
-from .shaping import shape
+from .shaping import compression, shape
 
 
 def _unit_move(t, start, profile, smooth_time, distance, speed, accel):
@@ -40,16 +40,22 @@ def references(sc: Scenario, t: np.ndarray, rope_length_plan: np.ndarray) -> dic
     ref = sc.reference
     targets = [(0.0, ref.x, ref.y), *ref.waypoints]
     out = {}
+    dt = t[1] - t[0]
     for k, axis in enumerate(AXES):
         start = previous = getattr(sc.initial, axis)
         r = np.full_like(t, previous)
         drive = sc.drive(axis)
+        speed, accel = drive.speed_limit, drive.accel_limit
+        if ref.profile == "trapezoid" and speed is not None and accel is not None:
+            # A shaper compresses the delayed copies of a move while the rope
+            # shortens: plan slower, so that the shaped move keeps to the limits.
+            c = compression(sc.shaping.shaper, rope_length_plan, dt, shaping_gravity(sc, axis), sc.shaping.vtol)
+            speed, accel = speed / c, accel / c**2
         for target in targets:
             delta = target[1 + k] - previous
             if delta:
-                r += delta * _unit_move(t, target[0], ref.profile, ref.smooth_time, delta, drive.speed_limit,
-                                        drive.accel_limit)
+                r += delta * _unit_move(t, target[0], ref.profile, ref.smooth_time, delta, speed, accel)
             previous = target[1 + k]
-        out[axis] = shape(r, t[1] - t[0], sc.shaping.shaper, rope_length_plan, shaping_gravity(sc, axis), sc.shaping.vtol,
+        out[axis] = shape(r, dt, sc.shaping.shaper, rope_length_plan, shaping_gravity(sc, axis), sc.shaping.vtol,
                           before=start)
     return out

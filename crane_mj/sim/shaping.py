@@ -2,8 +2,9 @@
 loop method industry uses: each reference change is split into impulses
 timed on the pendulum's half period, so that the sway they excite cancels.
 
-Tuned from the pendulum frequency sqrt(g / l) of the rope length planned at
-each instant (a hoisting crane re-tunes as it goes), undamped; the scenario
+Tuned from the pendulum frequency sqrt(g / l), undamped; while hoisting the
+impulses are spaced in the pendulum's phase, the integral of sqrt(g / l(t))
+over the planned rope length, so that they stay half a swing apart; the scenario
 chooses g or the payload-dependent g (1 + m_p / M) (crane_mj.sim.reference).
 """
 
@@ -42,11 +43,46 @@ def shape(reference: np.ndarray, dt: float, kind: str, rope_length, gravity: flo
         return np.asarray(reference, dtype=float)
     r = np.asarray(reference, dtype=float)
     amps, halves = impulses(kind, vtol)
-    half = np.broadcast_to(pendulum_half_period(rope_length, gravity), r.shape)
     k = np.arange(len(r))
     out = np.zeros_like(r)
     first = r[0] if before is None else float(before)
+    lengths = np.broadcast_to(np.asarray(rope_length, dtype=float), r.shape)
+    if np.all(lengths == lengths[0]):
+        half = pendulum_half_period(lengths[0], gravity)
+        for a, h in zip(amps, halves):
+            idx = k - np.rint(h * half / dt).astype(int)
+            out += a * np.where(idx < 0, first, r[np.clip(idx, 0, None)])
+        return out
+    # A changing rope: the impulses are half a swing apart in the pendulum's
+    # phase, phi(t) = int sqrt(g / l(t)) dt, not in time; the set point is
+    # read between samples (linearly), so that a copy compressed in time
+    # moves smoothly instead of by one sample or two per step.
+    phase = np.concatenate([[0.0], np.cumsum(np.sqrt(gravity / lengths[:-1]) * dt)])
     for a, h in zip(amps, halves):
-        idx = k - np.rint(h * half / dt).astype(int)
-        out += a * np.where(idx < 0, first, r[np.clip(idx, 0, None)])
+        back = phase - h * np.pi
+        out += a * np.where(back < 0.0, first, np.interp(back, phase, r))
     return out
+
+
+def compression(kind: str, rope_length, dt: float, gravity: float, vtol: float = 0.05) -> float:
+    """How much faster than the set point a shaped set point can move: the
+    largest d t_i / d t of a delayed impulse, t_i(t) the time half a swing
+    (or a whole one) before t in the pendulum's phase. 1 for a constant rope;
+    above 1 while hoisting shortens the rope, so that a move planned at the
+    drive's limits must be planned at speed / c and acceleration / c^2 for
+    the shaped one to stay within them."""
+    lengths = np.asarray(rope_length, dtype=float)
+    if kind == "none" or lengths.ndim == 0 or np.all(lengths == lengths[0]):
+        return 1.0
+    _, halves = impulses(kind, vtol)
+    omega = np.sqrt(gravity / lengths)
+    phase = np.concatenate([[0.0], np.cumsum(omega[:-1] * dt)])
+    worst = 1.0
+    for h in halves[1:]:
+        back = phase - h * np.pi
+        inside = back >= 0.0
+        if inside.any():
+            j = np.clip(np.searchsorted(phase, back[inside]), 0, len(phase) - 1)
+            worst = max(worst, float(np.max(omega[inside] / omega[j])))
+    return worst
+
