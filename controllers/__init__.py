@@ -13,6 +13,7 @@ from .lqr import LQR, lqr, lqr_gain
 from .pid import LQRPID, PIDGains, THESIS_PID, lqr_pid
 from .schedule import GainScheduled
 from .servo import PositionServo, servo
+from .speed import ForceToSpeed, SpeedServo, speed_command
 from .smc import (
     BoundaryLayerSMC,
     SlidingMode,
@@ -54,7 +55,7 @@ def design(name: str, A, B, **options) -> Controller:
 
 
 __all__ = [
-    "BoundaryLayerSMC", "Controller", "DESIGNS", "GainScheduled", "PositionServo", "servo", "LQR", "LQRPID", "PIDGains", "SlidingMode", "SuperTwistingSMC",
+    "BoundaryLayerSMC", "Controller", "DESIGNS", "ForceToSpeed", "SpeedServo", "speed_command", "GainScheduled", "PositionServo", "servo", "LQR", "LQRPID", "PIDGains", "SlidingMode", "SuperTwistingSMC",
     "THESIS_PID", "design", "design_options", "lqr", "lqr_gain", "lqr_pid", "lqr_smc", "regular_form",
     "sliding_poles", "sliding_surface", "smc_boundary", "smc_twisting",
 ]

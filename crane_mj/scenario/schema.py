@@ -16,7 +16,7 @@ from .sections import (  # noqa: F401 - the schema re-exports its sections
     AXES, CONTROLLER_OPTIONS, CONTROLLERS, DISTURBANCE_KINDS, INTEGRATORS, MAX_STEPS, MIN_TIMESTEP, MAX_MASS,
     ROPE_RANGE, GRAVITY_RANGE, MAX_POSITION, RATE_RANGE, MAX_WEIGHT, MAX_BANDWIDTH, SPREADER_GAP, MIN_HANGING_ROPE,
     check_axis, CraneParams, Sim, Reference, Initial, Controller, Disturbance, Drive, DriveX, DriveY, Friction,
-    Hoist, Wind, Shaping, SECTIONS,
+    Hoist, Wind, Shaping, Sensing, ESTIMATORS, SWAY_SENSORS, SECTIONS,
 )
 
 
@@ -37,6 +37,7 @@ class Scenario:
     hoist: Hoist = dataclasses.field(default_factory=Hoist)
     wind: Wind = dataclasses.field(default_factory=Wind)
     shaping: Shaping = dataclasses.field(default_factory=Shaping)
+    sensing: Sensing = dataclasses.field(default_factory=Sensing)
 
     def __post_init__(self):
         for name, cls in SECTIONS.items():
@@ -84,7 +85,7 @@ class Scenario:
     def _check(self):
         for axis in AXES:
             drive = self.drive(axis)
-            if drive.speed_limit is not None and drive.delay > 0:
+            if drive.mode == "force" and drive.speed_limit is not None and drive.delay > 0:
                 raise UsageError(f"drive_{axis}.speed_limit cannot be combined with drive_{axis}.delay: the speed governor "
                                  "acts on the drive's output, which MuJoCo's transport delay lies beyond; set one of them")
         ref = self.reference
@@ -106,6 +107,11 @@ class Scenario:
             raise UsageError(f"disturbance.bandwidth must be at least {lowest:.3g} Hz at sim.timestep = {self.sim.timestep:g} s "
                              f"(20 periods of the noise filter in at most {MAX_STEPS:.0e} steps), got {d.bandwidth!r}")
         c = self.controller
+        for axis in AXES:
+            drive = self.drive(axis)
+            if drive.mode == "speed" and drive.speed_bandwidth * self.sim.timestep > 0.5:
+                raise UsageError(f"drive_{axis}.speed_bandwidth x sim.timestep must be at most 0.5 for a stable speed loop, "
+                                 f"got {drive.speed_bandwidth * self.sim.timestep:g}")
         # The super-twisting law divides by its horizon squared: below one
         # physics step the prediction means nothing (and 1e-300 s squared is 0).
         if c.horizon is not None and c.horizon < self.sim.timestep:

@@ -264,20 +264,30 @@ class Drive(Section):
     speed_limit: float | None = field(None, unit="m/s", rule="pos", doc="speed the drive governs to",
                                       minimum=RATE_RANGE[0], limit=RATE_RANGE[1])
     accel_limit: float | None = field(None, unit="m/s^2", rule="pos",
-                                      doc="becomes the force limit (driven mass + payload) x accel_limit",
+                                      doc="force mode: becomes the force limit (driven mass + payload) x accel_limit; "
+                                          "speed mode: the ramp of the speed reference",
                                       minimum=RATE_RANGE[0], limit=RATE_RANGE[1])
     lag: str = field("none", "str", choices=("none", "first", "second"), doc="drive lag")
     time_constant: float = field(0.1, unit="s", rule="pos", doc="first-order lag (MJCF filter under RK4, filterexact otherwise)")
     natural_frequency: float = field(10.0, unit="rad/s", rule="pos", doc="second-order lag")
     damping_ratio: float = field(0.7, rule="pos", doc="second-order lag")
     delay: float = field(0.0, unit="s", rule="nonneg", doc="transport delay (MJCF actuator delay), whole steps (rounded up)")
+    mode: str = field("force", "str", choices=("force", "speed"),
+                      doc="force: the controller commands the motor's force; speed: a frequency converter's speed loop "
+                          "(ramp at accel_limit, clamp at speed_limit, PI) takes a speed reference")
+    speed_bandwidth: float = field(5.0, unit="rad/s", rule="pos", doc="speed loop (mode = speed): critically damped PI",
+                                   limit=MAX_BANDWIDTH)
 
     def is_ideal(self) -> bool:
         return (self.force_limit is None and self.speed_limit is None and self.accel_limit is None
-                and self.lag == "none" and self.delay == 0)
+                and self.lag == "none" and self.delay == 0 and self.mode == "force")
 
     def effective_force_limit(self, moved_mass: float) -> float | None:
-        """The tighter of the force limit and moved_mass * accel_limit (N)."""
+        """The motor's force limit (N): in force mode the tighter of
+        force_limit and moved_mass * accel_limit; in speed mode force_limit
+        (the acceleration limit is the speed reference's ramp there)."""
+        if self.mode == "speed":
+            return self.force_limit
         limits = [f for f in (self.force_limit, None if self.accel_limit is None else moved_mass * self.accel_limit)
                   if f is not None]
         return min(limits) if limits else None
@@ -344,5 +354,70 @@ class Shaping(Section):
                            doc="pendulum: sqrt(g/l); coupled: sqrt(g (1 + m_p/M) / l)")
 
 
+#: What the controllers act on: the exact state (the thesis), the raw sensor
+#: values (velocities by filtered differentiation), a Kalman filter on the
+#: sensors, or a sensorless observer (encoders and the motor's force only).
+ESTIMATORS = ("perfect", "measured", "kalman", "sensorless")
+SWAY_SENSORS = ("camera", "inclinometer", "none")
+
+
+@dataclasses.dataclass(frozen=True)
+class Sensing(Section):
+    """What a real anti-sway system measures, and the estimator the
+    controllers act on. The defaults beyond ``estimator`` are a camera on
+    the trolley: 25 Hz, 60 ms late, 0.1 deg of noise, 1 % of samples lost,
+    1 mm encoders."""
+
+    section = "sensing"
+    estimator: str = field("perfect", "str", choices=ESTIMATORS,
+                           doc="perfect: the exact MuJoCo state; measured: raw sensors; kalman; sensorless")
+    sway_sensor: str = field("camera", "str", choices=SWAY_SENSORS,
+                             doc="camera: the payload's offset seen from the trolley; inclinometer: the rope's angle")
+    sway_rate: float = field(25.0, unit="Hz", rule="pos", doc="sway samples per second (on the control clock)",
+                             limit=1e6)
+    sway_latency: float = field(0.06, unit="s", rule="nonneg", doc="a sway sample reaches the controller this late",
+                                limit=60.0)
+    sway_noise: float = field(math.radians(0.1), unit="rad", rule="nonneg", degrees=True,
+                              doc="Gaussian noise of a sway sample (std)", limit=math.pi / 4)
+    sway_bias: float = field(0.0, unit="rad", degrees=True, doc="constant offset of the sway sensor (inclinometer)",
+                             limit=math.pi / 4)
+    dropout: float = field(0.01, rule="nonneg", doc="probability that a sway sample is lost", limit=0.999)
+    outlier: float = field(0.0, rule="nonneg", doc="probability that a sway sample is an outlier", limit=0.999)
+    outlier_size: float = field(math.radians(5.0), unit="rad", rule="nonneg", degrees=True,
+                                doc="an outlier is off by this, either sign", limit=math.pi / 2)
+    encoder_resolution: float = field(0.001, unit="m", rule="nonneg", doc="bridge and trolley encoders (0: exact)",
+                                      limit=10.0)
+    hoist_resolution: float = field(0.001, unit="m", rule="nonneg", doc="hoist encoder, the rope length (0: exact)",
+                                    limit=10.0)
+    force_noise: float = field(2.0e4, unit="N", rule="pos",
+                               doc="unknown force on each drive the filter allows for (white, per root Hz)",
+                               limit=1e12)
+    payload_force_noise: float = field(2.0e3, unit="N", rule="nonneg",
+                                       doc="unknown horizontal force on the payload the filter allows for (wind), per root Hz",
+                                       limit=1e12)
+    disturbance_state: bool = field(False, "bool",
+                                    doc="estimate a slowly varying unknown force on each drive (friction)")
+    disturbance_drift: float = field(2.0e3, unit="N", rule="pos",
+                                     doc="how fast that force may drift (per root s)", limit=1e12)
+    gate: float = field(4.0, rule="pos", doc="a sway sample further than this many sigma from the prediction is ignored",
+                        limit=1e6)
+    differentiator: float = field(0.05, unit="s", rule="pos",
+                                  doc="time constant of the filtered derivative (estimator = measured)", limit=60.0)
+    seed: int = field(0, "int", rule="nonneg", doc="seed of the sensor noise, dropouts and outliers")
+
+    def is_perfect(self) -> bool:
+        return self.estimator == "perfect"
+
+    def uses_sway_sensor(self) -> bool:
+        return self.estimator in ("measured", "kalman") and self.sway_sensor != "none"
+
+    def _check(self):
+        if self.estimator in ("measured", "kalman") and self.sway_sensor == "none":
+            raise UsageError(f'sensing.estimator = "{self.estimator}" needs a sway sensor (camera or inclinometer); '
+                             'without one use sensing.estimator = "sensorless"')
+        if self.dropout + self.outlier >= 1.0:
+            raise UsageError(f"sensing.dropout + sensing.outlier must be below 1, got {self.dropout + self.outlier:g}")
+
+
 SECTIONS = {cls.section: cls for cls in (CraneParams, Sim, Reference, Initial, Controller, Disturbance, DriveX, DriveY,
-                                         Friction, Hoist, Wind, Shaping)}
+                                         Friction, Hoist, Wind, Shaping, Sensing)}

@@ -1,6 +1,7 @@
 """What the closed loop does per physics step beyond writing the drive
-commands, for what MuJoCo cannot compile in: a second-order drive lag, the
-speed governor, and the open-loop inputs that change every step (the hoist's
+commands, for what MuJoCo cannot compile in: a frequency converter's speed
+loop (a PI with anti-windup after a ramp generator), a second-order drive
+lag, the speed governor, and the open-loop inputs that change every step (the hoist's
 plan, a gusting wind, a force on the payload).
 
 The loop calls one :class:`StepHook` per step if the run needs any of this,
@@ -62,20 +63,59 @@ class SpeedGovernor:
         return bound(command, governor)
 
 
-class StepHook:
-    """Per-step work: command filters per axis, then open-loop writes.
+class SpeedLoop:
+    """A frequency converter's speed control for one axis, per physics step.
 
-    ``__call__(k, ux, uy)`` returns the forces to write for the commands.
+    The speed reference (m/s) passes a clamp at the speed limit and a ramp
+    generator at the acceleration limit; then a PI on the speed error,
+    F = M (2 w e + w^2 int e) (critically damped on the moved mass M, w the
+    speed loop's bandwidth), whose integrator stops while the force is
+    beyond the drive's limit in the direction the error pushes (anti-windup).
     """
 
-    def __init__(self, filters: dict, writers: list):
+    def __init__(self, bandwidth: float, moved_mass: float, dt: float, qvel, dof: int, *, speed_limit=None,
+                 accel_limit=None, force_limit=None):
+        self.kp, self.ki = 2.0 * bandwidth * moved_mass, bandwidth**2 * moved_mass
+        self.h, self.qvel, self.dof = dt, qvel, dof
+        self.vmax = math.inf if speed_limit is None else speed_limit
+        self.dv = math.inf if accel_limit is None else accel_limit * dt
+        self.fmax = math.inf if force_limit is None else force_limit
+        self.ramp = self.integral = 0.0
+
+    def __call__(self, reference: float) -> float:
+        r = min(max(reference, -self.vmax), self.vmax)
+        self.ramp += min(max(r - self.ramp, -self.dv), self.dv)
+        e = self.ramp - self.qvel[self.dof]
+        force = self.kp * e + self.ki * self.integral
+        if abs(force) < self.fmax or (force > 0) != (e > 0):
+            self.integral += e * self.h
+        return force
+
+
+class StepHook:
+    """Per-step work: open-loop writes, then per axis the speed loop (a
+    speed command becomes a force), the matched disturbance, force filters.
+
+    ``__call__(k, ux, uy, wx, wy)`` returns the forces to write for the
+    commands ``ux``, ``uy`` and the matched disturbances ``wx``, ``wy`` (N).
+    """
+
+    def __init__(self, filters: dict, writers: list, speed: dict | None = None):
         self.fx = filters.get("x", [])
         self.fy = filters.get("y", [])
+        speed = speed or {}
+        self.sx, self.sy = speed.get("x"), speed.get("y")
         self.writers = writers
 
-    def __call__(self, k: int, ux: float, uy: float) -> tuple[float, float]:
+    def __call__(self, k: int, ux: float, uy: float, wx: float = 0.0, wy: float = 0.0) -> tuple[float, float]:
         for w in self.writers:
             w(k)
+        if self.sx is not None:
+            ux = self.sx(ux)
+        if self.sy is not None:
+            uy = self.sy(uy)
+        ux += wx
+        uy += wy
         for f in self.fx:
             ux = f(ux)
         for f in self.fy:
@@ -85,17 +125,22 @@ class StepHook:
 
 def build_hook(sc: Scenario, plant: Plant, inputs: Inputs, model: mujoco.MjModel, data: mujoco.MjData) -> StepHook | None:
     """The run's step hook, or None when nothing needs Python per step."""
-    filters = {}
+    filters, speed = {}, {}
     for axis in AXES:
         drive = sc.drive(axis)
         chain = []
+        dof = int(model.joint(AXIS_JOINTS[axis][0]).dofadr[0])
+        moved = plant.crane.driven_mass(axis) + plant.crane.payload_mass
+        if drive.mode == "speed":
+            speed[axis] = SpeedLoop(drive.speed_bandwidth, moved, plant.timestep, data.qvel, dof,
+                                    speed_limit=drive.speed_limit, accel_limit=drive.accel_limit,
+                                    force_limit=plant.motor(axis).force_limit)
         if drive.lag == "second":
             chain.append(SecondOrderLag(drive.natural_frequency, drive.damping_ratio, plant.timestep))
-        if drive.speed_limit is not None:
-            moved = plant.crane.driven_mass(axis) + plant.crane.payload_mass
+        if drive.speed_limit is not None and drive.mode == "force":
             motor = model.actuator(AXIS_ACTUATORS[axis])
             lagged = plant.motor(axis).lag_time_constant is not None
-            chain.append(SpeedGovernor(drive.speed_limit, moved, data.qvel, int(model.joint(AXIS_JOINTS[axis][0]).dofadr[0]),
+            chain.append(SpeedGovernor(drive.speed_limit, moved, data.qvel, dof,
                                        act=data.act if lagged else None,
                                        act_index=int(model.actuator_actadr[motor.id]) if lagged else None))
         if chain:
@@ -109,9 +154,9 @@ def build_hook(sc: Scenario, plant: Plant, inputs: Inputs, model: mujoco.MjModel
         body = model.body("load").id if plant.hoist is not None else model.body("payload").id
         xfrc = data.xfrc_applied[body]
         writers += [_changes(xfrc, i, inputs.payload_force[:, i].tolist()) for i in range(3)]
-    if not filters and not writers:
+    if not filters and not writers and not speed:
         return None
-    return StepHook(filters, writers)
+    return StepHook(filters, writers, speed)
 
 
 def _writer(target, index: int, values: list):

@@ -60,7 +60,7 @@ def sensor_columns(model: mujoco.MjModel) -> list[str]:
 
 
 def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inputs: Inputs, *, hook=None,
-                    data: mujoco.MjData | None = None, progress=None) -> Trajectory:
+                    data: mujoco.MjData | None = None, progress=None, observer=None) -> Trajectory:
     """Run the crane in closed loop over ``inputs``.
 
     Parameters
@@ -71,6 +71,9 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
         with t in s, the state in m, m/s, rad, rad/s and the rope length in m.
     inputs : crane_mj.sim.inputs.Inputs (set points, disturbances, plans).
     hook : crane_mj.sim.hooks.StepHook, or None.
+    observer : crane_mj.sim.sensing.Observer (built on ``data``), or None for
+        the exact state: at each tick it samples the sensors and gives the
+        controllers its estimate and the measured rope length.
     progress : called as ``progress(samples_done, samples)`` once per block of
         steps (keep it cheap), or None.
 
@@ -114,10 +117,15 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
     ih = crane.qpos_index["hoist"] if has_hoist else 0
     iux, iuy = (model.actuator(AXIS_ACTUATORS[a]).id for a in ("x", "y"))
     l0 = plant.crane.rope_length
-    names = [*LOOP_COLUMNS, *sensor_columns(model)]
+    extra = list(observer.columns) if observer is not None else []
+    names = [*LOOP_COLUMNS, *extra, *sensor_columns(model)]
     width = len(names)
     record = np.empty((len(kept), width))
-    limits = _Limits(names, inputs.max_sway, travel_limits(model))
+    limits = _Limits(names, inputs.max_sway, travel_limits(model), sparse=observer.sparse if observer is not None else ())
+    if observer is not None:
+        observer.reset()
+    observe = observer
+    orow = observer.row if observer is not None else None
 
     qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl
     # The sensors as raw bytes: appending them costs a copy, no Python floats.
@@ -166,11 +174,19 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
                     q = qpos.tolist()
                     v = qvel.tolist()
                     t = k * dt
-                    l = l0 + q[ih] if has_hoist else l0
-                    if fx is not None:
-                        ux = fx(t, (q[iqx], v[ivx], q[iqax], v[ivax]), brx[j], l)
-                    if fy is not None:
-                        uy = fy(t, (q[iqy], v[ivy], q[iqay], v[ivay]), bry[j], l)
+                    if observe is None:
+                        l = l0 + q[ih] if has_hoist else l0
+                        if fx is not None:
+                            ux = fx(t, (q[iqx], v[ivx], q[iqax], v[ivax]), brx[j], l)
+                        if fy is not None:
+                            uy = fy(t, (q[iqy], v[ivy], q[iqay], v[ivay]), bry[j], l)
+                    else:  # the controllers act on the observer's estimate and measured rope length
+                        ex, ey, l = observe(k, q, v)
+                        orow = observe.row
+                        if fx is not None:
+                            ux = fx(t, ex, brx[j], l)
+                        if fy is not None:
+                            uy = fy(t, ey, bry[j], l)
                     if gx is not None:
                         sx = gx.sigma
                     if gy is not None:
@@ -179,8 +195,8 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
                     ctrl[iux] = ux + bwx[j]
                     ctrl[iuy] = uy + bwy[j]
                 else:  # the hook's drive dynamics see the disturbance too: it is in the drive's input
-                    ctrl[iux], ctrl[iuy] = hook(k, ux + bwx[j], uy + bwy[j])
-                put([ux, uy, sx, sy])
+                    ctrl[iux], ctrl[iuy] = hook(k, ux, uy, bwx[j], bwy[j])
+                put([ux, uy, sx, sy] if orow is None else [ux, uy, sx, sy, *orow])
                 if k == n:
                     mujoco.mj_forward(model, d)  # the sensors of the last sample, not stepped
                     append(sensors)
@@ -211,8 +227,11 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
 class _Limits:
     """Where, in a record row, the values the divergence check bounds sit."""
 
-    def __init__(self, names, max_sway, travel):
+    def __init__(self, names, max_sway, travel, sparse=()):
         self.sway = [names.index("theta_x"), names.index("theta_y")]
+        # Every column must stay finite but the sliding variables (NaN for
+        # controllers without one) and the sparse ones (a sensor's samples).
+        self.checked = np.array([i not in (2, 3) and n not in sparse for i, n in enumerate(names)])
         self.max_sway = max_sway
         self.travel = [(axis, names.index(axis), *travel[axis]) for axis in ("x", "y")]
         self.energy = None  # (initial J, allowed growth J) of a run with no input
@@ -221,8 +240,7 @@ class _Limits:
 
     def bad_rows(self, block) -> np.ndarray:
         """Rows of ``block`` with a non-finite command or sensor value."""
-        finite = np.isfinite(block[:, :2]).all(axis=1) & np.isfinite(block[:, 4:]).all(axis=1)
-        return np.nonzero(~finite)[0]
+        return np.nonzero(~np.isfinite(block[:, self.checked]).all(axis=1))[0]
 
 
 _WARNING_NAMES = {int(v): k for k, v in mujoco.mjtWarning.__members__.items() if k != "mjNWARNING"}
@@ -240,8 +258,8 @@ def _check(d, block, samples, start, dt, warnings_before, limits) -> None:
         message, when = _warnings[0] if _warnings else ("no message", start * dt)
         k = int(round(when / dt)) if math.isfinite(when) else start
         candidates.append((k, f"MuJoCo warned ({', '.join(kinds)}): {message.split(' Time =')[0].strip()}"))
-    if not (np.isfinite(block[:, :2]).all() and np.isfinite(block[:, 4:]).all()):
-        bad = limits.bad_rows(block)
+    bad = limits.bad_rows(block)
+    if len(bad):
         candidates.append((int(samples[bad[0]]), "a controller or the state produced a non-finite value"))
     sway = np.abs(block[:, limits.sway])
     over = np.nonzero((sway > limits.max_sway).any(axis=1))[0] if sway.max(initial=0.0) > limits.max_sway else ()

@@ -6,21 +6,29 @@ import mujoco
 
 from ..errors import UsageError
 from ..plant import Plant, build_model, plant_from_scenario
-from ..plant.model import travel_limits
+from ..controllers import speed_command
+from ..plant.analytic import axis_matrices
+from ..plant.model import CraneState, travel_limits
 from ..scenario import Scenario
 from .design import design_controllers
 from .hooks import build_hook
 from .inputs import inputs_from_scenario
 from .loop import run_closed_loop
+from .sensing import build_observer
 from .trajectory import Trajectory
 
 
 def controllers_for(sc: Scenario) -> dict:
-    """{axis: Controller} designed as the scenario asks."""
+    """{axis: Controller} designed as the scenario asks; on an axis whose
+    drive takes a speed reference, the design's speed-commanding form."""
     c = sc.controller
     try:
-        return design_controllers(c.name, sc.design_params(), design_axis=c.design_axis, options=c.options(),
-                                  schedule_lengths=c.schedule_lengths if c.schedule == "rope" else None)
+        out = design_controllers(c.name, sc.design_params(), design_axis=c.design_axis, options=c.options(),
+                                 schedule_lengths=c.schedule_lengths if c.schedule == "rope" else None)
+        for axis, law in out.items():
+            if sc.drive(axis).mode == "speed":
+                out[axis] = speed_command(c.name, law, *axis_matrices(sc.design_params(), axis))
+        return out
     except ValueError as exc:
         raise UsageError(f"controller design failed: {exc}") from None
 
@@ -39,7 +47,9 @@ def run_scenario(sc: Scenario, *, model: mujoco.MjModel | None = None, data: muj
     inputs = inputs_from_scenario(sc, plant)
     _check_travel(inputs, travel_limits(model))
     hook = build_hook(sc, plant, inputs, model, data)
-    return run_closed_loop(model, plant, controllers_for(sc), inputs, hook=hook, data=data, progress=progress)
+    observer = build_observer(sc, model, data, CraneState(model, data), has_hoist=plant.hoist is not None)
+    return run_closed_loop(model, plant, controllers_for(sc), inputs, hook=hook, data=data, progress=progress,
+                           observer=observer)
 
 
 __all__ = ["Plant", "controllers_for", "run_scenario"]

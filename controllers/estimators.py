@@ -1,0 +1,243 @@
+"""State estimators for one axis, designed on the analytic linear model: what
+the controllers act on when the crane is sensed as a real one is (encoders,
+a slow and late sway sensor, the drive's own force) instead of read exactly.
+
+- :class:`KalmanFilter`: a discrete Kalman filter on the per-axis model
+  x' = A(l) x + B u + G w at the control tick, the rope length l scheduled
+  from the hoist's encoder, a late sway sample fused at its own time and its
+  correction carried forward through the inputs since (replayed), lost
+  samples skipped and samples far from the prediction gated out. Without a
+  sway sensor it is the *sensorless* observer: the sway is observable from
+  the cart's position alone through the coupling term m g / M of the cart's
+  equation. Optionally a fifth state estimates a slowly drifting unknown
+  force on the drive (friction, a matched disturbance).
+- :class:`FilteredDifferentiator`: the naive baseline, raw samples held and
+  differentiated through a first-order filter.
+
+The steady-state covariance comes from scipy's discrete Riccati solver (as
+the LQR's from its continuous one; python-control's ``dlqe`` is the
+reference the tests compare with); the filter starts from it and then runs
+the textbook predict / update recursion, which a multi-rate sensor with
+dropouts, gating and a changing rope length needs. No MuJoCo here.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .base import STATE_SIZE, check_positive
+
+ANGLE = 2  # index of the sway angle in the state
+
+
+def discretize(A, B, G, Qc, period: float):
+    """Zero-order-hold Phi, Gamma and the process noise covariance Qd of
+    x' = A x + B u + G w, E[w w'] = Qc delta(t), over ``period`` s
+    (Van Loan's method: both from matrix exponentials)."""
+    from scipy.linalg import expm
+
+    A, B, G = (np.asarray(m, dtype=float) for m in (A, B, G))
+    n, m = A.shape[0], B.shape[1]
+    M = np.zeros((n + m, n + m))
+    M[:n, :n], M[:n, n:] = A, B
+    E = expm(M * period)
+    Phi, Gamma = E[:n, :n], E[:n, n:]
+    V = np.zeros((2 * n, 2 * n))
+    V[:n, :n], V[:n, n:], V[n:, n:] = -A, G @ np.atleast_2d(Qc) @ G.T, A.T
+    F = expm(V * period)
+    Qd = F[n:, n:].T @ F[:n, n:]
+    return Phi, Gamma, 0.5 * (Qd + Qd.T)
+
+
+def steady_state_covariance(Phi, Qd, H, R) -> np.ndarray:
+    """The a-priori error covariance P of the steady-state filter:
+    P = Phi (P - P H' (H P H' + R)^-1 H P) Phi' + Qd (scipy's DARE solver)."""
+    from scipy.linalg import solve_discrete_are
+
+    H = np.atleast_2d(H)
+    return solve_discrete_are(Phi.T, H.T, Qd, np.atleast_2d(R))
+
+
+class KalmanFilter:
+    """A discrete Kalman filter for one axis at the control tick.
+
+    Parameters
+    ----------
+    model : callable ``model(rope_length) -> (A, B, E)``, the 4x4 and 4x1
+        linear model for a rope length in m (state [position m, velocity
+        m/s, angle rad, angular velocity rad/s], input the drive force N) and
+        E (4x1) the input of a horizontal force on the payload, N (wind).
+    period : the control tick, s.
+    force_noise : N/sqrt(Hz), spectral density of the unknown force on the drive.
+    payload_force_noise : N/sqrt(Hz), of an unknown horizontal force on the payload.
+    position_variance : m^2, of the encoder (resolution^2 / 12 for a quantiser).
+    angle_variance : rad^2, of a sway sample (None: no sway sensor, the
+        sensorless observer).
+    disturbance_drift : N/sqrt(s); if set, a fifth state estimates an unknown
+        force on the drive that drifts as a random walk of this intensity.
+    gate : a sway sample whose innovation exceeds ``gate`` standard
+        deviations of its prediction is ignored.
+    history : ticks of history kept for late samples (the sensor's latency
+        in ticks, at least).
+    """
+
+    def __init__(self, model, period: float, *, force_noise: float, position_variance: float,
+                 payload_force_noise: float = 0.0,
+                 angle_variance: float | None = None, disturbance_drift: float | None = None, gate: float = 4.0,
+                 history: int = 1, rope_length: float = 10.0, reschedule: float = 5e-3):
+        self.model, self.period = model, check_positive(period, "period")
+        self.force_noise = check_positive(force_noise, "force_noise")
+        self.payload_noise = check_positive(payload_force_noise, "payload_force_noise", allow_zero=True)
+        self.r_pos = max(float(position_variance), 1e-12)  # an exact encoder still needs a finite gain
+        self.r_ang = None if angle_variance is None else max(float(angle_variance), 1e-12)
+        self.drift = disturbance_drift
+        self.n = STATE_SIZE + (disturbance_drift is not None)
+        self.gate2 = float(gate) ** 2
+        self.size = max(int(history) + 2, 2)
+        self.reschedule = reschedule
+        self._cache = {}
+        self._schedule(rope_length)
+        self.rejected = 0
+        self.reset()
+
+    def _design(self, rope_length):
+        A, B, E = (np.asarray(m, float) for m in self.model(rope_length))
+        B, E = B.reshape(-1), E.reshape(-1)
+        n = self.n
+        # Noise inputs: a force on the drive, a force on the payload, the drift of the estimated force.
+        Aa, Ba, G = np.zeros((n, n)), np.zeros((n, 1)), np.zeros((n, 3))
+        Aa[:4, :4], Ba[:4, 0] = A, B
+        G[:4, 0], G[:4, 1] = B, E
+        Qc = np.diag([self.force_noise**2, self.payload_noise**2, 0.0])
+        if n > STATE_SIZE:
+            Aa[:4, 4] = B  # the estimated force adds to the drive's
+            G[4, 2] = 1.0
+            Qc[2, 2] = self.drift**2
+        Phi, Gamma, Qd = discretize(Aa, Ba, G, Qc, self.period)
+        return Phi, Phi.T.copy(), Gamma[:, 0].copy(), Qd
+
+    def _schedule(self, rope_length):
+        # Designs sit on a geometric grid of rope lengths (steps of
+        # ``reschedule``, 0.5 %: the pendulum's frequency within 0.13 %), each
+        # computed once: hoisting 10 m -> 5 m takes some 140 of them.
+        step = math.log1p(self.reschedule)
+        key = round(math.log(rope_length) / step)
+        if key not in self._cache:
+            if len(self._cache) > 4096:
+                self._cache.clear()
+            self._cache[key] = self._design(math.exp(key * step))
+        self.Phi, self.PhiT, self.Gamma, self.Qd = self._cache[key]
+        self.key = key
+        self.design_length = rope_length
+
+    def steady_state(self) -> np.ndarray:
+        """The a-priori covariance of the steady-state filter with every
+        sensor sampled every tick (the filter's starting covariance)."""
+        H = [[1.0] + [0.0] * (self.n - 1)]
+        R = [[self.r_pos]]
+        if self.r_ang is not None:
+            H.append([0.0, 0.0, 1.0] + [0.0] * (self.n - 3))
+            R = [[self.r_pos, 0.0], [0.0, self.r_ang]]
+        return steady_state_covariance(self.Phi, self.Qd, np.array(H), np.array(R))
+
+    def reset(self, position: float = 0.0) -> None:
+        """Start at rest at ``position`` (the sway unknown, taken as zero)."""
+        x = np.zeros(self.n)
+        x[0] = position
+        P = self.steady_state()
+        self._x = [x] * self.size
+        self._P = [P] * self.size
+        self._u = [0.0] * self.size
+        self._z = [position] * self.size
+        self._l = [self.key] * self.size
+        self.k = 0
+        self.rejected = 0
+        self.accepted = 0
+
+    @property
+    def state(self) -> np.ndarray:
+        """The current estimate [position, velocity, angle, rate(, force)]."""
+        return self._x[self.k % self.size]
+
+    def _predict_update(self, x, P, u, z):
+        x = self.Phi @ x + self.Gamma * u
+        P = self.Phi @ P @ self.PhiT + self.Qd
+        gain = P[:, 0] / (P[0, 0] + self.r_pos)
+        x += gain * (z - x[0])
+        P -= np.multiply.outer(gain, P[0])
+        return x, P
+
+    @staticmethod
+    def _update(x, P, i, z, r):
+        gain = P[:, i] / (P[i, i] + r)
+        x = x + gain * (z - x[i])
+        P = P - np.multiply.outer(gain, P[i])
+        return x, 0.5 * (P + P.T)
+
+    def step(self, u: float, position: float, rope_length: float | None = None) -> np.ndarray:
+        """Advance one tick: predict with the force ``u`` N the drive applied
+        over the last tick, then fuse the encoder's ``position`` m."""
+        if rope_length is not None and rope_length != self.design_length:
+            self._schedule(rope_length)
+        i = self.k % self.size
+        self.k += 1
+        j = self.k % self.size
+        self._u[j], self._z[j], self._l[j] = u, position, self.key
+        self._x[j], self._P[j] = self._predict_update(self._x[i], self._P[i], u, position)
+        return self._x[j]
+
+    def fuse_angle(self, angle: float, ticks_ago: int) -> bool:
+        """Fuse a sway sample ``angle`` rad taken ``ticks_ago`` ticks before
+        now at that time, and carry the correction forward through the
+        inputs and encoder samples since. Returns False for a sample gated
+        out (or too old for the history)."""
+        if self.r_ang is None:
+            raise ValueError("this filter has no sway sensor")
+        if ticks_ago >= self.size - 1 or ticks_ago > self.k:
+            self.rejected += 1
+            return False
+        s = self.k - ticks_ago
+        i = s % self.size
+        x, P = self._x[i], self._P[i]
+        innovation = angle - x[ANGLE]
+        if innovation * innovation > self.gate2 * (P[ANGLE, ANGLE] + self.r_ang):
+            self.rejected += 1
+            return False
+        self.accepted += 1
+        self._x[i], self._P[i] = self._update(x, P, ANGLE, angle, self.r_ang)
+        now = self.key, self.Phi, self.PhiT, self.Gamma, self.Qd
+        for step in range(s + 1, self.k + 1):
+            j = step % self.size
+            if self._l[j] != self.key:  # the design of that tick's rope length
+                self.key = self._l[j]
+                self.Phi, self.PhiT, self.Gamma, self.Qd = self._cache[self.key]
+            prev = (step - 1) % self.size
+            self._x[j], self._P[j] = self._predict_update(self._x[prev], self._P[prev], self._u[j], self._z[j])
+        self.key, self.Phi, self.PhiT, self.Gamma, self.Qd = now
+        return True
+
+
+class FilteredDifferentiator:
+    """y = s / (tau s + 1) of a sampled signal, backward Euler at ``period``."""
+
+    def __init__(self, tau: float, period: float):
+        self.a = tau / (tau + period)
+        self.b = 1.0 / (tau + period)
+        self.reset(0.0)
+
+    def reset(self, value: float) -> None:
+        self.last, self.rate = value, 0.0
+
+    def __call__(self, value: float) -> float:
+        self.rate = self.a * self.rate + self.b * (value - self.last)
+        self.last = value
+        return self.rate
+
+
+def angle_from_offset(dx: float, dy: float, dz: float) -> tuple[float, float]:
+    """The sway angles (theta_x, theta_y) rad of a payload at (dx, dy, dz) m
+    from the pivot (dz < 0 below it): the inverse of thesis eq. 3.1,
+    dx = l sin theta_x, dy = l cos theta_x sin theta_y, dz = -l cos theta_x cos theta_y."""
+    return math.atan2(dx, math.hypot(dy, dz)), math.atan2(dy, -dz)

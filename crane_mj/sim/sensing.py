@@ -1,0 +1,171 @@
+"""What the controllers see when the crane is sensed instead of read
+exactly: encoders on the bridge, trolley and hoist, a sway sensor (a camera
+on the trolley or an inclinometer on the rope) sampled on the control clock,
+late, noisy, sometimes lost or wrong, and the estimator that turns these
+into the state each axis's controller acts on.
+
+The sensor values come from MuJoCo: the encoders are the slide joints'
+positions (what a jointpos sensor reads), quantised; the sway sensor reads
+the payload and pivot sites after MuJoCo's kinematics at the sample time.
+Noise, dropouts and outliers are drawn before the run from a generator
+seeded by ``sensing.seed`` and the axis, so a run is reproducible.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+
+import mujoco
+import numpy as np
+
+from ..controllers.estimators import FilteredDifferentiator, KalmanFilter, angle_from_offset
+from ..plant.analytic import axis_matrices
+from ..plant.model import AXIS_ACTUATORS
+from ..scenario import AXES, Scenario
+
+#: Columns the observer adds to the trajectory: the estimate the controllers
+#: act on, and the raw measurements (a sway sample at the time it was taken,
+#: NaN at ticks without one or where it was lost).
+ESTIMATE_COLUMNS = tuple(f"est_{n}" for a in AXES for n in (a, f"{a}_dot", f"theta_{a}", f"theta_{a}_dot"))
+MEASURED_COLUMNS = ("meas_x", "meas_y", "meas_theta_x", "meas_theta_y", "meas_rope_length")
+COLUMNS = ESTIMATE_COLUMNS + MEASURED_COLUMNS
+#: Columns that are NaN where there is nothing to record.
+SPARSE_COLUMNS = ("meas_theta_x", "meas_theta_y")
+
+
+def _axis_model(params, axis: str, rope_length: float):
+    """(A, B, E) of one axis at ``rope_length``: the thesis's model and the
+    input of a horizontal force F on the payload, theta'' += F / (m l) (the
+    cart's equation is unchanged to first order: the rope carries F to it
+    only through the angle)."""
+    A, B = axis_matrices(params.replace(rope_length=rope_length), axis)
+    return A, B, np.array([0.0, 0.0, 0.0, 1.0 / (params.payload_mass * rope_length)])
+
+
+def _quantise(value: float, resolution: float) -> float:
+    return resolution * round(value / resolution) if resolution > 0 else value
+
+
+class Observer:
+    """Per control tick: sample the sensors, run the estimator, give each
+    axis's controller its state.
+
+    ``__call__(k, q, v)`` at physics step ``k`` (a control tick) with the
+    generalised positions ``q`` and velocities ``v`` as lists returns
+    ``(state_x, state_y, rope_length)``; ``row`` holds the values of
+    :data:`COLUMNS` of the last tick.
+    """
+
+    columns = COLUMNS
+    sparse = SPARSE_COLUMNS
+
+    def __init__(self, sc: Scenario, model: mujoco.MjModel, data: mujoco.MjData, indices: dict, *, rope_length: float,
+                 has_hoist: bool, hoist_index: int):
+        s = sc.sensing
+        self.sensing = s
+        self.model, self.data = model, data
+        dt = sc.sim.timestep
+        ratio = sc.sim.control_ratio
+        self.period = period = dt * ratio
+        self.ratio = ratio
+        self.indices = indices  # axis -> (iq, iv, iqa, iva)
+        self.l0, self.has_hoist, self.ih = rope_length, has_hoist, hoist_index
+        self.actuators = [model.actuator(AXIS_ACTUATORS[a]).id for a in AXES]
+        self.pivot, self.payload = model.site("pivot").id, model.site("payload").id
+        self.sway = s.uses_sway_sensor()
+        self.every = max(1, int(round(1.0 / (s.sway_rate * period))))  # ticks between sway samples
+        self.latency = int(round(s.sway_latency / period))  # ticks
+        ticks = sc.sim.steps // ratio + 2
+        samples = ticks // self.every + 2
+        self.noise, self.lost, self.wrong = {}, {}, {}
+        for i, axis in enumerate(AXES):
+            rng = np.random.default_rng([s.seed, i])
+            self.noise[axis] = (s.sway_noise * rng.standard_normal(samples) + s.sway_bias).tolist()
+            draw = rng.random(samples)
+            sign = np.where(rng.random(samples) < 0.5, -1.0, 1.0)
+            self.lost[axis] = (draw < s.dropout).tolist()
+            self.wrong[axis] = np.where((draw >= s.dropout) & (draw < s.dropout + s.outlier), sign * s.outlier_size,
+                                        0.0).tolist()
+        params = sc.design_params()
+        self.filters = {}
+        if s.estimator in ("kalman", "sensorless"):
+            for axis in AXES:
+                self.filters[axis] = KalmanFilter(
+                    lambda l, axis=axis: _axis_model(params, axis, l), period,
+                    force_noise=s.force_noise, payload_force_noise=s.payload_force_noise,
+                    position_variance=s.encoder_resolution**2 / 12.0,
+                    angle_variance=s.sway_noise**2 if s.estimator == "kalman" else None,
+                    disturbance_drift=s.disturbance_drift if s.disturbance_state else None, gate=s.gate,
+                    history=self.latency + 1, rope_length=rope_length)
+        elif s.estimator == "measured":
+            self.diff = {axis: (FilteredDifferentiator(s.differentiator, period),
+                                FilteredDifferentiator(s.differentiator, period)) for axis in AXES}
+        self.reset()
+
+    def reset(self) -> None:
+        self.queue = collections.deque()  # (due tick, taken tick, axis values)
+        self.held = {axis: 0.0 for axis in AXES}
+        self.row = [math.nan] * len(COLUMNS)
+        self.samples = 0
+
+    def _sway_sample(self, n: int):
+        """The sway sensor's reading at tick ``n``: {axis: rad or None (lost)}."""
+        mujoco.mj_kinematics(self.model, self.data)  # the sites at this instant, not at the last step's start
+        x = self.data.site_xpos
+        dx, dy, dz = (x[self.payload] - x[self.pivot]).tolist()
+        true = dict(zip(AXES, angle_from_offset(dx, dy, dz)))
+        j = n // self.every
+        self.samples += 1
+        return {a: None if self.lost[a][j] else true[a] + self.noise[a][j] + self.wrong[a][j] for a in AXES}
+
+    def __call__(self, k: int, q, v):
+        s = self.sensing
+        n = k // self.ratio
+        l = _quantise(self.l0 + q[self.ih], s.hoist_resolution) if self.has_hoist else self.l0
+        z = {a: _quantise(q[self.indices[a][0]], s.encoder_resolution) for a in AXES}
+        fresh = {a: math.nan for a in AXES}
+        if self.sway and n % self.every == 0:
+            sample = self._sway_sample(n)
+            fresh = {a: math.nan if sample[a] is None else sample[a] for a in AXES}
+            self.queue.append((n + self.latency, n, sample))
+        arrived = []
+        while self.queue and self.queue[0][0] <= n:
+            arrived.append(self.queue.popleft())
+        states = {}
+        if self.filters:
+            force = self.data.actuator_force
+            for i, axis in enumerate(AXES):
+                f = self.filters[axis]
+                if n == 0:
+                    f.reset(z[axis])
+                else:
+                    f.step(float(force[self.actuators[i]]), z[axis], l)
+                for _, taken, sample in arrived:
+                    if sample[axis] is not None:
+                        f.fuse_angle(sample[axis], n - taken)
+                x = f.state
+                states[axis] = (float(x[0]), float(x[1]), float(x[2]), float(x[3]))
+        elif s.estimator == "measured":
+            for axis in AXES:
+                for _, _, sample in arrived:
+                    if sample[axis] is not None:
+                        self.held[axis] = sample[axis]
+                dp, da = self.diff[axis]
+                if n == 0:
+                    dp.reset(z[axis])
+                    da.reset(self.held[axis])
+                states[axis] = (z[axis], dp(z[axis]), self.held[axis], da(self.held[axis]))
+        else:  # pragma: no cover - the loop builds no observer for perfect sensing
+            raise ValueError("perfect sensing needs no observer")
+        self.row = [*states["x"], *states["y"], z["x"], z["y"], fresh["x"], fresh["y"], l]
+        return states["x"], states["y"], l
+
+
+def build_observer(sc: Scenario, model, data, crane, *, has_hoist: bool) -> Observer | None:
+    """The run's observer, or None for perfect sensing (the exact state)."""
+    if sc.sensing.is_perfect():
+        return None
+    indices = {a: crane.axis_indices(a) for a in AXES}
+    return Observer(sc, model, data, indices, rope_length=sc.crane.rope_length, has_hoist=has_hoist,
+                    hoist_index=crane.qpos_index["hoist"] if has_hoist else 0)
