@@ -30,6 +30,11 @@ import numpy as np
 from .base import STATE_SIZE, check_positive
 
 ANGLE = 2  # index of the sway angle in the state
+#: How unsure of the sway a filter starts, rad: a crane may start swinging
+#: by a few degrees (and a few deg/s).
+INITIAL_SWAY_STD = math.radians(3.0)
+#: Sway samples gated out in a row before the filter doubts itself instead.
+MAX_REJECTED = 3
 
 
 def discretize(A, B, G, Qc, period: float):
@@ -78,15 +83,22 @@ class KalmanFilter:
     disturbance_drift : N/sqrt(s); if set, a fifth state estimates an unknown
         force on the drive that drifts as a random walk of this intensity.
     gate : a sway sample whose innovation exceeds ``gate`` standard
-        deviations of its prediction is ignored.
+        deviations of its prediction is ignored, unless :data:`MAX_REJECTED`
+        were in a row: then the filter forgets what it knew of the sway (adds
+        the initial uncertainty) and takes the sample.
     history : ticks of history kept for late samples (the sensor's latency
         in ticks, at least).
+    initial_sway_std : rad, how unsure the filter is of the sway at the start
+        (it starts at zero): on top of the steady state's covariance, so that
+        the first sway samples of a crane that starts swinging are not gated
+        out as outliers (and the rate's, times the 10 m pendulum's 1 rad/s).
     """
 
     def __init__(self, model, period: float, *, force_noise: float, position_variance: float,
                  payload_force_noise: float = 0.0,
                  angle_variance: float | None = None, disturbance_drift: float | None = None, gate: float = 4.0,
-                 history: int = 1, rope_length: float = 10.0, reschedule: float = 5e-3):
+                 history: int = 1, rope_length: float = 10.0, reschedule: float = 5e-3,
+                 initial_sway_std: float = INITIAL_SWAY_STD):
         self.model, self.period = model, check_positive(period, "period")
         self.force_noise = check_positive(force_noise, "force_noise")
         self.payload_noise = check_positive(payload_force_noise, "payload_force_noise", allow_zero=True)
@@ -97,9 +109,9 @@ class KalmanFilter:
         self.gate2 = float(gate) ** 2
         self.size = max(int(history) + 2, 2)
         self.reschedule = reschedule
+        self.initial_sway_std = check_positive(initial_sway_std, "initial_sway_std", allow_zero=True)
         self._cache = {}
         self._schedule(rope_length)
-        self.rejected = 0
         self.reset()
 
     def _design(self, rope_length):
@@ -119,15 +131,18 @@ class KalmanFilter:
         return Phi, Phi.T.copy(), Gamma[:, 0].copy(), Qd
 
     def _schedule(self, rope_length):
-        # Designs sit on a geometric grid of rope lengths (steps of
-        # ``reschedule``, 0.5 %: the pendulum's frequency within 0.13 %), each
-        # computed once: hoisting 10 m -> 5 m takes some 140 of them.
+        # The starting rope length is designed for exactly; others on a
+        # geometric grid of rope lengths (steps of ``reschedule``, 0.5 %: the
+        # pendulum's frequency within 0.13 %), each computed once: hoisting
+        # 10 m -> 5 m takes some 140 of them.
+        if not self._cache:
+            self.start_length = rope_length
         step = math.log1p(self.reschedule)
-        key = round(math.log(rope_length) / step)
+        key = "start" if rope_length == self.start_length else round(math.log(rope_length) / step)
         if key not in self._cache:
             if len(self._cache) > 4096:
-                self._cache.clear()
-            self._cache[key] = self._design(math.exp(key * step))
+                self._cache = {"start": self._cache["start"]}
+            self._cache[key] = self._design(self.start_length if key == "start" else math.exp(key * step))
         self.Phi, self.PhiT, self.Gamma, self.Qd = self._cache[key]
         self.key = key
         self.design_length = rope_length
@@ -143,18 +158,22 @@ class KalmanFilter:
         return steady_state_covariance(self.Phi, self.Qd, np.array(H), np.array(R))
 
     def reset(self, position: float = 0.0) -> None:
-        """Start at rest at ``position`` (the sway unknown, taken as zero)."""
+        """Start at rest at the encoder's ``position`` m, the sway unknown
+        and taken as zero: the steady state's prior covariance, updated with
+        that first encoder sample (a sway sample comes with fuse_angle)."""
         x = np.zeros(self.n)
         x[0] = position
         P = self.steady_state()
+        P[ANGLE, ANGLE] += self.initial_sway_std**2
+        P[ANGLE + 1, ANGLE + 1] += self.initial_sway_std**2
+        x, P = self._update(x, P, 0, position, self.r_pos)
         self._x = [x] * self.size
         self._P = [P] * self.size
         self._u = [0.0] * self.size
         self._z = [position] * self.size
         self._l = [self.key] * self.size
         self.k = 0
-        self.rejected = 0
-        self.accepted = 0
+        self.rejected = self.accepted = self.reopened = self.streak = 0
 
     @property
     def state(self) -> np.ndarray:
@@ -204,7 +223,16 @@ class KalmanFilter:
         innovation = angle - x[ANGLE]
         if innovation * innovation > self.gate2 * (P[ANGLE, ANGLE] + self.r_ang):
             self.rejected += 1
-            return False
+            self.streak += 1
+            if self.streak <= MAX_REJECTED:
+                return False
+            # So many in a row: the estimate is wrong, not the sensor (a gated-in
+            # outlier, a push the model lacks). Forget the sway, take the sample.
+            P = P.copy()
+            P[ANGLE, ANGLE] += self.initial_sway_std**2
+            P[ANGLE + 1, ANGLE + 1] += self.initial_sway_std**2
+            self.reopened += 1
+        self.streak = 0
         self.accepted += 1
         self._x[i], self._P[i] = self._update(x, P, ANGLE, angle, self.r_ang)
         now = self.key, self.Phi, self.PhiT, self.Gamma, self.Qd

@@ -333,6 +333,8 @@ def _add_compare(sub):
     p.add_argument("--out", default="results/compare", metavar="DIR", help="output folder (default results/compare)")
     p.add_argument("--shaper", choices=("zv", "zvd", "ei"), help="the shaper to compare against none (default: the scenario's, else zvd)")
     p.add_argument("--jobs", type=_positive(int), default=None, metavar="N", help="parallel processes (default: all cores)")
+    p.add_argument("--sensing", default="", metavar="EST,...",
+                   help="also run every feedback controller on these estimates (kalman, sensorless, measured, perfect)")
     p.set_defaults(func=_cmd_compare, preset=None)
 
 
@@ -340,7 +342,8 @@ def _cmd_compare(args) -> int:
     from .analysis.compare import compare
 
     check_outputs(folders=(args.out,))
-    compare(resolve_scenario(args), args.out, jobs=args.jobs, shaper=args.shaper)
+    sensing = [e.strip() for e in args.sensing.split(",") if e.strip()]
+    compare(resolve_scenario(args), args.out, jobs=args.jobs, shaper=args.shaper, sensing=sensing)
     return 0
 
 

@@ -3,6 +3,7 @@ input shaping, reported as a crane buyer reads it."""
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 
@@ -16,17 +17,73 @@ from .simulate import simulate
 from .tables import fmt
 
 COMPARED = ("servo", "lqr", "lqr-pid", "lqr-smc", "smc-boundary", "smc-twisting")
+FEEDBACK = COMPARED[1:]
+
+
+def _estimators(sc, sensing) -> list[str]:
+    """The estimators of ``--sensing`` to run beside the scenario's own, and
+    the exact state if the scenario's is not it (the reference of the cost)."""
+    from ..scenario import ESTIMATORS
+
+    unknown = [e for e in sensing if e not in ESTIMATORS]
+    if unknown:
+        from ..errors import UsageError
+
+        raise UsageError(f"unknown estimator {unknown[0]!r} in --sensing; allowed: {', '.join(ESTIMATORS)}")
+    own = sc.sensing.estimator
+    wanted = list(dict.fromkeys(sensing))
+    if wanted and own != "perfect":
+        wanted = ["perfect", *wanted]
+    return [e for e in wanted if e != own]
+
+
+def _sensing_report(sc, metrics, estimators) -> str:
+    """The sensing table: each feedback controller on each estimate, its
+    time to 50 mm against the exact state's, and the estimate's errors."""
+    own = sc.sensing.estimator
+    s = sc.sensing
+    lines = ["## Sensing", "",
+             f"Every feedback controller unshaped on each estimate (sensing as the scenario sets it: {s.sway_sensor} at "
+             f"{s.sway_rate:g} Hz, {1e3 * s.sway_latency:g} ms late, {math.degrees(s.sway_noise):g} deg noise, "
+             f"{100 * s.dropout:g} % lost, {100 * s.outlier:g} % outliers, {1e3 * s.encoder_resolution:g} mm encoders; "
+             "the sensorless observer uses the encoders and the drive's force only). **vs exact** is the time to 50 mm "
+             "over the exact state's. Errors are the estimate's against MuJoCo's state over the whole run: the sway "
+             "angle (deg) and the payload's offset from the trolley (mm), RMS / peak, x and y.", "",
+             "| controller | estimate | time to 50 mm s | vs exact | residual sway mm | angle error x / y deg | "
+             "offset error x / y mm |", "|---|---|---|---|---|---|---|"]
+    for name in FEEDBACK:
+        exact = _sensed(metrics, name, "perfect", own)["payload"]["time_to_50mm"]
+        for e in dict.fromkeys([own, *estimators]):
+            m = _sensed(metrics, name, e, own)
+            p, est = m["payload"], m.get("estimation")
+            ratio = "-" if exact is None or p["time_to_50mm"] is None else f"{p['time_to_50mm'] / exact:.3f}"
+            if est is None:
+                errors = "- | -"
+            else:
+                errors = (" / ".join(f"{fmt(est[a]['angle_rms_deg'], 3)} rms {fmt(est[a]['angle_peak_deg'], 3)} peak" for a in "xy")
+                          + " | " + " / ".join(f"{fmt(est[a]['offset_rms_mm'], 3)} rms {fmt(est[a]['offset_peak_mm'], 3)} peak"
+                                                for a in "xy"))
+            lines.append(f"| {LABELS.get(name, name)} | {e} | {fmt(p['time_to_50mm'])} | {ratio} | "
+                         f"{fmt(p['residual_sway_mm'])} | {errors} |")
+    return "\n".join(lines)
+
+
+def _sensed(metrics, name, estimator, own):
+    return metrics[(name, "none")] if estimator == own else metrics[(name, "none", estimator)]
 
 
 def _run(args):
-    sc, name, shaper = args
+    sc, name, shaper, estimator = args
     one = sc.with_controller(name)
     one = one.replace(shaping=one.shaping.replace(shaper=shaper))
+    if estimator is not None:
+        one = one.replace(sensing=one.sensing.replace(estimator=estimator))
     t0 = time.perf_counter()
     try:
         result = simulate(one)
     except DivergenceError as exc:
-        raise DivergenceError(f"{name} with shaper {shaper} {exc}", exc.time) from None
+        on = "" if estimator is None else f" on the {estimator} estimate"
+        raise DivergenceError(f"{name} with shaper {shaper}{on} {exc}", exc.time) from None
     tr = result.trajectory
     keep = slice(None, None, 10)
     c = tr.columns
@@ -34,18 +91,26 @@ def _run(args):
                "sway_mm": 1e3 * np.hypot(c["payload_dx"][keep], c["payload_dy"][keep]),
                "fx": tr.drive_force("x")[keep], "fy": tr.drive_force("y")[keep],
                "rope": c["rope_length"][keep], "ref_x": c["ref_x"][keep], "ref_y": c["ref_y"][keep]}
-    return (name, shaper), result.metrics, signals, time.perf_counter() - t0
+    key = (name, shaper) if estimator is None else (name, shaper, estimator)
+    return key, result.metrics, signals, time.perf_counter() - t0
 
 
 OUTPUTS = ("report.md", "metrics.json", "compare.png")
 
 
-def compare(sc, out_dir, *, jobs=None, shaper=None, progress=True) -> dict:
+def compare(sc, out_dir, *, jobs=None, shaper=None, progress=True, sensing=()) -> dict:
     """Write report.md, metrics.json and compare.png into ``out_dir``, as a
-    set: they replace the folder's old ones only once all are written."""
+    set: they replace the folder's old ones only once all are written.
+
+    ``sensing``: estimators (crane_mj.scenario.ESTIMATORS) to run every
+    feedback controller on as well, unshaped, beside the exact state; the
+    report adds their estimation errors and each one's cost against the
+    exact state."""
     shaped = shaper or (sc.shaping.shaper if sc.shaping.shaper != "none" else "zvd")
-    tasks = [(sc, name, s) for name in COMPARED for s in ("none", shaped)]
-    keys = [(name, s) for _, name, s in tasks]
+    tasks = [(sc, name, s, None) for name in COMPARED for s in ("none", shaped)]
+    estimators = _estimators(sc, sensing)
+    tasks += [(sc, name, "none", e) for e in estimators for name in FEEDBACK]
+    keys = [(name, s) if e is None else (name, s, e) for _, name, s, e in tasks]
     jobs, note = capped_jobs(jobs, len(tasks))
     if progress and note:
         print(f"crane-mj: {note}", file=sys.stderr)
@@ -56,12 +121,16 @@ def compare(sc, out_dir, *, jobs=None, shaper=None, progress=True) -> dict:
             for done, (_, (key, m, sig, sec)) in enumerate(pool.run([(_run, t) for t in tasks]), 1):
                 metrics[key], signals[key] = m, sig
                 if progress:
-                    print(f"[{done:2d}/{len(tasks)}] {key[0]} shaper {key[1]}: {sec:.1f} s", file=sys.stderr, flush=True)
+                    on = f" on {key[2]}" if len(key) > 2 else ""
+                    print(f"[{done:2d}/{len(tasks)}] {key[0]} shaper {key[1]}{on}: {sec:.1f} s", file=sys.stderr, flush=True)
         metrics = {key: metrics[key] for key in keys}  # task order: the same scenario gives the same bytes
         _plot(stage / "compare.png", signals, shaped)
-        flat = {f"{n}/{s}": m for (n, s), m in metrics.items()}
+        flat = {"/".join(key): m for key, m in metrics.items()}
         write_json(stage / "metrics.json", {"scenario": sc.to_json(), "runs": flat})
-        write_text(stage / "report.md", _report(sc, metrics, shaped))
+        text = _report(sc, metrics, shaped)
+        if estimators:
+            text = text.replace("Scenario (resolved):", _sensing_report(sc, metrics, estimators) + "\n\nScenario (resolved):")
+        write_text(stage / "report.md", text)
     if progress:
         print(f"wrote {out_dir}/report.md, metrics.json, compare.png in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
     return flat

@@ -172,8 +172,32 @@ def payload_metrics(traj) -> dict:
     }
 
 
+def estimation_metrics(traj) -> dict | None:
+    """How far the estimate the controllers acted on was from MuJoCo's state,
+    per axis: the sway angle's error (deg, RMS and peak), the payload's
+    offset from the trolley as estimated (the measured rope length times the
+    sine of the estimated angle) against MuJoCo's (mm), and the position's
+    (mm). None for a run on the exact state."""
+    c = traj.columns
+    if "est_theta_x" not in c:
+        return None
+    out = {}
+    for axis in ("x", "y"):
+        angle = np.degrees(c[f"est_theta_{axis}"] - c[f"theta_{axis}"])
+        offset = 1e3 * (c["meas_rope_length"] * np.sin(c[f"est_theta_{axis}"]) - c[f"payload_d{axis}"])
+        position = 1e3 * (c[f"est_{axis}"] - c[axis])
+        out[axis] = {"angle_rms_deg": float(np.sqrt(np.mean(angle**2))), "angle_peak_deg": float(np.abs(angle).max()),
+                     "offset_rms_mm": float(np.sqrt(np.mean(offset**2))), "offset_peak_mm": float(np.abs(offset).max()),
+                     "position_rms_mm": float(np.sqrt(np.mean(position**2)))}
+    return out
+
+
 def run_metrics(traj) -> dict:
-    """Per-axis metrics and, under "payload", the buyer's figures."""
+    """Per-axis metrics and, under "payload", the buyer's figures; under
+    "estimation" the estimate's errors for a run on sensors."""
     out = trajectory_metrics(traj)
     out["payload"] = payload_metrics(traj)
+    estimation = estimation_metrics(traj)
+    if estimation is not None:
+        out["estimation"] = estimation
     return out

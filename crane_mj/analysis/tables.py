@@ -28,4 +28,7 @@ def metrics_table(metrics: dict) -> str:
     units = {"time_to_50mm": "s", "stop_time": "s", "residual_sway_mm": "mm", "max_sway_mm": "mm"}
     for name, value in metrics.get("payload", {}).items():
         lines.append(f"{'payload ' + name:20s} {units.get(name, ''):5s} {fmt(value):>12s}")
+    for name, value in metrics.get("estimation", {}).get("x", {}).items():
+        unit = "deg" if name.endswith("_deg") else "mm"
+        lines.append(f"{'est. ' + name:20s} {unit:5s} {fmt(value):>12s} {fmt(metrics['estimation']['y'][name]):>12s}")
     return "\n".join(lines)

@@ -26,7 +26,10 @@ from ..plant import CraneState, build_model
 PLOTS = (
     ("position", "m", [("x", "x"), ("x_ref", "ref_x"), ("y", "y"), ("y_ref", "ref_y")]),
     ("velocity", "m/s", [("x_dot", "x_dot"), ("y_dot", "y_dot")]),
-    ("sway", "deg", [("theta_x", "theta_x"), ("theta_y", "theta_y")]),
+    ("sway", "deg", [("theta_x", "theta_x"), ("theta_y", "theta_y"),
+                     # a run on sensors: the estimate the controllers acted on, and the sway sensor's samples
+                     ("theta_x_estimate", "est_theta_x"), ("theta_y_estimate", "est_theta_y"),
+                     ("theta_x_sample", "meas_theta_x"), ("theta_y_sample", "meas_theta_y")]),
     ("sway_rate", "deg/s", [("theta_x_dot", "theta_x_dot"), ("theta_y_dot", "theta_y_dot")]),
     ("force", "N", [("u_x_command", "u_cmd_x"), ("u_x_applied", "u_x"), ("w_x", "w_x"),
                     ("u_y_command", "u_cmd_y"), ("u_y_applied", "u_y"), ("w_y", "w_y")]),
@@ -35,7 +38,8 @@ PLOTS = (
 #: The panel added when a run hoists (a fixed rope carries nothing to plot).
 HOIST_PLOT = ("rope", "m", [("rope_length", "rope_length")])
 #: Columns in rad (rad/s) that the plots show in degrees.
-_DEGREES = ("theta_x", "theta_y", "theta_x_dot", "theta_y_dot")
+_DEGREES = ("theta_x", "theta_y", "theta_x_dot", "theta_y_dot", "est_theta_x", "est_theta_y", "meas_theta_x",
+            "meas_theta_y")
 #: Bodies logged, as entity paths under the run's root (nested like the model).
 _BODIES = {"bridge": "bridge", "trolley": "bridge/trolley", "payload": "bridge/trolley/payload",
            "load": "bridge/trolley/payload/load"}
@@ -205,6 +209,13 @@ def _log_signals(rec, group: str, name: str, traj, color, plots) -> None:
             # equal to the command.
             if np.isnan(values).all() or not values.any() or (plot == "rope" and np.ptp(values) == 0):
                 continue
+            if label.endswith("_sample"):  # a sensor's samples, NaN between them: points at their times
+                taken = np.isfinite(values)
+                path = f"/plots/{group}{plot}/{_slug(name)}/{label}"
+                rec.send_columns(path, indexes=[rr.TimeColumn("sim_time", duration=t[taken])],
+                                 columns=rr.Scalars.columns(scalars=values[taken]))
+                rec.log(path, rr.SeriesPoints(colors=[color], names=[f"{name} {label}"], marker_sizes=[2.0]), static=True)
+                continue
             if label.endswith("_applied") and np.array_equal(values, traj[column.replace("u_", "u_cmd_")]):
                 continue
             # Forces and sliding variables keep every sample (chattering is a
@@ -213,7 +224,7 @@ def _log_signals(rec, group: str, name: str, traj, color, plots) -> None:
             path = f"/plots/{group}{plot}/{_slug(name)}/{label}"
             rec.send_columns(path, indexes=[rr.TimeColumn("sim_time", duration=t[rows])],
                              columns=rr.Scalars.columns(scalars=values[rows]))
-            dashed = label.endswith(("_ref", "_applied")) or label.startswith("w_")
+            dashed = label.endswith(("_ref", "_applied", "_estimate")) or label.startswith("w_")
             rec.log(path, rr.SeriesLines(colors=[color], names=[f"{name} {label}"], widths=[1.0 if dashed else 1.5]), static=True)
 
 

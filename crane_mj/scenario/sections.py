@@ -389,10 +389,10 @@ class Sensing(Section):
                                       limit=10.0)
     hoist_resolution: float = field(0.001, unit="m", rule="nonneg", doc="hoist encoder, the rope length (0: exact)",
                                     limit=10.0)
-    force_noise: float = field(2.0e4, unit="N", rule="pos",
+    force_noise: float = field(5.0e3, unit="N", rule="pos",
                                doc="unknown force on each drive the filter allows for (white, per root Hz)",
                                limit=1e12)
-    payload_force_noise: float = field(2.0e3, unit="N", rule="nonneg",
+    payload_force_noise: float = field(1.0e3, unit="N", rule="nonneg",
                                        doc="unknown horizontal force on the payload the filter allows for (wind), per root Hz",
                                        limit=1e12)
     disturbance_state: bool = field(False, "bool",

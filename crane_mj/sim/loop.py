@@ -196,7 +196,11 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
                     ctrl[iuy] = uy + bwy[j]
                 else:  # the hook's drive dynamics see the disturbance too: it is in the drive's input
                     ctrl[iux], ctrl[iuy] = hook(k, ux, uy, bwx[j], bwy[j])
-                put([ux, uy, sx, sy] if orow is None else [ux, uy, sx, sy, *orow])
+                if orow is None:
+                    put([ux, uy, sx, sy])
+                else:  # a sensor sample is recorded at its tick's step only
+                    put([ux, uy, sx, sy, *orow])
+                    orow = observe.held
                 if k == n:
                     mujoco.mj_forward(model, d)  # the sensors of the last sample, not stepped
                     append(sensors)

@@ -54,7 +54,8 @@ class Observer:
     ``__call__(k, q, v)`` at physics step ``k`` (a control tick) with the
     generalised positions ``q`` and velocities ``v`` as lists returns
     ``(state_x, state_y, rope_length)``; ``row`` holds the values of
-    :data:`COLUMNS` of the last tick.
+    :data:`COLUMNS` at the last tick, ``held`` those of its later steps (no
+    new sensor sample).
     """
 
     columns = COLUMNS
@@ -105,8 +106,8 @@ class Observer:
 
     def reset(self) -> None:
         self.queue = collections.deque()  # (due tick, taken tick, axis values)
-        self.held = {axis: 0.0 for axis in AXES}
-        self.row = [math.nan] * len(COLUMNS)
+        self.last = {axis: 0.0 for axis in AXES}  # the latest sway sample (estimator = measured)
+        self.row = self.held = [math.nan] * len(COLUMNS)
         self.samples = 0
 
     def _sway_sample(self, n: int):
@@ -150,15 +151,16 @@ class Observer:
             for axis in AXES:
                 for _, _, sample in arrived:
                     if sample[axis] is not None:
-                        self.held[axis] = sample[axis]
+                        self.last[axis] = sample[axis]
                 dp, da = self.diff[axis]
                 if n == 0:
                     dp.reset(z[axis])
-                    da.reset(self.held[axis])
-                states[axis] = (z[axis], dp(z[axis]), self.held[axis], da(self.held[axis]))
+                    da.reset(self.last[axis])
+                states[axis] = (z[axis], dp(z[axis]), self.last[axis], da(self.last[axis]))
         else:  # pragma: no cover - the loop builds no observer for perfect sensing
             raise ValueError("perfect sensing needs no observer")
         self.row = [*states["x"], *states["y"], z["x"], z["y"], fresh["x"], fresh["y"], l]
+        self.held = [*states["x"], *states["y"], z["x"], z["y"], math.nan, math.nan, l]  # the tick's later steps
         return states["x"], states["y"], l
 
 

@@ -23,6 +23,10 @@ UNITS = {
     "payload_x": "m", "payload_y": "m", "payload_z": "m", "payload_dx": "m", "payload_dy": "m",
     "rope_length": "m", "hoist": "m", "hoist_dot": "m/s", "ref_x": "m", "ref_y": "m",
     "u_cmd_x": "N", "u_cmd_y": "N", "w_x": "N", "w_y": "N", "u_x": "N", "u_y": "N", "u_hoist": "N", "sigma_x": "", "sigma_y": "",
+    # the observer's (crane_mj.sim.sensing), for a run on sensors
+    "est_x": "m", "est_x_dot": "m/s", "est_theta_x": "rad", "est_theta_x_dot": "rad/s",
+    "est_y": "m", "est_y_dot": "m/s", "est_theta_y": "rad", "est_theta_y_dot": "rad/s",
+    "meas_x": "m", "meas_y": "m", "meas_theta_x": "rad", "meas_theta_y": "rad", "meas_rope_length": "m",
 }
 #: Per-axis state columns, [position, velocity, angle, rate].
 AXIS_STATE = {"x": ("x", "x_dot", "theta_x", "theta_x_dot"), "y": ("y", "y_dot", "theta_y", "theta_y_dot")}
