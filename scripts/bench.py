@@ -9,7 +9,8 @@ hoist servo, the wind through MuJoCo's fluid model, the speed governor as a
 per-step hook). For each, the bare loop is a free swing from a 2 deg sway on
 both axes with no Python per step (the arithmetic of a real run; the hoist
 servo holds its ctrl), and the closed loop is crane_mj.sim.run_scenario on
-the same compiled model, every sample recorded.
+the same compiled model, every sample recorded; on the realistic crane also
+LQR acting on the Kalman filter's and the sensorless observer's estimates.
 Run: python scripts/bench.py [--seconds 10] [--repeats 5]
 """
 
@@ -28,6 +29,7 @@ from crane_mj.sim import controllers_for
 from crane_mj.sim.hooks import build_hook
 from crane_mj.sim.inputs import inputs_from_scenario
 from crane_mj.sim.loop import run_closed_loop
+from crane_mj.sim.sensing import build_observer
 
 REALISTIC = Path(__file__).resolve().parent / "scenarios" / "realistic.toml"
 
@@ -50,7 +52,8 @@ def _closed(sc, model, data):
 
     def loop():
         hook = build_hook(sc, plant, inputs, model, data)  # fresh: a hook keeps filter state
-        run_closed_loop(model, plant, controllers, inputs, hook=hook, data=data)
+        observer = build_observer(sc, model, data, CraneState(model, data), has_hoist=plant.hoist is not None)
+        run_closed_loop(model, plant, controllers, inputs, hook=hook, data=data, observer=observer)
     return loop
 
 
@@ -80,6 +83,9 @@ def main(argv=None):
     cases["thesis"] = ("bare mj_step, moving", _bare(model, data, n),
                        {f"closed loop {k}": _closed(sc, model, data) for k, sc in thesis.items()})
     real = {name: load_scenario(REALISTIC, duration + [f"controller.name={name}"]) for name in ("lqr", "lqr-smc")}
+    # On sensors: the Kalman filter (camera 25 Hz, 60 ms late) and the sensorless observer.
+    real.update({f"lqr+{e}": load_scenario(REALISTIC, duration + ["controller.name=lqr", f"sensing.estimator={e}"])
+                 for e in ("kalman", "sensorless")})
     rmodel = build_model(plant_from_scenario(real["lqr"]))
     rdata = mujoco.MjData(rmodel)
     cases["realistic"] = ("bare mj_step, moving", _bare(rmodel, rdata, n),
@@ -96,11 +102,11 @@ def main(argv=None):
     for c, (bare_name, _, loops) in cases.items():
         base = best[(c, bare_name)]
         print(f"{c} crane:")
-        print(f"  {'':24s} {'us/step':>8s}  {'ratio to bare moving':>20s}  {'design + inputs ms':>18s}")
+        print(f"  {'':28s} {'us/step':>8s}  {'ratio to bare moving':>20s}  {'design + inputs ms':>18s}")
         for name in (bare_name, *loops):
             sec = best[(c, name)]
             setup = "" if name == bare_name else f"{_setup_ms(scenarios[c][name.split()[-1]]):18.1f}"
-            print(f"  {name:24s} {sec / n * 1e6:8.2f}  {sec / base:20.3f}  {setup}")
+            print(f"  {name:28s} {sec / n * 1e6:8.2f}  {sec / base:20.3f}  {setup}")
 
 
 if __name__ == "__main__":

@@ -16,9 +16,10 @@ def test_bench_prints_both_cranes_baselines_and_closed_loops():
         if line.endswith("crane:"):
             crane = line[:-len(" crane:")]
             tables[crane] = {}
-        elif crane and line.startswith("  ") and line[26:].split() and line[26:].split()[0][0].isdigit():
-            tables[crane][line[:26].strip()] = float(line[26:].split()[1])  # the ratio column
+        elif crane and line.startswith("  ") and line[30:].split() and line[30:].split()[0][0].isdigit():
+            tables[crane][line[:30].strip()] = float(line[30:].split()[1])  # the ratio column
     assert set(tables) == {"thesis", "realistic"}
     assert set(tables["thesis"]) == {"bare mj_step, moving", "closed loop lqr", "closed loop lqr-pid", "closed loop lqr-smc"}
-    assert set(tables["realistic"]) == {"bare mj_step, moving", "closed loop lqr", "closed loop lqr-smc"}
+    assert set(tables["realistic"]) == {"bare mj_step, moving", "closed loop lqr", "closed loop lqr-smc",
+                                        "closed loop lqr+kalman", "closed loop lqr+sensorless"}
     assert tables["thesis"]["bare mj_step, moving"] == 1.0 and tables["realistic"]["bare mj_step, moving"] == 1.0

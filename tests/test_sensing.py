@@ -244,3 +244,30 @@ def test_bad_sensing_options_get_one_line(layer, needle, capsys):
     assert main(["run", "--quiet", *sets]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_compare_runs_every_feedback_controller_on_each_estimate(tmp_path):
+    scenario = tmp_path / "s.toml"
+    scenario.write_text("[sim]\nduration = 1.0\n")
+    out = tmp_path / "cmp"
+    assert main(["compare", str(scenario), "--out", str(out), "--sensing", "kalman,sensorless", "--jobs", "2"]) == 0
+    import json
+
+    runs = json.loads((out / "metrics.json").read_text())["runs"]
+    for name in ("lqr", "lqr-pid", "lqr-smc", "smc-boundary", "smc-twisting"):
+        for e in ("kalman", "sensorless"):
+            est = runs[f"{name}/none/{e}"]["estimation"]
+            assert est["x"]["angle_rms_deg"] > 0, (name, e)
+        assert "estimation" not in runs[f"{name}/none"]
+    report = (out / "report.md").read_text()
+    assert "## Sensing" in report and report.count("| kalman |") == 5 and "sensing.png" in report
+    assert (out / "sensing.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_compare_refuses_an_unknown_estimator(tmp_path, capsys):
+    scenario = tmp_path / "s.toml"
+    scenario.write_text("[sim]\nduration = 1.0\n")
+    assert main(["compare", str(scenario), "--out", str(tmp_path / "c"), "--sensing", "kalman,psychic"]) == 2
+    err = capsys.readouterr().err
+    assert "psychic" in err and "allowed" in err and err.count("\n") == 1
+    assert not (tmp_path / "c").exists()

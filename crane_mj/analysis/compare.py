@@ -91,11 +91,16 @@ def _run(args):
                "sway_mm": 1e3 * np.hypot(c["payload_dx"][keep], c["payload_dy"][keep]),
                "fx": tr.drive_force("x")[keep], "fy": tr.drive_force("y")[keep],
                "rope": c["rope_length"][keep], "ref_x": c["ref_x"][keep], "ref_y": c["ref_y"][keep]}
+    if "est_theta_x" in c:  # a run on sensors: the sway, its estimate, and every sample the sensor took
+        for axis in ("x", "y"):
+            taken = np.isfinite(c[f"meas_theta_{axis}"])
+            signals.update({f"theta_{axis}": c[f"theta_{axis}"][keep], f"est_theta_{axis}": c[f"est_theta_{axis}"][keep],
+                            f"sample_t_{axis}": tr.t[taken], f"sample_{axis}": c[f"meas_theta_{axis}"][taken]})
     key = (name, shaper) if estimator is None else (name, shaper, estimator)
     return key, result.metrics, signals, time.perf_counter() - t0
 
 
-OUTPUTS = ("report.md", "metrics.json", "compare.png")
+OUTPUTS = ("report.md", "metrics.json", "compare.png", "sensing.png")
 
 
 def compare(sc, out_dir, *, jobs=None, shaper=None, progress=True, sensing=()) -> dict:
@@ -125,11 +130,14 @@ def compare(sc, out_dir, *, jobs=None, shaper=None, progress=True, sensing=()) -
                     print(f"[{done:2d}/{len(tasks)}] {key[0]} shaper {key[1]}{on}: {sec:.1f} s", file=sys.stderr, flush=True)
         metrics = {key: metrics[key] for key in keys}  # task order: the same scenario gives the same bytes
         _plot(stage / "compare.png", signals, shaped)
+        if estimators:
+            _plot_sensing(stage / "sensing.png", signals, sc.sensing.estimator, estimators)
         flat = {"/".join(key): m for key, m in metrics.items()}
         write_json(stage / "metrics.json", {"scenario": sc.to_json(), "runs": flat})
         text = _report(sc, metrics, shaped)
         if estimators:
-            text = text.replace("Scenario (resolved):", _sensing_report(sc, metrics, estimators) + "\n\nScenario (resolved):")
+            text = text.replace("Scenario (resolved):", _sensing_report(sc, metrics, estimators)
+                                + "\n\n![sensing](sensing.png)\n\nScenario (resolved):")
         write_text(stage / "report.md", text)
     if progress:
         print(f"wrote {out_dir}/report.md, metrics.json, compare.png in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
@@ -213,3 +221,37 @@ def _plot(path, signals, shaped):
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=80)
     plt.close(fig)
+
+
+def _plot_sensing(path, signals, own, estimators):
+    """LQR's sway on each estimate: MuJoCo's, the estimate it acted on, and the
+    sway sensor's samples, on the same axes (deg)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..io import atomic_path
+
+    runs = [(e, signals[("lqr", "none")] if e == own else signals[("lqr", "none", e)])
+            for e in dict.fromkeys([own, *estimators])]
+    runs = [(e, sig) for e, sig in runs if "est_theta_x" in sig]
+    fig, axes = plt.subplots(2, len(runs), figsize=(6.5 * len(runs), 7), constrained_layout=True, sharex=True,
+                             squeeze=False)
+    for col, (e, sig) in enumerate(runs):
+        for row, axis in enumerate(("x", "y")):
+            ax = axes[row, col]
+            ax.plot(sig["t"], np.degrees(sig[f"theta_{axis}"]), color="k", lw=1.2, label="MuJoCo")
+            ax.plot(sig["t"], np.degrees(sig[f"est_theta_{axis}"]), color="tab:red", lw=1.0, ls="--", label=f"{e} estimate")
+            if len(sig[f"sample_{axis}"]):
+                ax.plot(sig[f"sample_t_{axis}"], np.degrees(sig[f"sample_{axis}"]), ".", color="tab:blue", ms=2,
+                        label="sensor samples")
+            ax.set_title(f"LQR on the {e} estimate: theta_{axis}")
+            ax.set_ylabel("sway [deg]")
+            ax.grid(alpha=0.3)
+        axes[0, col].legend(fontsize=8)
+        axes[1, col].set_xlabel("t [s]")
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=80)
+    plt.close(fig)
+
