@@ -33,6 +33,9 @@ ANGLE = 2  # index of the sway angle in the state
 #: How unsure of the sway a filter starts, rad: a crane may start swinging
 #: by a few degrees (and a few deg/s).
 INITIAL_SWAY_STD = math.radians(3.0)
+#: Discretised designs by their model, noise and period: the matrix
+#: exponentials cost more than a tick (runs of one crane share them).
+_DESIGNS: dict = {}
 #: Sway samples gated out in a row before the filter doubts itself instead.
 MAX_REJECTED = 3
 
@@ -97,7 +100,7 @@ class KalmanFilter:
     def __init__(self, model, period: float, *, force_noise: float, position_variance: float,
                  payload_force_noise: float = 0.0,
                  angle_variance: float | None = None, disturbance_drift: float | None = None, gate: float = 4.0,
-                 history: int = 1, rope_length: float = 10.0, reschedule: float = 5e-3,
+                 history: int = 1, rope_length: float = 10.0, reschedule: float = 1e-2,
                  initial_sway_std: float = INITIAL_SWAY_STD):
         self.model, self.period = model, check_positive(period, "period")
         self.force_noise = check_positive(force_noise, "force_noise")
@@ -127,14 +130,19 @@ class KalmanFilter:
             Aa[:4, 4] = B  # the estimated force adds to the drive's
             G[4, 2] = 1.0
             Qc[2, 2] = self.drift**2
-        Phi, Gamma, Qd = discretize(Aa, Ba, G, Qc, self.period)
-        return Phi, Phi.T.copy(), Gamma[:, 0].copy(), Qd
+        key = (Aa.tobytes(), Ba.tobytes(), G.tobytes(), Qc.tobytes(), self.period)
+        if key not in _DESIGNS:
+            if len(_DESIGNS) > 8192:
+                _DESIGNS.clear()
+            Phi, Gamma, Qd = discretize(Aa, Ba, G, Qc, self.period)
+            _DESIGNS[key] = Phi, Phi.T.copy(), Gamma[:, 0].copy(), Qd
+        return _DESIGNS[key]
 
     def _schedule(self, rope_length):
         # The starting rope length is designed for exactly; others on a
-        # geometric grid of rope lengths (steps of ``reschedule``, 0.5 %: the
-        # pendulum's frequency within 0.13 %), each computed once: hoisting
-        # 10 m -> 5 m takes some 140 of them.
+        # geometric grid of rope lengths (steps of ``reschedule``, 1 %: the
+        # pendulum's frequency within 0.25 %), each computed once per process
+        # (runs of the same crane share them): hoisting 10 m -> 5 m takes 70.
         if not self._cache:
             self.start_length = rope_length
         step = math.log1p(self.reschedule)

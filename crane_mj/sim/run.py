@@ -36,7 +36,20 @@ def controllers_for(sc: Scenario) -> dict:
 def run_scenario(sc: Scenario, *, model: mujoco.MjModel | None = None, data: mujoco.MjData | None = None,
                  progress=None) -> Trajectory:
     """The trajectory of a scenario (``model``: one compiled for its plant, to
-    reuse; ``progress``: see crane_mj.sim.loop.run_closed_loop)."""
+    reuse; ``progress``: see crane_mj.sim.loop.run_closed_loop).
+
+    OpenBLAS runs on one thread meanwhile: the designs' and the Kalman
+    filter's matrices are 4x4 to 10x10, and on a busy machine its threads
+    waiting for a core made one such matrix exponential take 10 ms instead of
+    0.02 ms (threadpoolctl; the setting is put back after the run).
+    """
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1, user_api="blas"):
+        return _run(sc, model, data, progress)
+
+
+def _run(sc, model, data, progress) -> Trajectory:
     plant = plant_from_scenario(sc)
     if model is None:
         model = build_model(plant)
