@@ -74,9 +74,11 @@ class Scenario:
         return self.drive_x if axis == "x" else self.drive_y
 
     def design_params(self) -> CraneParams:
-        """The crane the controller is designed for (payload mismatch if set)."""
-        m = self.controller.design_payload_mass
-        return self.crane if m is None else self.crane.replace(payload_mass=m)
+        """The crane the controller is designed for (payload and rope mismatch if set)."""
+        c = self.controller
+        changes = {k: v for k, v in (("payload_mass", c.design_payload_mass), ("rope_length", c.design_rope_length))
+                   if v is not None}
+        return self.crane.replace(**changes) if changes else self.crane
 
     def with_controller(self, name: str) -> "Scenario":
         return self.replace(controller=self.controller.with_name(name))

@@ -192,6 +192,8 @@ class Controller(Section):
                              doc="x: designed once on the x-axis model and reused on y, as the thesis; own: per axis")
     design_payload_mass: float | None = field(None, unit="kg", rule="pos", doc="payload the design assumes (mismatch)",
                                               minimum=1e-3, limit=MAX_MASS)
+    design_rope_length: float | None = field(None, unit="m", rule="pos", doc="rope length the design assumes (mismatch)",
+                                             minimum=ROPE_RANGE[0], limit=ROPE_RANGE[1])
     schedule: str = field("off", "str", choices=("off", "rope"), doc="rope: blend designs over the rope length")
     schedule_lengths: tuple = field((3.0, 5.0, 7.5, 10.0, 14.0, 20.0), "numlist", unit="m", rule="pos",
                                     doc="grid of the schedule", minimum=ROPE_RANGE[0], limit=ROPE_RANGE[1])
@@ -218,6 +220,9 @@ class Controller(Section):
                                  f"its options: {', '.join(allowed) or 'none'}")
         if self.schedule == "rope" and self.name == "none":
             raise UsageError('controller.schedule = "rope" needs a controller')
+        if self.schedule == "rope" and self.design_rope_length is not None:
+            raise UsageError('controller.design_rope_length cannot be combined with controller.schedule = "rope", '
+                             "which designs on each of controller.schedule_lengths; set one of them")
 
     @staticmethod
     def option_names() -> tuple[str, ...]:
@@ -229,13 +234,14 @@ class Controller(Section):
                 if (v := getattr(self, k)) is not None}
 
     def with_name(self, name: str) -> "Controller":
-        """Controller ``name`` at its default options; design axis, design payload and schedule kept."""
+        """Controller ``name`` at its default options; design axis, design payload and rope, and schedule kept."""
         if name not in CONTROLLERS:
             raise UsageError(f"unknown controller {name!r}; allowed: {', '.join(CONTROLLERS)}")
         if name == self.name:
             return self
         return Controller(name=name, design_axis=self.design_axis, design_payload_mass=self.design_payload_mass,
-                          schedule=self.schedule if name != "none" else "off", schedule_lengths=self.schedule_lengths)
+                          design_rope_length=self.design_rope_length, schedule=self.schedule if name != "none" else "off",
+                          schedule_lengths=self.schedule_lengths)
 
 
 @dataclasses.dataclass(frozen=True)
