@@ -344,6 +344,41 @@ def _cmd_compare(args) -> int:
     return 0
 
 
+def _add_sweep(sub):
+    p = sub.add_parser("sweep", help="one scenario over a grid or sample of any keys, for several controllers")
+    p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml", help="scenario file (default: the thesis's x-axis LQR run)")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help="override one scenario key (repeatable)")
+    p.add_argument("--vary", action="append", default=[], metavar="SECTION.KEY=LO:HI:N|A,B,..",
+                   help="a key to vary: N values from LO to HI, or a list (repeatable; LO:HI with a sampling --method)")
+    p.add_argument("--controllers", metavar="LIST", help="comma-separated controllers, each on every point (default: the scenario's)")
+    p.add_argument("--method", default="grid", help="grid (default), or random, sobol, lhs: --samples points in the LO:HI box")
+    p.add_argument("--samples", type=_positive(int), metavar="N", help="points a sampling method draws")
+    p.add_argument("--seed", type=int, default=0, help="seed of a sampling method (default 0)")
+    p.add_argument("--axes", metavar="KEY,KEY", help="the two varied keys of the heat maps (default: the first two)")
+    p.add_argument("--out", default="results/sweep", metavar="DIR", help="output folder (default results/sweep); "
+                   "finished cases are kept in DIR/cases, and the same command resumes")
+    p.add_argument("--jobs", type=_positive(int), default=None, metavar="N", help="local processes or dask workers (default: all cores)")
+    p.add_argument("--engine", default="local", help="local (a process pool, default) or dask")
+    p.add_argument("--address", metavar="HOST:PORT", help="the dask scheduler (default with --engine dask: a local cluster)")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(func=_cmd_sweep)
+
+
+def _cmd_sweep(args) -> int:
+    from .analysis.sweep import ENGINES, plan_sweep, run_sweep
+    from .analysis.sweep_report import heatmap_axes
+
+    if args.engine not in ENGINES:
+        raise UsageError(f"--engine must be one of {', '.join(ENGINES)}, got {args.engine!r}")
+    check_outputs(folders=(args.out,))
+    controllers = [c.strip() for c in args.controllers.split(",")] if args.controllers else None
+    plan = plan_sweep(args.scenario, args.set, args.vary, controllers=controllers, method=args.method, samples=args.samples,
+                      seed=args.seed)
+    heatmap_axes(plan, args.axes)
+    run_sweep(plan, args.out, jobs=args.jobs, engine=args.engine, address=args.address, axes=args.axes, quiet=args.quiet)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="crane-mj", description="MuJoCo gantry crane: anti-sway control on nonlinear 3D physics")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -352,6 +387,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_reproduce(sub)
     _add_render(sub)
     _add_compare(sub)
+    _add_sweep(sub)
     return parser
 
 

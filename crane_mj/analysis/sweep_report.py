@@ -1,0 +1,223 @@
+"""A sweep's table (Parquet and CSV), its heat maps and the report a buyer reads.
+
+A case fails where it diverged (or raised), where the payload never stays
+within +/- 50 mm of the set point (``payload.time_to_50mm`` is None), or
+where the drive was asked for more force than its limit (the controller's
+command plus the matched disturbance above the effective force limit: the
+drive saturated). Heat maps show, per controller and metric, the value over
+two varied keys, the worst over any other varied key, with failed cells
+hatched and lettered.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import numbers
+import statistics
+
+from ..errors import UsageError
+from ..io import atomic_path, staged_folder, write_text
+from ..labels import LABELS
+from ..scenario.fields import show
+from .tables import fmt
+
+#: (column or derived name, title, unit, file) of each heat map.
+HEATMAPS = (
+    ("payload.time_to_50mm", "time to +/- 50 mm", "s", "heatmap_time_to_50mm.png"),
+    ("payload.residual_sway_mm", "residual sway", "mm", "heatmap_residual_sway.png"),
+    ("force_peak", "peak drive force (larger axis)", "N", "heatmap_peak_force.png"),
+    ("chattering", "chattering index (larger axis)", "N/s", "heatmap_chattering.png"),
+)
+OUTPUTS = ("results.parquet", "results.csv", "report.md", *(h[3] for h in HEATMAPS))
+#: Failure causes in the order they are judged, and their letter on a heat map.
+FAILURES = {"diverged": "D", "error": "E", "never within 50 mm": "N", "drive limit": "L"}
+#: Columns that differ between two runs of the same sweep (leave them out of any comparison).
+UNREPEATABLE = ("wall_s",)
+_OUTCOME_FIELDS = ("status", "diverged_time", "cause", "wall_s")
+
+
+def failure_of(outcome: dict) -> str | None:
+    """The first failure of a case (see the module's docstring), None if it has none."""
+    if outcome["status"] != "ok":
+        return outcome["status"]
+    if outcome.get("payload.time_to_50mm") is None:
+        return "never within 50 mm"
+    for axis in ("x", "y"):
+        limit = outcome.get(f"{axis}.force_limit")
+        if limit is not None and outcome[f"{axis}.force_demand_peak"] > limit:
+            return "drive limit"
+    return None
+
+
+def row(case, outcome: dict) -> dict:
+    """The table's row of a case: position, varied values, controller,
+    outcome, metrics, failure, then the wall time (s)."""
+    out = {"case": case.index, **case.values, "controller": case.controller,
+           "status": outcome["status"], "diverged_time": outcome["diverged_time"], "cause": outcome["cause"]}
+    out.update({k: v for k, v in outcome.items() if k not in _OUTCOME_FIELDS})
+    failure = failure_of(outcome)
+    out["meets_50mm"] = outcome["status"] == "ok" and outcome.get("payload.time_to_50mm") is not None
+    out["failure"] = failure
+    out["wall_s"] = outcome["wall_s"]
+    return out
+
+
+def columns(rows) -> list[str]:
+    """Every column, in first-seen order over the rows (in case order), the wall time last."""
+    seen = {}
+    for r in rows:
+        seen.update(dict.fromkeys(r))
+    names = [n for n in seen if n not in UNREPEATABLE]
+    for late in ("meets_50mm", "failure"):
+        names.remove(late)
+        names.append(late)
+    return names + list(UNREPEATABLE)
+
+
+def _numeric(values) -> bool:
+    return all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in values)
+
+
+def heatmap_axes(plan, axes=None) -> tuple[str, str] | None:
+    """The two varied keys the heat maps are drawn over: ``axes`` ("KEY,KEY")
+    if given, else the first two numeric keys with more than one value; None
+    where there are not two."""
+    usable = [v.key for v in plan.varies if v.bounds is not None or (len(set(v.values)) > 1 and _numeric(v.values))]
+    if axes is None:
+        return tuple(usable[:2]) if len(usable) >= 2 else None
+    keys = tuple(k.strip() for k in axes.split(",")) if isinstance(axes, str) else tuple(axes)
+    if len(keys) != 2 or keys[0] == keys[1]:
+        raise UsageError(f"--axes takes two different varied keys, KEY,KEY, got {show(axes)}")
+    for k in keys:
+        if k not in usable:
+            raise UsageError(f"--axes {k}: not a varied key with several numeric values; those are: {', '.join(usable) or 'none'}")
+    return keys
+
+
+def _derived(r: dict, name: str):
+    """A heat map's value of a row: a column, or the larger axis's peak force or chattering."""
+    pair = {"force_peak": "u_peak", "chattering": "u_total_variation"}.get(name)
+    if pair is None:
+        return r.get(name)
+    values = [r.get(f"{axis}.{pair}") for axis in ("x", "y")]
+    return None if None in values else max(values)
+
+
+# -- files -------------------------------------------------------------------------
+
+def _cell(value):
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, (list, tuple)):
+        return json.dumps(list(value))
+    return str(value).lower() if isinstance(value, bool) else str(value)
+
+
+def write_table(parquet_path, csv_path, rows) -> None:
+    """The rows as Parquet (pyarrow, nulls where a value is None) and CSV (empty cells)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    names = columns(rows)
+    data = {n: [r.get(n) for r in rows] for n in names}
+    with atomic_path(parquet_path) as tmp:
+        pq.write_table(pa.Table.from_pydict(data), tmp)
+    with atomic_path(csv_path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(names)
+        for r in rows:
+            w.writerow([_cell(r.get(n)) for n in names])
+
+
+def write_outputs(out_dir, plan, rows, *, axes, ran: int, run_s: float) -> None:
+    """results.parquet, results.csv, report.md and the heat maps, into ``out_dir`` as one set."""
+    with staged_folder(out_dir, names=OUTPUTS) as stage:
+        write_table(stage / "results.parquet", stage / "results.csv", rows)
+        drawn = []
+        if axes is not None:
+            from .sweep_plots import heatmap
+
+            for name, title, unit, file in HEATMAPS:
+                heatmap(stage / file, plan, rows, axes, lambda r, n=name: _derived(r, n), f"{title} [{unit}]", FAILURES)
+                drawn.append((title, file))
+        write_text(stage / "report.md", report(plan, rows, axes=axes, drawn=drawn, ran=ran, run_s=run_s))
+
+
+# -- report ------------------------------------------------------------------------
+
+def _share(k: int, n: int) -> str:
+    return f"{100 * k / n:.0f} % ({k}/{n})" if n else "-"
+
+
+def summary(plan, rows) -> list[dict]:
+    """Per controller: cases, how many meet +/- 50 mm, how many have no
+    failure, the count of each failure, and the median and worst time to
+    50 mm of the cases that meet it (s)."""
+    out = []
+    for name in dict.fromkeys(r["controller"] for r in rows):
+        mine = [r for r in rows if r["controller"] == name]
+        times = [r["payload.time_to_50mm"] for r in mine if r["meets_50mm"]]
+        out.append({"controller": name, "cases": len(mine), "meets_50mm": len(times),
+                    "no_failure": sum(r["failure"] is None for r in mine),
+                    **{f: sum(r["failure"] == f for r in mine) for f in FAILURES},
+                    "median_time_to_50mm": statistics.median(times) if times else None,
+                    "worst_time_to_50mm": max(times) if times else None})
+    return out
+
+
+def _distinct(rows, plan, get) -> str:
+    return ", ".join(f"{v:g}" if isinstance(v, float) else str(v) for v in dict.fromkeys(get(c.scenario) for c in plan.cases))
+
+
+def report(plan, rows, *, axes, drawn, ran: int, run_s: float) -> str:
+    n = len(rows)
+    status = {s: sum(r["status"] == s for r in rows) for s in ("ok", "diverged", "error")}
+    lines = ["# Sweep", "",
+             f"Scenario: {f'`{plan.source}`' if plan.source else 'the defaults (the thesis x-axis run)'}"
+             + (f", with {', '.join(f'`--set {s}`' for s in plan.sets)}" if plan.sets else "") + ".", "",
+             "Varied: " + "; ".join(f"`{v.key}` " + (f"over [{v.bounds[0]:g}, {v.bounds[1]:g}]" if v.bounds else
+                                                     f"= {', '.join(show(x, 20) for x in v.values)}") for v in plan.varies)
+             + f" ({plan.method}" + (f", {plan.samples} samples, seed {plan.seed}" if plan.method != "grid" else "") + ").",
+             f"Controllers: {', '.join(LABELS.get(c, c) for c in plan.controllers)}.",
+             f"Integrator: {_distinct(rows, plan, lambda s: s.sim.integrator)} at "
+             f"{_distinct(rows, plan, lambda s: s.sim.timestep)} s steps; duration {_distinct(rows, plan, lambda s: s.sim.duration)} s.",
+             f"{n} cases: {status['ok']} ran to the end, {status['diverged']} diverged, {status['error']} raised; "
+             f"{ran} run now in {run_s:.1f} s, {n - ran} kept from an earlier run (crane-mj {plan.version}).", "",
+             "## What a buyer reads", "",
+             "The share of the envelope (the cases of each controller) in which the payload ends within +/- 50 mm of the "
+             "set point and stays there (**meets +/- 50 mm**), and in which it also ran to the end without asking its "
+             "drive for more than the drive's force limit (**no failure**). Times are of the cases that meet +/- 50 mm.", "",
+             "| controller | cases | meets +/- 50 mm | no failure | diverged | never within 50 mm | drive limit | raised | "
+             "time to 50 mm median / worst s |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for s in summary(plan, rows):
+        lines.append(f"| {LABELS.get(s['controller'], s['controller'])} | {s['cases']} | {_share(s['meets_50mm'], s['cases'])} | "
+                     f"{_share(s['no_failure'], s['cases'])} | {s['diverged']} | {s['never within 50 mm']} | "
+                     f"{s['drive limit']} | {s['error']} | {fmt(s['median_time_to_50mm'])} / {fmt(s['worst_time_to_50mm'])} |")
+    lines += ["", "## Heat maps", ""]
+    if axes is None:
+        lines.append("Heat maps need two varied keys with several numeric values; this sweep has fewer.")
+    else:
+        others = [k for k in plan.varied_keys if k not in axes]
+        lines.append(f"Over `{axes[0]}` (across) and `{axes[1]}` (up), one panel per controller. "
+                     + (f"Each cell is the worst case over {', '.join(f'`{k}`' for k in others)}; a cell fails if any of its "
+                        "cases fails. " if others else "")
+                     + "Hatched cells failed: " + ", ".join(f"{letter} {name}" for name, letter in FAILURES.items()) + ".")
+        lines.append("")
+        lines += [f"![{title}]({file})" for title, file in drawn]
+    failed = [r for r in rows if r["failure"] in ("diverged", "error")]
+    if failed:
+        lines += ["", "## Cases that diverged or raised", "", "| case | values | controller | at s | cause |", "|---|---|---|---|---|"]
+        for r in failed[:20]:
+            values = ", ".join(f"{k} = {show(r[k], 20)}" for k in plan.varied_keys)
+            cause = (r["cause"] or "").replace("|", "/")
+            lines.append(f"| {r['case']} | {values} | {r['controller']} | {fmt(r['diverged_time'])} | {show(cause, 160)} |")
+        if len(failed) > 20:
+            lines.append(f"| ... | {len(failed) - 20} more in results.csv | | | |")
+    lines += ["", "The table: `results.parquet` and `results.csv`, one row per case in case order; `wall_s` is the only "
+              "column that differs between two runs of the same sweep.", ""]
+    return "\n".join(lines)
+
