@@ -112,16 +112,15 @@ def run_group(scenarios) -> list[dict]:
 
 
 def group_cases(cases, jobs=None) -> list[list]:
-    """Cases grouped by plant, in case order, each group at most
-    len(cases) / (GROUPS_PER_WORKER x workers) long so that the work spreads."""
-    from ..plant import plant_from_scenario as plant_of
-
+    """Cases grouped by plant, in case order; with several workers each
+    group at most len(cases) / (GROUPS_PER_WORKER x workers) long, so that
+    the work spreads (a sweep of one plant is not one worker's)."""
     workers = jobs or cpu_count()
-    longest = max(1, math.ceil(len(cases) / (GROUPS_PER_WORKER * workers)))
+    longest = len(cases) if workers == 1 else max(1, math.ceil(len(cases) / (GROUPS_PER_WORKER * workers)))
     by_plant: dict = {}
     groups = []
     for case in cases:
-        plant = plant_of(case.scenario)
+        plant = plant_from_scenario(case.scenario)
         group = by_plant.get(plant)
         if group is None or len(group) >= longest:
             group = by_plant[plant] = []

@@ -21,6 +21,16 @@ def _grid_cells(rows, axes, value, failure_letters):
     return cells
 
 
+def _tick(value) -> str:
+    """A grid value in at most about five characters (7428.57 kg reads 7.43k)."""
+    if isinstance(value, str):
+        return value
+    whole = value == int(value)
+    if abs(value) >= 10_000 or (abs(value) >= 1000 and not whole):
+        return f"{value / 1000:.3g}k"
+    return f"{int(value)}" if whole else f"{value:.3g}"
+
+
 def _norm(values):
     from matplotlib.colors import LogNorm, Normalize
 
@@ -59,8 +69,7 @@ def heatmap(path, plan, rows, axes, value, label: str, failure_letters) -> None:
         ys = sorted({r[axes[1]] for r in rows})
     else:
         norm = _norm([value(r) for r in rows if r["failure"] is None])
-    cmap = plt.get_cmap("viridis").copy()
-    cmap.set_bad("white")
+    cmap = plt.get_cmap("viridis").with_extremes(bad="white")
     mappable = None
     for k, name in enumerate(names):
         ax = axs[k // ncols, k % ncols]
@@ -79,10 +88,10 @@ def heatmap(path, plan, rows, axes, value, label: str, failure_letters) -> None:
                             ax.text(j, i, letters, ha="center", va="center", fontsize=7, zorder=3)
             mappable = ax.imshow(np.ma.masked_invalid(z), origin="lower", aspect="auto", cmap=cmap, norm=norm,
                                  extent=(-0.5, len(xs) - 0.5, -0.5, len(ys) - 0.5), zorder=1)
-            step_x = max(1, len(xs) // 6)
-            step_y = max(1, len(ys) // 6)
-            ax.set_xticks(range(0, len(xs), step_x), [f"{v:g}" for v in xs[::step_x]], fontsize=8)
-            ax.set_yticks(range(0, len(ys), step_y), [f"{v:g}" for v in ys[::step_y]], fontsize=8)
+            step_x = max(1, math.ceil(len(xs) / 6))
+            step_y = max(1, math.ceil(len(ys) / 8))
+            ax.set_xticks(range(0, len(xs), step_x), [_tick(v) for v in xs[::step_x]], fontsize=8)
+            ax.set_yticks(range(0, len(ys), step_y), [_tick(v) for v in ys[::step_y]], fontsize=8)
         else:
             mine = [r for r in rows if r["controller"] == name]
             ok = [r for r in mine if r["failure"] is None and value(r) is not None]

@@ -148,6 +148,10 @@ def write_outputs(out_dir, plan, rows, *, axes, ran: int, run_s: float) -> None:
 
 # -- report ------------------------------------------------------------------------
 
+def _value(x) -> str:
+    return f"{x:.6g}" if isinstance(x, float) else show(x, 20)
+
+
 def _share(k: int, n: int) -> str:
     return f"{100 * k / n:.0f} % ({k}/{n})" if n else "-"
 
@@ -179,7 +183,7 @@ def report(plan, rows, *, axes, drawn, ran: int, run_s: float) -> str:
              f"Scenario: {f'`{plan.source}`' if plan.source else 'the defaults (the thesis x-axis run)'}"
              + (f", with {', '.join(f'`--set {s}`' for s in plan.sets)}" if plan.sets else "") + ".", "",
              "Varied: " + "; ".join(f"`{v.key}` " + (f"over [{v.bounds[0]:g}, {v.bounds[1]:g}]" if v.bounds else
-                                                     f"= {', '.join(show(x, 20) for x in v.values)}") for v in plan.varies)
+                                                     f"= {', '.join(_value(x) for x in v.values)}") for v in plan.varies)
              + f" ({plan.method}" + (f", {plan.samples} samples, seed {plan.seed}" if plan.method != "grid" else "") + ").",
              f"Controllers: {', '.join(LABELS.get(c, c) for c in plan.controllers)}.",
              f"Integrator: {_distinct(rows, plan, lambda s: s.sim.integrator)} at "
