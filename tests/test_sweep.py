@@ -145,6 +145,7 @@ def test_cached_model_is_compiled_once_per_plant_and_is_that_plant():
         assert outcome["payload.max_sway_mm"] == alone["payload"]["max_sway_mm"]
         assert outcome["x.mse"] == alone["x"]["mse"]
     assert outcomes[0]["x.mse"] != outcomes[2]["x.mse"]  # the payload reached the model
+    assert set(sweep_engines.METRIC_COLUMNS) == set(outcomes[0]) - {"status", "diverged_time", "cause", "wall_s"}
 
 
 # -- whole sweeps --------------------------------------------------------------------
@@ -152,20 +153,26 @@ def test_cached_model_is_compiled_once_per_plant_and_is_that_plant():
 VARY = ["--vary", "crane.payload_mass=4000,20000,36000", "--controllers", "lqr,lqr-smc"]
 
 
-def test_jobs_1_and_2_give_the_same_table_and_resume_reproduces_it(tmp_path):
-    one, two, resumed = tmp_path / "one", tmp_path / "two", tmp_path / "resumed"
-    assert _sweep(one, *VARY, "--jobs", "1") == 0
+@pytest.fixture(scope="module")
+def local_table(tmp_path_factory):
+    """The table of the VARY sweep on the local engine with --jobs 1."""
+    out = tmp_path_factory.mktemp("sweep") / "one"
+    assert _sweep(out, *VARY, "--jobs", "1") == 0
+    return _table(out)
+
+
+def test_jobs_1_and_2_give_the_same_table_and_resume_reproduces_it(tmp_path, local_table):
+    two, resumed = tmp_path / "two", tmp_path / "resumed"
+    assert len(local_table) == 6 and [r["case"] for r in local_table] == list(range(6))
     assert _sweep(two, *VARY, "--jobs", "2") == 0
-    table = _table(one)
-    assert len(table) == 6 and [r["case"] for r in table] == list(range(6))
-    assert _table(two) == table
+    assert _table(two) == local_table
     # Interrupted after the first two payloads: a sweep of those alone stores
     # them; the whole sweep then runs only the third and gives the same table.
     assert _sweep(resumed, "--vary", "crane.payload_mass=4000,20000", "--controllers", "lqr,lqr-smc") == 0
     first = pq.read_table(resumed / "results.parquet").to_pylist()
     assert len(list((resumed / "cases").glob("*.json"))) == 4
     assert _sweep(resumed, *VARY) == 0
-    assert _table(resumed) == table
+    assert _table(resumed) == local_table
     again = pq.read_table(resumed / "results.parquet").to_pylist()
     assert [r["wall_s"] for r in again[:4]] == [r["wall_s"] for r in first]  # read back, not run again
     report = (resumed / "report.md").read_text()
@@ -175,23 +182,21 @@ def test_jobs_1_and_2_give_the_same_table_and_resume_reproduces_it(tmp_path):
 
 def test_a_diverging_case_and_one_that_raises_are_rows(tmp_path):
     out = tmp_path / "sweep"
-    # The 1 m step swings the payload 0.74 deg (129 mm on 10 m): a 0.5 deg limit is passed; a
-    # set point 1e5 m away is beyond the runway.
-    assert _sweep(out, "--vary", "sim.max_sway_deg=0.5,60", "--vary", "reference.x=1,100000") == 0
-    rows = pq.read_table(out / "results.parquet").to_pylist()
-    by = {(r["sim.max_sway_deg"], r["reference.x"]): r for r in rows}
-    diverged = by[(0.5, 1)]
-    assert diverged["status"] == "diverged" and diverged["failure"] == "diverged"
-    assert 0 < diverged["diverged_time"] < 3 and "sway" in diverged["cause"]
-    assert diverged["payload.time_to_50mm"] is None
-    assert by[(60, 1)]["status"] == "ok"
-    for limit in (0.5, 60):
-        raised = by[(limit, 100000)]
-        assert raised["status"] == "error" and raised["cause"].startswith("UsageError: ") and "runway" in raised["cause"]
+    # The 1 m step swings the payload 0.74 deg (129 mm on 10 m): a 0.5 deg limit is passed. A set
+    # point 1e5 m away is beyond the runway: the run refuses it (UsageError) before its first step.
+    assert _sweep(out, "--set", "sim.max_sway_deg=0.5", "--vary", "reference.x=1,100000,2") == 0
+    diverged, raised, other = pq.read_table(out / "results.parquet").to_pylist()
+    for r in (diverged, other):
+        assert r["status"] == "diverged" and r["failure"] == "diverged"
+        assert 0 < r["diverged_time"] < 3 and "sway" in r["cause"]
+        assert r["payload.time_to_50mm"] is None
+    assert diverged["diverged_time"] > other["diverged_time"]  # the 2 m step swings sooner past the limit
+    assert raised["status"] == "error" and raised["cause"].startswith("UsageError: ") and "runway" in raised["cause"]
     # A divergence is kept for a rerun; an exception is tried again.
     kept = [json.loads(p.read_text())["outcome"]["status"] for p in (out / "cases").glob("*.json")]
-    assert sorted(kept) == ["diverged", "ok"]
-    assert "sway" in (out / "report.md").read_text()
+    assert kept == ["diverged", "diverged"]
+    report = (out / "report.md").read_text()
+    assert "2 diverged, 1 raised" in report and "runway" in report
 
 
 def test_drive_demand_against_its_limit(tmp_path):
@@ -246,14 +251,12 @@ def test_csv_holds_the_parquet_rows(tmp_path):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_dask_cluster_gives_the_local_table(tmp_path):
+def test_dask_cluster_gives_the_local_table(tmp_path, local_table):
     distributed = pytest.importorskip("distributed")
-    local, dask = tmp_path / "local", tmp_path / "dask"
-    assert _sweep(local, *VARY, "--jobs", "1") == 0
     # One worker thread in this process: light, and the address path a real cluster takes.
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
-        assert _sweep(dask, *VARY, "--engine", "dask", "--address", cluster.scheduler_address) == 0
-    assert _table(dask) == _table(local)
+        assert _sweep(tmp_path / "dask", *VARY, "--engine", "dask", "--address", cluster.scheduler_address) == 0
+    assert _table(tmp_path / "dask") == local_table
 
 
 def test_dask_missing_names_the_extra(tmp_path, capsys, monkeypatch):

@@ -135,6 +135,9 @@ def trajectory_metrics(traj) -> dict[str, dict]:
     return out
 
 
+#: The buyer's figures of :func:`payload_metrics`, in its order.
+PAYLOAD_METRIC_NAMES = ("time_to_50mm", "stop_time", "residual_sway_mm", "max_sway_mm")
+
 #: The tolerance crane buyers specify for positioning the payload (m).
 PAYLOAD_BAND = 0.05
 #: Below this trolley/bridge speed (m/s) the travel counts as stopped.

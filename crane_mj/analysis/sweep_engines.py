@@ -25,6 +25,7 @@ import time
 from ..errors import DivergenceError, UsageError
 from ..plant import build_model, plant_from_scenario
 from .pool import WorkerPool, capped_jobs, cpu_count, sigterm_as_interrupt
+from .metrics import METRIC_NAMES, PAYLOAD_METRIC_NAMES
 from .simulate import simulate
 
 #: Models a worker keeps (one per plant, least recently used dropped).
@@ -73,6 +74,13 @@ def _one_line(exc: BaseException) -> str:
 def _flatten(metrics: dict) -> dict:
     """{"x": {"rise_time": ..}, "payload": {..}} as {"x.rise_time": .., "payload.time_to_50mm": ..}."""
     return {f"{group}.{name}": value for group, table in metrics.items() for name, value in table.items()}
+
+
+#: The outcome's metric columns, in the table's order (a case that did not
+#: run to the end has them empty).
+METRIC_COLUMNS = (*(f"{axis}.{name}" for axis in ("x", "y") for name in METRIC_NAMES),
+                  *(f"payload.{name}" for name in PAYLOAD_METRIC_NAMES),
+                  *(f"{axis}.{name}" for axis in ("x", "y") for name in ("force_demand_peak", "force_limit")))
 
 
 def _drive_demand(traj) -> dict:

@@ -20,6 +20,7 @@ from ..errors import UsageError
 from ..io import atomic_path, staged_folder, write_text
 from ..labels import LABELS
 from ..scenario.fields import show
+from .sweep_engines import METRIC_COLUMNS
 from .tables import fmt
 
 #: (column or derived name, title, unit, file) of each heat map.
@@ -55,7 +56,8 @@ def row(case, outcome: dict) -> dict:
     outcome, metrics, failure, then the wall time (s)."""
     out = {"case": case.index, **case.values, "controller": case.controller,
            "status": outcome["status"], "diverged_time": outcome["diverged_time"], "cause": outcome["cause"]}
-    out.update({k: v for k, v in outcome.items() if k not in _OUTCOME_FIELDS})
+    out.update({k: outcome.get(k) for k in METRIC_COLUMNS})
+    out.update({k: v for k, v in outcome.items() if k not in _OUTCOME_FIELDS and k not in out})
     failure = failure_of(outcome)
     out["meets_50mm"] = outcome["status"] == "ok" and outcome.get("payload.time_to_50mm") is not None
     out["failure"] = failure
