@@ -349,8 +349,7 @@ def run_sweep(plan: Plan, out_dir, *, jobs=None, engine="local", address=None, a
     t0 = time.perf_counter()
     if todo:
         folder.mkdir(parents=True, exist_ok=True)
-        groups = sweep_engines.group_cases(todo, jobs)
-        for group, results in sweep_engines.run_groups(groups, jobs=jobs, engine=engine, address=address, quiet=quiet):
+        for group, results in sweep_engines.run_cases(todo, jobs=jobs, engine=engine, address=address, quiet=quiet):
             for case, outcome in zip(group, results):
                 store(folder, case, outcome, plan.version)
                 outcomes[case.index] = outcome
@@ -361,6 +360,6 @@ def run_sweep(plan: Plan, out_dir, *, jobs=None, engine="local", address=None, a
     sweep_report.write_outputs(out_dir, plan, rows, axes=axes, ran=len(todo), run_s=run_s)
     write_s = time.perf_counter() - t1
     if not quiet:
-        print(f"wrote {out_dir}/results.parquet, results.csv, report.md and heat maps "
+        print(f"wrote {out_dir}/results.parquet, results.csv, report.md{' and heat maps' if axes else ''} "
               f"({len(todo)} cases run, {len(plan.cases) - len(todo)} kept from an earlier run)", file=sys.stderr)
     return {"rows": rows, "ran": len(todo), "reused": len(plan.cases) - len(todo), "run_s": run_s, "write_s": write_s}

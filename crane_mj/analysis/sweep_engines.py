@@ -30,6 +30,8 @@ from .simulate import simulate
 
 #: Models a worker keeps (one per plant, least recently used dropped).
 CACHE_SIZE = 8
+#: How long a sweep waits for a cluster's first worker, s.
+WORKER_WAIT_S = 60.0
 #: Groups per worker at the least, so that the workers finish together.
 GROUPS_PER_WORKER = 4
 
@@ -137,11 +139,12 @@ def group_cases(cases, jobs=None) -> list[list]:
     return groups
 
 
-def run_groups(groups, *, jobs=None, engine="local", address=None, quiet=False):
-    """Yield ``(group, outcomes)`` as groups finish (any order)."""
+def run_cases(cases, *, jobs=None, engine="local", address=None, quiet=False):
+    """Yield ``(group, outcomes)`` as groups of ``cases`` finish (any order)."""
     if engine == "dask":
-        yield from _run_dask(groups, jobs=jobs, address=address, quiet=quiet)
+        yield from _run_dask(cases, jobs=jobs, address=address, quiet=quiet)
         return
+    groups = group_cases(cases, jobs)
     jobs, note = capped_jobs(jobs, len(groups))
     if note and not quiet:
         print(f"crane-mj: {note.replace('runs', 'plant groups')}", file=sys.stderr)
@@ -164,7 +167,7 @@ def _import_distributed():
     return distributed
 
 
-def _run_dask(groups, *, jobs=None, address=None, quiet=False):
+def _run_dask(cases, *, jobs=None, address=None, quiet=False):
     import contextlib
 
     distributed = _import_distributed()
@@ -175,13 +178,20 @@ def _run_dask(groups, *, jobs=None, address=None, quiet=False):
                 client = stack.enter_context(distributed.Client(address, timeout="10s"))
             except (OSError, TimeoutError) as exc:
                 raise UsageError(f"--address {address}: no dask scheduler answered ({_one_line(exc)})") from None
+            try:
+                client.wait_for_workers(1, timeout=WORKER_WAIT_S)
+            except TimeoutError:
+                raise UsageError(f"--address {address}: no dask worker joined the scheduler in {WORKER_WAIT_S:g} s") from None
         else:
             # No address: a cluster of this machine's cores (one thread each: MuJoCo runs hold the GIL).
             cluster = stack.enter_context(distributed.LocalCluster(n_workers=jobs or cpu_count(), threads_per_worker=1,
                                                                    dashboard_address=None))
             client = stack.enter_context(distributed.Client(cluster))
+        # Groups sized for the cluster's worker threads (--jobs if given).
+        workers = jobs or sum(client.nthreads().values()) or 1
+        groups = group_cases(cases, workers)
         if not quiet:
-            print(f"crane-mj: dask scheduler {client.scheduler.address}", file=sys.stderr)
+            print(f"crane-mj: dask scheduler {client.scheduler.address}, {workers} worker threads", file=sys.stderr)
         futures = [client.submit(run_group, [c.scenario for c in g], pure=False) for g in groups]
         index = {f.key: i for i, f in enumerate(futures)}
         try:
