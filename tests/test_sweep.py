@@ -180,6 +180,37 @@ def test_jobs_1_and_2_give_the_same_table_and_resume_reproduces_it(tmp_path, loc
     assert "RK4 at 0.001 s steps" in report  # the integrator is named
 
 
+def test_a_sweep_killed_midway_resumes_to_the_uninterrupted_table(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    args = ["sweep", "--vary", "crane.payload_mass=2000:40000:12", "--set", "sim.duration=6", "--jobs", "1"]
+    whole, killed = tmp_path / "whole", tmp_path / "killed"
+    assert main([*args, "--quiet", "--out", str(whole)]) == 0
+    proc = subprocess.Popen([sys.executable, "-m", "crane_mj", *args, "--out", str(killed)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        deadline = time.monotonic() + 60
+        while len(list((killed / "cases").glob("*.json"))) < 2:  # a few cases in: interrupt it
+            assert proc.poll() is None and time.monotonic() < deadline
+            time.sleep(0.01)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130 and err.decode().splitlines()[-1] == "crane-mj: interrupted"
+    stored = list((killed / "cases").glob("*.json"))
+    assert 2 <= len(stored) < 12 and not (killed / "results.parquet").exists()
+    assert all(json.loads(p.read_text())["outcome"]["status"] == "ok" for p in stored)  # each whole
+    assert main([*args, "--quiet", "--out", str(killed)]) == 0
+    assert _table(killed) == _table(whole)
+    assert f"{12 - len(stored)} run now" in (killed / "report.md").read_text()
+
+
 def test_a_diverging_case_and_one_that_raises_are_rows(tmp_path):
     out = tmp_path / "sweep"
     # The 1 m step swings the payload 0.74 deg (129 mm on 10 m): a 0.5 deg limit is passed. A set
