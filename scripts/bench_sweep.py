@@ -13,6 +13,10 @@ super-twisting SMC: 200 cases, 50 plants. Measured, in this order:
   outcomes, one stored JSON per case; the table, report and heat maps are
   timed apart).
 
+The four are interleaved in ``--rounds`` rounds of a slice of the payloads
+each (all four on the first slice, then on the next, ...) and summed, so
+that a change in the machine's load meets all four alike.
+
 Printed: cases/s of each, the sweep's per-case overhead against both
 baselines, and the scaling efficiency, the --jobs 2 rate over twice the
 --jobs 1 rate (the issue's goal: >= 0.9). The machine's load average is
@@ -63,20 +67,29 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=200, help="cases, a multiple of 4 (default 200)")
     ap.add_argument("--duration", type=float, default=30.0, help="simulated seconds per case (default 30)")
+    ap.add_argument("--rounds", type=int, default=5, help="interleaved rounds (default 5)")
     args = ap.parse_args()
     per = max(1, args.cases // len(CONTROLLERS))
-    plan = plan_sweep(None, [f"sim.duration={args.duration:g}"], [f"crane.payload_mass=2000:40000:{per}"],
-                      controllers=CONTROLLERS)
-    n = len(plan.cases)
-    print(f"{n} cases ({per} payloads x {len(CONTROLLERS)} controllers), {args.duration:g} s each; "
+    masses = [2000.0 + k * (38000.0 / max(per - 1, 1)) for k in range(per)]
+    rounds = max(1, min(args.rounds, per))
+    slices = [masses[i::rounds] for i in range(rounds)]
+    n = per * len(CONTROLLERS)
+    print(f"{n} cases ({per} payloads x {len(CONTROLLERS)} controllers), {args.duration:g} s each, in {rounds} rounds; "
           f"load average before {os.getloadavg()[0]:.2f}, {os.cpu_count()} cores")
-    plain = _in_process(plan.cases, reuse=False)
-    floor = _in_process(plan.cases, reuse=True)
-    one, one_write, rows1 = _sweep(plan, 1)
-    two, two_write, rows2 = _sweep(plan, 2)
+    plain = floor = one = two = one_write = 0.0
+    identical = True
+    for part in slices:
+        plan = plan_sweep(None, [f"sim.duration={args.duration:g}"], [f"crane.payload_mass={','.join(map(repr, part))}"],
+                          controllers=CONTROLLERS)
+        plain += _in_process(plan.cases, reuse=False)
+        floor += _in_process(plan.cases, reuse=True)
+        sec1, write1, rows1 = _sweep(plan, 1)
+        sec2, _, rows2 = _sweep(plan, 2)
+        one, two, one_write = one + sec1, two + sec2, one_write + write1
+        identical = identical and rows1 == rows2
     print(f"load average after {os.getloadavg()[0]:.2f}")
     print()
-    print(f"| how | s | cases/s | ratio to plain simulate() |")
+    print("| how | s | cases/s | ratio to plain simulate() |")
     print("|---|---|---|---|")
     for label, sec in (("in-process simulate(sc), one model compiled per case", plain),
                        ("in-process simulate(sc, model=m), one model per plant", floor),
@@ -87,8 +100,8 @@ def main() -> None:
           f"{100 * (one / floor - 1):+.1f} % against simulate(sc, model=m)")
     print(f"scaling efficiency (--jobs 2 rate / 2 x --jobs 1 rate): {one / (2 * two):.2f}; "
           f"--jobs 2 rate / 2 x plain simulate(sc) rate: {plain / (2 * two):.2f}")
-    print(f"table, report and heat maps written in {one_write:.1f} s / {two_write:.1f} s (not in the rates)")
-    print(f"--jobs 1 and --jobs 2 tables identical (wall_s left out): {rows1 == rows2}")
+    print(f"tables and reports written in {one_write:.1f} s in all (not in the rates)")
+    print(f"--jobs 1 and --jobs 2 tables identical (wall_s left out): {identical}")
 
 
 if __name__ == "__main__":

@@ -99,6 +99,9 @@ def test_cases_are_the_product_in_order_with_the_values_and_the_design_kept():
         assert (sc.design_params().payload_mass, sc.design_params().rope_length) == (16000.0, 10.0)
         assert sc.sim.duration == 3.0
     assert len({c.key for c in plan.cases}) == len(plan.cases)
+    # A design option varies with the controllers that have it.
+    phi = sweep.plan_sweep(None, (), ["controller.phi=0.01,0.02"], controllers=["smc-boundary"])
+    assert [c.scenario.controller.phi for c in phi.cases] == [0.01, 0.02]
 
 
 def test_design_rope_length_designs_on_that_rope():

@@ -247,10 +247,12 @@ def plan_sweep(source=None, sets=(), varies=(), *, controllers=None, method="gri
     # Each value on its own first, so that a bad one is named by its --vary.
     for v in varies:
         for value in v.values or v.bounds:
-            try:
-                Scenario.from_mapping(_as_layer({v.key: value}), base=base)
-            except UsageError as exc:
-                raise UsageError(f"--vary {v.key}={show(value, 30)}: {exc}") from None
+            for name, one in bases.items():
+                try:
+                    Scenario.from_mapping(_as_layer({v.key: value}), base=one)
+                except UsageError as exc:
+                    which = f" with controller {name}" if len(bases) > 1 else ""
+                    raise UsageError(f"--vary {v.key}={show(value, 30)}{which}: {exc}") from None
     version = project_version()
     cases = []
     for point in _points(varies, method, samples, seed):
