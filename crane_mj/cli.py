@@ -375,6 +375,12 @@ def _cmd_sweep(args) -> int:
     plan = plan_sweep(args.scenario, args.set, args.vary, controllers=controllers, method=args.method, samples=args.samples,
                       seed=args.seed)
     heatmap_axes(plan, args.axes)
+    # The scenarios' warnings (as run and render print them), each once, the first few.
+    warnings = list(dict.fromkeys(w for case in plan.cases for w in case.scenario.warnings()))
+    for text in warnings[:5]:
+        print(f"crane-mj: warning: {text}", file=sys.stderr)
+    if len(warnings) > 5:
+        print(f"crane-mj: warning: and {len(warnings) - 5} more warnings over the cases", file=sys.stderr)
     run_sweep(plan, args.out, jobs=args.jobs, engine=args.engine, address=args.address, axes=args.axes, quiet=args.quiet)
     return 0
 
