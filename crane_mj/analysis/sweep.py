@@ -36,14 +36,32 @@ CASES_DIR = "cases"
 
 
 def project_version() -> str:
-    """The installed crane-mj version (part of every case's key: a new
-    version may compute other figures, so its cases are run afresh)."""
+    """The installed crane-mj version and a digest of its code and MJCF
+    (part of every case's key: other code may compute other figures, so its
+    cases are run afresh; the version alone stays 0.1.0 across edits)."""
     from importlib.metadata import PackageNotFoundError, version
+    from importlib.resources import files
 
     try:
-        return version("crane-mj")
+        release = version("crane-mj")
     except PackageNotFoundError:  # a source tree that was never installed
-        return "unknown"
+        release = "unknown"
+    digest = hashlib.sha256()
+    for package in ("crane_mj", "crane_mj.controllers", "crane_mj.assets"):
+        root = files(package)
+        for path in sorted(_sources(root), key=str):
+            digest.update(str(path.relative_to(root) if hasattr(path, "relative_to") else path.name).encode())
+            digest.update(path.read_bytes())
+    return f"{release}+{digest.hexdigest()[:16]}"
+
+
+def _sources(folder):
+    """The .py and .xml files under ``folder`` (an importlib.resources Traversable)."""
+    for entry in folder.iterdir():
+        if entry.is_dir() and entry.name != "__pycache__":
+            yield from _sources(entry)
+        elif entry.name.endswith((".py", ".xml")):
+            yield entry
 
 
 @dataclasses.dataclass(frozen=True)
