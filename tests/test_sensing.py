@@ -271,3 +271,29 @@ def test_compare_refuses_an_unknown_estimator(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "psychic" in err and "allowed" in err and err.count("\n") == 1
     assert not (tmp_path / "c").exists()
+
+
+def test_an_inclinometer_reads_the_rope_angle_with_its_bias():
+    layer = {"estimator": "kalman", "sway_sensor": "inclinometer", "sway_rate": 100.0, "sway_latency": 0.01,
+             "sway_noise_deg": 0.0, "sway_bias_deg": 0.5, "dropout": 0.0}
+    tr = _sim({"sensing": layer, "sim": {"duration": 2.0}}).trajectory
+    taken = np.nonzero(np.isfinite(tr["meas_theta_y"]))[0]
+    assert np.all(taken % 10 == 0) and len(taken) == 201  # 100 Hz on the 1 kHz clock, t = 0 and 2 s included
+    np.testing.assert_allclose(tr["meas_theta_y"][taken], tr["theta_y"][taken] + math.radians(0.5), rtol=0, atol=1e-12)
+
+
+def test_the_measured_estimator_differentiates_the_raw_samples():
+    from crane_mj.controllers.estimators import FilteredDifferentiator
+
+    layer = {"estimator": "measured", "encoder_resolution": 0.0, "sway_noise_deg": 0.0, "dropout": 0.0,
+             "differentiator": 0.05}
+    tr = _sim({"sensing": layer, "sim": {"duration": 3.0}}).trajectory
+    np.testing.assert_array_equal(tr["est_x"], tr["meas_x"])
+    d = FilteredDifferentiator(0.05, DT)
+    d.reset(tr["meas_x"][0])
+    offline = np.array([0.0] + [d(v) for v in tr["meas_x"][1:]])
+    np.testing.assert_allclose(tr["est_x_dot"], offline, rtol=0, atol=1e-12)
+    # The sway is the latest sample that has arrived, 60 ms after it was taken.
+    taken = np.nonzero(np.isfinite(tr["meas_theta_x"]))[0]
+    k = taken[10]
+    assert tr["est_theta_x"][k + 60] == tr["meas_theta_x"][k] and tr["est_theta_x"][k + 59] == tr["meas_theta_x"][k - 40]
