@@ -297,3 +297,13 @@ def test_the_measured_estimator_differentiates_the_raw_samples():
     taken = np.nonzero(np.isfinite(tr["meas_theta_x"]))[0]
     k = taken[10]
     assert tr["est_theta_x"][k + 60] == tr["meas_theta_x"][k] and tr["est_theta_x"][k + 59] == tr["meas_theta_x"][k - 40]
+
+
+def test_a_sensor_off_the_control_clock_is_warned_about():
+    sc = scn.load_scenario(None, ["sensing.estimator=kalman", "sim.control_period=0.03", "sensing.sway_latency=0.05"])
+    text = " ".join(sc.warnings())
+    assert "sampled every 1 tick(s), 33.3333 Hz" in text and "rounded to 2 control tick(s), 0.06 s" in text
+    assert not scn.load_scenario(None, ["sensing.estimator=kalman"]).warnings()
+    # The observer samples as the warning says.
+    tr = simulate(sc.replace(sim=sc.sim.replace(duration=1.0))).trajectory
+    assert np.all(np.diff(np.nonzero(np.isfinite(tr["meas_theta_x"]))[0]) == 30)

@@ -154,6 +154,17 @@ class Scenario:
         w = self.wind
         if w.gust_speed and w.gust_start > last:
             out.append(f"wind.gust_start = {w.gust_start:g} s comes after {run}: the gust cannot blow")
+        s = self.sensing
+        if s.uses_sway_sensor() and sim.control_ratio:
+            period = sim.timestep * sim.control_ratio
+            every = max(1, round(1.0 / (s.sway_rate * period)))
+            if abs(every * period * s.sway_rate - 1.0) > 1e-6:
+                out.append(f"sensing.sway_rate = {s.sway_rate:g} Hz is not a whole number of control ticks "
+                           f"({period:g} s): the sensor is sampled every {every} tick(s), {1.0 / (every * period):g} Hz")
+            late = round(s.sway_latency / period)
+            if abs(late * period - s.sway_latency) > 1e-9:
+                out.append(f"sensing.sway_latency = {s.sway_latency:g} s is rounded to {late} control tick(s), "
+                           f"{late * period:g} s")
         for axis in AXES:
             delay = self.drive(axis).delay
             # A command reaches the drive after the delay in whole steps,
