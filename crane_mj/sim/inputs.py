@@ -91,7 +91,8 @@ def run_memory(sc: Scenario) -> int:
     if not sc.sensing.is_perfect():
         # The observer's 13 columns, in the record and in the trajectory's copy
         # (crane_mj.sim.sensing.COLUMNS), and its noise drawn per sway sample.
-        total += (samples // sim.record_every + 1) * 13 * 8 * 2 + 3 * 8 * 2 * int(min(sim.steps, sim.duration * sc.sensing.sway_rate) + 2)
+        draws = int(min(sim.steps, sim.duration * sc.sensing.sway_rate) + 2)
+        total += (samples // sim.record_every + 1) * 13 * 8 * 2 + 3 * 8 * 2 * draws
     for axis in AXES:
         delay = sc.drive(axis).delay
         if delay > 0:
