@@ -26,7 +26,7 @@ CONTROLLER_OPTIONS = {
     "servo": ("bandwidth", "damping"),
 }
 CONTROLLERS = tuple(CONTROLLER_OPTIONS)
-DISTURBANCE_KINDS = ("none", "white", "sine", "step")
+DISTURBANCE_KINDS = ("none", "white", "bandlimited", "sine", "step")
 INTEGRATORS = ("RK4", "Euler", "implicit", "implicitfast")
 
 #: Most physics steps one run may take: 1e8 steps is hours of wall time and,
@@ -242,13 +242,19 @@ class Controller(Section):
 class Disturbance(Section):
     section = "disturbance"
     kind: str = field("none", "str", choices=DISTURBANCE_KINDS,
-                      doc="matched force added to the drive command: white noise, sinusoid or step")
+                      doc="matched force added to the drive command: filtered white noise, band-limited white noise "
+                          "(Simulink's block), sinusoid or step")
     amplitude: float = field(thesis.SINE_AMPLITUDE, unit="N", doc="sinusoid or step amplitude")
     frequency: float = field(thesis.SINE_FREQUENCY, unit="Hz", rule="pos", doc="sinusoid frequency")
     phase: float = field(0.0, unit="rad", degrees=True, doc="sinusoid phase")
     std: float = field(1.0e4, unit="N", rule="nonneg", doc="white-noise standard deviation")
     bandwidth: float = field(10.0, unit="Hz", rule="pos", doc="white-noise bandwidth (4th-order Butterworth)")
-    seed: int = field(0, "int", rule="nonneg", doc="white-noise seed")
+    power: float = field(1.0e9, unit="N^2 s", rule="nonneg",
+                         doc="band-limited noise power: each held sample has variance power / sample_time")
+    sample_time: float = field(1.0, unit="s", rule="pos", limit=1e9,
+                               doc="band-limited noise: each Gaussian sample is held this long (whole physics steps)")
+    seed: int = field(0, "int", rule="nonneg", doc="noise seed (white and bandlimited)")
+    shared_axes: bool = field(False, "bool", doc="noise: the same sequence on both axes (else one stream per axis)")
     start: float = field(0.0, unit="s", rule="nonneg", doc="the disturbance acts from this time")
     axes: tuple = field(("x", "y"), "axes", doc="axes it acts on")
     payload_force_x: float = field(0.0, unit="N", doc="unmatched horizontal force on the payload from start")

@@ -1,8 +1,9 @@
 """Disturbances, sampled once per physics step before the run (so the loop
 only indexes arrays).
 
-Matched (added to the drive command, the thesis's input path): band-limited
-Gaussian white noise, sinusoid, step. Unmatched: a horizontal force on the
+Matched (added to the drive command, the thesis's input path): Gaussian
+white noise through a Butterworth filter (``white``), Simulink's Band-Limited
+White Noise block (``bandlimited``), sinusoid, step. Unmatched: a horizontal force on the
 payload, and the wind whose drag MuJoCo's fluid model computes.
 """
 
@@ -12,6 +13,7 @@ import math
 
 import numpy as np
 
+from ..errors import UsageError
 from ..scenario import AXES, Disturbance, Wind
 
 
@@ -35,6 +37,37 @@ def white_noise(n: int, dt: float, *, std: float, bandwidth: float, seed: int, s
     return std / gain * scipy.signal.sosfilt(sos, raw)
 
 
+def hold_steps(sample_time: float, dt: float) -> int:
+    """Physics steps per held sample of the band-limited noise; UsageError
+    unless ``sample_time`` is a whole number (at least one) of steps of ``dt`` s.
+
+    Simulink's block runs at its own sample time, which a fixed-step solver
+    requires to be a multiple of its step: the same rule here."""
+    ratio = round(sample_time / dt)
+    if ratio < 1 or abs(ratio * dt - sample_time) > 1e-9 * sample_time:
+        raise UsageError(f"disturbance.sample_time must be a whole number of sim.timestep ({dt:g} s), "
+                         f"got {sample_time:g} s")
+    return int(ratio)
+
+
+def bandlimited_noise(n: int, dt: float, *, power: float, sample_time: float, seed: int, stream: int = 0) -> np.ndarray:
+    """Simulink's Band-Limited White Noise block, ``n`` samples ``dt`` s apart (N).
+
+    A Gaussian sequence, each value held for ``sample_time`` Ts (s) and of
+    variance ``power`` / Ts (``power`` P in N^2 s): the block's definition,
+    which makes its spectral density P (two-sided, in N^2 s, i.e. N^2/Hz) at
+    frequencies well below 1/Ts whatever Ts. Sample i holds the value of
+    draw floor(i dt / Ts), so the first hold starts at sample 0.
+
+    The same (seed, stream) gives bit-identical samples; a different stream is
+    an independent sequence.
+    """
+    hold = hold_steps(sample_time, dt)
+    rng = np.random.default_rng(np.random.SeedSequence([seed, stream]))
+    draws = rng.standard_normal((n - 1) // hold + 1 if n else 0)
+    return math.sqrt(power / sample_time) * np.repeat(draws, hold)[:n]
+
+
 def sinusoid(t: np.ndarray, *, amplitude: float, frequency: float, phase: float = 0.0, start: float = 0.0) -> np.ndarray:
     """amplitude sin(2 pi f t + phase) from ``start`` s (N; phase in rad)."""
     return np.where(t >= start, amplitude * np.sin(2 * np.pi * frequency * t + phase), 0.0)
@@ -45,17 +78,29 @@ def step(t: np.ndarray, *, amplitude: float, start: float = 0.0) -> np.ndarray:
 
 
 def matched_disturbance(spec: Disturbance, t: np.ndarray) -> dict[str, np.ndarray]:
-    """{axis: force per sample, N} for the axes the disturbance acts on."""
+    """{axis: force per sample, N} for the axes the disturbance acts on.
+
+    The noise kinds draw one stream per axis (x 0, y 1), or stream 0 on both
+    with ``shared_axes``. A noise sequence begins at ``start``: the first
+    held sample of the band-limited kind starts there.
+    """
     if spec.kind == "none":
         return {}
     dt = t[1] - t[0] if len(t) > 1 else 1.0
+    on = t >= spec.start
+    first = int(np.argmax(on)) if on.any() else len(t)
     out = {}
     for stream, axis in enumerate(AXES):
         if axis not in spec.axes:
             continue
+        stream = 0 if spec.shared_axes else stream
         if spec.kind == "white":
             w = white_noise(len(t), dt, std=spec.std, bandwidth=spec.bandwidth, seed=spec.seed, stream=stream)
-            w = np.where(t >= spec.start, w, 0.0)
+            w = np.where(on, w, 0.0)
+        elif spec.kind == "bandlimited":
+            w = np.zeros(len(t))
+            w[first:] = bandlimited_noise(len(t) - first, dt, power=spec.power, sample_time=spec.sample_time,
+                                          seed=spec.seed, stream=stream)
         elif spec.kind == "sine":
             w = sinusoid(t, amplitude=spec.amplitude, frequency=spec.frequency, phase=spec.phase, start=spec.start)
         else:

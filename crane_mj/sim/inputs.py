@@ -80,7 +80,8 @@ BYTES_PER_SAMPLE = 448
 
 def run_memory(sc: Scenario) -> int:
     """About the bytes a run of ``sc`` allocates (recorded trajectory, inputs,
-    the white-noise filter's impulse response, MuJoCo's delay histories)."""
+    the white-noise filter's impulse response or the band-limited noise's
+    draws, MuJoCo's delay histories)."""
     sim = sc.sim
     samples = sim.steps + 1
     total = samples * BYTES_PER_STEP + (samples // sim.record_every + 1) * BYTES_PER_SAMPLE
@@ -88,6 +89,10 @@ def run_memory(sc: Scenario) -> int:
     if d.kind == "white":
         # crane_mj.sim.disturbance.white_noise: 20 periods of the corner, and sosfilt's copy.
         total += 2 * 8 * int(20.0 / (d.bandwidth * sim.timestep))
+    elif d.kind == "bandlimited":
+        # crane_mj.sim.disturbance.bandlimited_noise: the draws, and np.repeat's
+        # array before it is copied into the disturbance's own.
+        total += 8 * (samples + samples // max(1, round(d.sample_time / sim.timestep)) + 1)
     for axis in AXES:
         delay = sc.drive(axis).delay
         if delay > 0:
