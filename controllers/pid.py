@@ -1,6 +1,8 @@
 """LQR-PID: the thesis's four PID loops (Table 3.2) combined with the LQR gains.
 
-Structure (the thesis's block diagrams are lost; this is our reading). The
+Structure (the thesis's block diagrams are lost; this is our reading, the
+best of those scripts/pid_search.py ranks, docs/pid_search.md; the others are
+``structure`` and ``eni`` options, controllers/pid_structures.py). The
 LQR law u = K_0 e_0 + K_1 e_1 + K_2 e_2 + K_3 e_3 (e = x_ref - x) is read as
 a cascade: the position loop asks for a velocity, the velocity loop for a
 force, and the sway loops add their forces. The position loop's integral acts
@@ -28,14 +30,20 @@ Why these choices, each tried against the alternatives on the linear model
 - The position integral inside the cascade (into v_ref): the velocity loop's
   integrator then integrates it again, a double integral of the position
   error that winds up (0.055 / 0.082). Beside the cascade: 0.042 / 0.082.
-- Set-point weights b and c are 1 in Table 3.2, so they do not appear.
+- Set-point weights (eq. 2.11-2.12): each P acts on b ref - y and each D on
+  c ref - y, the integral on ref - y; they matter only where a loop's
+  reference is not zero (the position loop's r, the velocity loop's v_ref).
+  Table 3.2 has b = c = 1; the one derivative it has (angle) has reference
+  zero, so derivative on the error or on the measurement (c = 0) is the same.
 
 Adaptive integrator (EnI): loop i integrates with weight
 w_i = max(0, 1 - |K_i e_i| / (EnI_i |K_0 dr|)), i.e. not at all while the
 force its error asks for exceeds EnI of the force the position step dr asks
 for, ramping to full weight as the error vanishes. Measuring every loop in
-force makes one rule serve loops whose references are zero. dr is the step
-from the position at the first call to r (1 m when that is zero). An EnI of
+force makes one rule serve loops whose references are zero. dr is the size of
+the move under way (controllers/pid_structures.py, MoveBand): from where the
+crane was when the set point began to move to the set point, growing with it
+through a smooth or trapezoid move, afresh at each new move (1 m when zero). An EnI of
 100 % (the sway loops in Table 3.2) switches the adaptation off: that loop
 integrates at full weight always. (Ramping those too gives 0.062 / 0.081;
 gating every loop on the position error instead gives 0.049 / 0.081 but a
@@ -53,6 +61,7 @@ import dataclasses
 
 from .base import Controller, check_positive
 from .lqr import THESIS_Q, THESIS_R, lqr_gain
+from .pid_structures import ENI_RULES, STRUCTURES, structured_law
 
 
 @dataclasses.dataclass(frozen=True)
@@ -98,40 +107,52 @@ class LQRPID(Controller):
     name = "lqr-pid"
     stateful = True
 
-    def __init__(self, K, loops=THESIS_PID):
+    def __init__(self, K, loops=THESIS_PID, *, structure="cascade", eni="force"):
         if len(loops) != 4:
             raise ValueError(f"LQR-PID needs 4 loops (one per state), got {len(loops)}")
         self.K = tuple(float(k) for k in K)
         if any(k == 0 for k in self.K):
             raise ValueError(f"LQR-PID needs non-zero LQR gains, got K = {self.K}")
+        if structure not in STRUCTURES:
+            raise ValueError(f"LQR-PID structure must be one of {', '.join(STRUCTURES)}, got {structure!r}")
+        if eni not in ENI_RULES:
+            raise ValueError(f"LQR-PID EnI rule must be one of {', '.join(ENI_RULES)}, got {eni!r}")
         self.loops = tuple(loops)
+        self.structure, self.eni = structure, eni
         self.reset()
 
     def reset(self):
         # A fresh closure is a fresh state; the loop looks ``__call__`` up once per run.
-        self._law = _one_pass(self.K, self.loops)
+        if self.structure == "cascade" and self.eni == "force":
+            self._law = _one_pass(self.K, self.loops)
+        else:
+            self._law = structured_law(self.K, self.loops, self.structure, self.eni)
         self.__call__ = self._law
 
     def __call__(self, t, s, r, l=None):
         return self._law(t, s, r, l)
 
     def __getstate__(self):  # the closure does not pickle: a copy starts afresh
-        return {"K": self.K, "loops": self.loops}
+        return {"K": self.K, "loops": self.loops, "structure": self.structure, "eni": self.eni}
 
     def __setstate__(self, state):
         self.K, self.loops = state["K"], state["loops"]
+        self.structure, self.eni = state.get("structure", "cascade"), state.get("eni", "force")
         self.reset()
 
 
 def _pid_loop(K, gains):
     """One loop's PID through its LQR gain K, as a closure keeping its
-    integral and derivative filter: ``term(e, dt, band, first)`` returns
-    K (Kp e + Ki int(w e dt) + Kd N s/(s + N) e), with the EnI weight w."""
+    integral and derivative filter: ``term(e, dt, band, first, ref)`` returns
+    K (Kp e_P + Ki int(w e dt) + Kd N s/(s + N) e_D), with the EnI weight w,
+    e = ref - y and the set-point weighted e_P = e + (b - 1) ref,
+    e_D = e + (c - 1) ref (eq. 2.11-2.12: b ref - y, c ref - y)."""
     kp, ki, kd, n, eni = gains.Kp, gains.Ki, gains.Kd, gains.N, gains.EnI
+    b1, c1 = gains.b - 1.0, gains.c - 1.0
     adapts = eni < 1.0  # EnI = 100 % switches the adaptation off (see the module docstring)
     integral = f = 0.0
 
-    def term(e, dt, band, first):
+    def term(e, dt, band, first, ref=0.0):
         nonlocal integral, f
         if ki:
             w = 1.0 - abs(K * e) / (eni * band) if adapts else 1.0
@@ -139,53 +160,83 @@ def _pid_loop(K, gains):
                 integral += w * e * dt
         d = 0.0
         if kd:
+            ed = e + c1 * ref if c1 else e
             # Kd N s/(s + N) by backward Euler, the filter started at rest (no kick).
-            f = (e if first else f) + n * dt * e
+            f = (ed if first else f) + n * dt * ed
             f = f / (1.0 + n * dt)
-            d = kd * n * (e - f)
-        return K * (kp * e + ki * integral + d)
+            d = kd * n * (ed - f)
+        return K * (kp * (e + b1 * ref if b1 else e) + ki * integral + d)
     return term
 
 
 def _one_pass(K, loops):
-    """The law with its state, as a closure (see LQRPID)."""
+    """The cascade law with its state, as a closure (see LQRPID)."""
     K0, K1, K2, K3 = K
     ratio = K0 / K1
     p0 = loops[0]
     kp0, ki0, kd0, n0, en0, ad0 = p0.Kp, p0.Ki, p0.Kd, p0.N, p0.EnI, p0.EnI < 1.0
+    b0, c0 = p0.b - 1.0, p0.c - 1.0
     velocity, angle, rate = _pid_loop(K1, loops[1]), _pid_loop(K2, loops[2]), _pid_loop(K3, loops[3])
-    t_prev = band = None
+    kb = abs(K0)
+    t_prev = band = r_last = x_start = None
+    size, held = 0.0, False  # the move's size, m; whether the set point held still on the last tick
     i0 = f0 = 0.0  # the position loop's integral and derivative filter
 
     def law(t, s, r, l=None):
-        nonlocal t_prev, band, i0, f0
+        nonlocal t_prev, band, r_last, x_start, size, held, i0, f0
         first = t_prev is None
         if first:
-            band = abs(K0) * (abs(r - s[0]) or 1.0)
+            band = kb * (abs(r - s[0]) or 1.0)
+            r_last, x_start, size = r, s[0], abs(r - s[0])
             dt = 0.0
         else:
             dt = t - t_prev
+            if r != r_last:  # the EnI band of the move (pid_structures.MoveBand's rule)
+                if held:
+                    x_start, size = s[0], abs(r - s[0])
+                else:
+                    size = max(size, abs(r - x_start))
+                band = kb * (size or 1.0)
+                r_last, held = r, False
+            else:
+                held = True
         t_prev = t
         e0 = r - s[0]
         # Position loop: P and D make the velocity reference, its I acts beside the cascade.
         d0 = 0.0
         if kd0:
-            f0 = ((e0 if first else f0) + n0 * dt * e0) / (1.0 + n0 * dt)
-            d0 = kd0 * n0 * (e0 - f0)
-        e1 = ratio * (kp0 * e0 + d0) - s[1]
+            ed = e0 + c0 * r if c0 else e0
+            f0 = ((ed if first else f0) + n0 * dt * ed) / (1.0 + n0 * dt)
+            d0 = kd0 * n0 * (ed - f0)
+        v_ref = ratio * (kp0 * (e0 + b0 * r if b0 else e0) + d0)
+        e1 = v_ref - s[1]
         if ki0:
             w = 1.0 - abs(K0 * e0) / (en0 * band) if ad0 else 1.0
             if w > 0.0:
                 i0 += w * e0 * dt
         u = K0 * ki0 * i0
-        u = u + velocity(e1, dt, band, first)
+        u = u + velocity(e1, dt, band, first, v_ref)
         u = u + angle(-s[2], dt, band, first)
         return u + rate(-s[3], dt, band, first)
 
     return law
 
 
-def lqr_pid(A, B, *, Q=THESIS_Q, R=THESIS_R, loops=THESIS_PID) -> LQRPID:
-    """LQR gains from (A, B, Q, R) with the PID loops of Table 3.2 in front."""
+def lqr_pid(A, B, *, Q=THESIS_Q, R=THESIS_R, loops=THESIS_PID, structure="cascade", eni="force") -> LQRPID:
+    """LQR gains from (A, B, Q, R) with the PID loops of Table 3.2 combined.
+
+    Parameters
+    ----------
+    A, B : array_like
+        Axis model, state [position m, velocity m/s, angle rad, angular velocity rad/s], input N.
+    Q, R : keyword-only
+        LQR weights (thesis diag(5e8, 1e2, 5e11, 1e2) and 0.1).
+    loops : keyword-only
+        Four :class:`PIDGains` (position, velocity, angle, angular velocity; Table 3.2).
+    structure : {"cascade", "cascade-inner", "parallel", "beside", "output"}, keyword-only
+        Where the PIDs sit (controllers/pid_structures.py).
+    eni : {"force", "position", "latch", "off"}, keyword-only
+        The adaptive integrator's rule (controllers/pid_structures.py).
+    """
     K, _ = lqr_gain(A, B, Q=Q, R=R)
-    return LQRPID(K, loops)
+    return LQRPID(K, loops, structure=structure, eni=eni)

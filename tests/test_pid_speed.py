@@ -16,6 +16,7 @@ import pytest
 
 from crane_mj import controllers as ctl
 from crane_mj.controllers.base import Controller
+from crane_mj.controllers.pid_structures import MoveBand
 from crane_mj.plant import build_model, plant_from_scenario
 from crane_mj.plant.analytic import axis_matrices
 from crane_mj.scenario import CraneParams, resolve
@@ -43,6 +44,7 @@ class ReferencePID(Controller):
         self._filter = None
         self._t_prev = None
         self._band = None
+        self._moves = MoveBand(self.K[0])
 
     def _integrate(self, i, e, dt):
         g = self.loops[i]
@@ -57,36 +59,38 @@ class ReferencePID(Controller):
                 self._integral[i] += w * e * dt
         return self._integral[i]
 
-    def _derivative(self, i, e, dt):
+    def _derivative(self, i, e, dt, ref=0.0):
         g = self.loops[i]
         if not g.Kd:
             return 0.0
-        f = (self._filter[i] + g.N * dt * e) / (1.0 + g.N * dt)
+        ed = e + (g.c - 1.0) * ref if g.c != 1.0 else e  # c ref - y, eq. 2.12
+        if self._filter[i] is None:
+            self._filter[i] = ed  # started at rest: no kick
+        f = (self._filter[i] + g.N * dt * ed) / (1.0 + g.N * dt)
         self._filter[i] = f
-        return g.Kd * g.N * (e - f)
+        return g.Kd * g.N * (ed - f)
 
-    def _pid(self, i, e, dt):
+    def _pid(self, i, e, dt, ref=0.0):
         g = self.loops[i]
-        return g.Kp * e + g.Ki * self._integrate(i, e, dt) + self._derivative(i, e, dt)
+        p = e + (g.b - 1.0) * ref if g.b != 1.0 else e  # b ref - y, eq. 2.11
+        return g.Kp * p + g.Ki * self._integrate(i, e, dt) + self._derivative(i, e, dt, ref)
 
     def __call__(self, t, s, r, l=None):
         K = self.K
+        self._band = self._moves(r, s[0])  # the EnI band of the move under way
         if self._t_prev is None:
-            self._band = abs(K[0]) * (abs(r - s[0]) or 1.0)
             dt = 0.0
         else:
             dt = t - self._t_prev
         self._t_prev = t
         e0, e2, e3 = r - s[0], -s[2], -s[3]
-        first = self._filter is None
-        if first:
-            self._filter = [e0, 0.0, e2, e3]
+        if self._filter is None:
+            self._filter = [None] * 4
         p0 = self.loops[0]
-        v_ref = K[0] / K[1] * (p0.Kp * e0 + self._derivative(0, e0, dt))
+        ep0 = e0 + (p0.b - 1.0) * r if p0.b != 1.0 else e0
+        v_ref = K[0] / K[1] * (p0.Kp * ep0 + self._derivative(0, e0, dt, r))
         e1 = v_ref - s[1]
-        if first:
-            self._filter[1] = e1
-        u = K[0] * p0.Ki * self._integrate(0, e0, dt) + K[1] * self._pid(1, e1, dt)
+        u = K[0] * p0.Ki * self._integrate(0, e0, dt) + K[1] * self._pid(1, e1, dt, v_ref)
         return u + K[2] * self._pid(2, e2, dt) + K[3] * self._pid(3, e3, dt)
 
 
@@ -101,6 +105,9 @@ LOOPS = {
     "mixed": (G(0.0, 0.3, 0.2, N=5, EnI=0.3), G(1.5, 0.0, 0.02, EnI=0.5),
               G(2.0, 0.2, 0.0, EnI=0.1), G(0.0, 0.4, 0.1, N=8, EnI=0.9)),
     "sparse": (G(1, 0, 0), G(0.0, 0.7, 0.0, EnI=0.4), G(0.0, 0.0, 0.0), G(0.0, 0.0, 0.3, N=12, EnI=1.5)),
+    # Set-point weights b, c away from 1 where a reference reaches them (position, velocity).
+    "weighted": (G(1.2, 0.3, 0.05, N=15, b=0.6, c=0.0, EnI=0.2), G(1.5, 0.5, 0.02, N=30, b=0.8, c=0.5, EnI=0.5),
+                 G(2.0, 0.2, 0.1, b=0.3, c=2.0, EnI=0.7), G(1.5, 0.1, 0.03, N=50, EnI=1.0)),
 }
 
 

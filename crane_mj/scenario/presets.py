@@ -11,15 +11,35 @@ THESIS_CONTROLLERS = ("lqr", "lqr-pid", "lqr-smc")
 EXTRA_CONTROLLERS = ("smc-boundary", "smc-twisting")
 THESIS_CASES = ("none", "white", "sine")
 
-#: Default white-noise intensity of the reproduction (the report says why).
+#: The white-noise case's two models: "bandlimited", Simulink's Band-Limited
+#: White Noise block (the thesis's likely one, and the reproduction's
+#: default), and "filtered", Gaussian noise through a Butterworth low-pass.
+WHITE_MODELS = ("bandlimited", "filtered")
+#: Band-limited noise of the reproduction, fitted on the linear model by
+#: scripts/noise_fit.py (200 seeds, the same sequence on both axes): the
+#: sample time from the LQR-SMC row (which breaks under faster noise of the
+#: power the LQR row needs; 2-10 s fit, 5 s best), the power so that the median
+#: LQR x MSE is the thesis's 0.6172. The report says which figures are then predictions.
+WHITE_SAMPLE_TIME = 5.0  # s
+WHITE_POWER = 2.7e10  # N^2 s (a held sample's standard deviation: sqrt(P / Ts) = 7.3e4 N)
+#: The filtered model's intensity (the reproduction's before the band-limited fit).
 WHITE_STD = 1.0e5  # N
 WHITE_BANDWIDTH = 10.0  # Hz
 
 
-def thesis_preset(controller: str, axis: str, case: str, *, white_std: float = WHITE_STD,
-                  white_bandwidth: float = WHITE_BANDWIDTH, seed: int = 0, duration: float = 30.0) -> dict:
+def thesis_preset(controller: str, axis: str, case: str, *, white_model: str = "bandlimited",
+                  white_power: float = WHITE_POWER, white_sample_time: float = WHITE_SAMPLE_TIME,
+                  white_std: float = WHITE_STD, white_bandwidth: float = WHITE_BANDWIDTH, seed: int = 0,
+                  duration: float = 30.0, options: dict | None = None) -> dict:
     """The scenario layer of one thesis run: 1 m step on ``axis``, the
-    controller designed on the x-axis model, disturbance ``case`` on that axis."""
+    controller designed on the x-axis model (with its design ``options``),
+    disturbance ``case`` on that axis.
+
+    The white case's noise is ``white_model``'s: band-limited (``white_power``
+    N^2 s held for ``white_sample_time`` s, the same sequence whichever the
+    axis, as the thesis's x and y tables most likely share one) or filtered
+    (``white_std`` N through a ``white_bandwidth`` Hz Butterworth), from ``seed``.
+    """
     from .schema import CONTROLLERS
 
     if controller not in CONTROLLERS or controller == "none":
@@ -28,15 +48,20 @@ def thesis_preset(controller: str, axis: str, case: str, *, white_std: float = W
         raise UsageError(f"preset axis must be x or y, got {axis!r}")
     if case not in THESIS_CASES:
         raise UsageError(f"preset disturbance must be one of {', '.join(THESIS_CASES)}, got {case!r}")
+    if white_model not in WHITE_MODELS:
+        raise UsageError(f"the white-noise model must be one of {', '.join(WHITE_MODELS)}, got {white_model!r}")
     layer = {
         "sim": {"duration": duration},
         "reference": {"x": 1.0 if axis == "x" else 0.0, "y": 1.0 if axis == "y" else 0.0},
-        "controller": {"name": controller, "design_axis": "x"},
+        "controller": {"name": controller, "design_axis": "x", **(options or {})},
         "disturbance": {"kind": case, "axes": [axis]},
     }
     if case == "sine":
         layer["disturbance"].update(amplitude=thesis.SINE_AMPLITUDE, frequency=thesis.SINE_FREQUENCY)
-    if case == "white":
+    if case == "white" and white_model == "bandlimited":
+        layer["disturbance"].update(kind="bandlimited", power=white_power, sample_time=white_sample_time, seed=seed,
+                                    shared_axes=True)
+    elif case == "white":
         layer["disturbance"].update(std=white_std, bandwidth=white_bandwidth, seed=seed)
     return layer
 

@@ -19,7 +19,7 @@ AXES = ("x", "y")
 CONTROLLER_OPTIONS = {
     "none": (),
     "lqr": ("Q", "R"),
-    "lqr-pid": ("Q", "R"),
+    "lqr-pid": ("Q", "R", "structure", "eni"),
     "lqr-smc": ("Qs", "eta0", "eta1"),
     "smc-boundary": ("Qs", "eta0", "eta1", "phi"),
     "smc-twisting": ("Qs", "k1", "k2", "discretization", "horizon"),
@@ -209,6 +209,10 @@ class Controller(Section):
     horizon: float | None = field(None, unit="s", rule="pos", doc="super-twisting prediction horizon (0.05)")
     bandwidth: float | None = field(None, unit="rad/s", rule="pos", doc="servo bandwidth (3)", limit=MAX_BANDWIDTH)
     damping: float | None = field(None, rule="pos", doc="servo damping ratio (1)", limit=MAX_BANDWIDTH)
+    structure: str | None = field(None, "str", choices=("cascade", "cascade-inner", "parallel", "beside", "output"),
+                                  doc="LQR-PID: where the PIDs sit (docs/pid_search.md)")
+    eni: str | None = field(None, "str", choices=("force", "position", "latch", "off"),
+                            doc="LQR-PID: the adaptive integrator's rule (docs/pid_search.md)")
 
     def _check(self):
         allowed = CONTROLLER_OPTIONS[self.name]
