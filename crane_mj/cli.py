@@ -278,16 +278,26 @@ def _positive(kind):
 
 
 def _add_reproduce(sub):
+    from .analysis.reproduce import NOISE_SEEDS
     from .scenario import presets as scn
 
     p = sub.add_parser("reproduce", help="the thesis's tables and figures on the MuJoCo model")
     p.add_argument("--out", default="results", metavar="DIR", help="output folder (default results/)")
     p.add_argument("--jobs", type=_positive(int), default=None, metavar="N", help="parallel processes (default: all cores)")
-    p.add_argument("--white-std", type=_positive(float), default=scn.WHITE_STD, metavar="N",
-                   help=f"white-noise standard deviation in N (default {scn.WHITE_STD:g})")
-    p.add_argument("--white-bandwidth", type=_positive(float), default=scn.WHITE_BANDWIDTH, metavar="HZ",
-                   help=f"white-noise bandwidth in Hz (default {scn.WHITE_BANDWIDTH:g})")
-    p.add_argument("--seed", type=int, default=0, help="white-noise seed (default 0)")
+    p.add_argument("--white-model", choices=scn.WHITE_MODELS, default="bandlimited",
+                   help="white-noise model: bandlimited (Simulink's block, the default) or filtered (Butterworth)")
+    p.add_argument("--white-power", type=_positive(float), default=None, metavar="N2S",
+                   help=f"band-limited noise power in N^2 s (default {scn.WHITE_POWER:g}, fitted)")
+    p.add_argument("--white-sample-time", type=_positive(float), default=None, metavar="S",
+                   help=f"band-limited noise sample time in s (default {scn.WHITE_SAMPLE_TIME:g}, fitted)")
+    p.add_argument("--white-std", type=_positive(float), default=None, metavar="N",
+                   help=f"filtered noise standard deviation in N (default {scn.WHITE_STD:g})")
+    p.add_argument("--white-bandwidth", type=_positive(float), default=None, metavar="HZ",
+                   help=f"filtered noise bandwidth in Hz (default {scn.WHITE_BANDWIDTH:g})")
+    p.add_argument("--seed", type=int, default=0, help="white-noise seed of the main table (default 0)")
+    p.add_argument("--noise-seeds", type=int, default=NOISE_SEEDS, metavar="N",
+                   help=f"seeds of the white-noise distribution, 0 for none (default {NOISE_SEEDS}: "
+                        "reproduce stays near 30 s on 2 cores)")
     p.add_argument("--duration", type=_positive(float), default=30.0, metavar="S", help="seconds per run (default 30, the thesis's)")
     _add_media_args(p)
     p.set_defaults(func=_cmd_reproduce)
@@ -296,14 +306,30 @@ def _add_reproduce(sub):
 def _cmd_reproduce(args) -> int:
     _check_media_args(args)  # first: before MuJoCo is imported, so that a video renders in this process
     from .analysis.reproduce import reproduce
+    from .scenario import presets as scn
 
-    if args.white_bandwidth >= 500:
-        raise UsageError(f"--white-bandwidth must be below the 500 Hz Nyquist limit of the 1 kHz loop, got {args.white_bandwidth:g}")
+    options = {"bandlimited": ("--white-power", "--white-sample-time"), "filtered": ("--white-std", "--white-bandwidth")}
+    for model, flags in options.items():
+        for flag in flags:
+            if model != args.white_model and getattr(args, flag[2:].replace("-", "_")) is not None:
+                raise UsageError(f"{flag} is an option of --white-model {model}; this run's model is {args.white_model}")
+    bandwidth = scn.WHITE_BANDWIDTH if args.white_bandwidth is None else args.white_bandwidth
+    if bandwidth >= 500:
+        raise UsageError(f"--white-bandwidth must be below the 500 Hz Nyquist limit of the 1 kHz loop, got {bandwidth:g}")
+    sample_time = scn.WHITE_SAMPLE_TIME if args.white_sample_time is None else args.white_sample_time
+    ratio = round(sample_time / 1e-3)
+    if ratio < 1 or abs(ratio * 1e-3 - sample_time) > 1e-9 * sample_time:
+        raise UsageError(f"--white-sample-time must be a whole number of the 1 ms physics step, got {sample_time:g} s")
     if args.seed < 0:
         raise UsageError(f"--seed must be non-negative, got {args.seed}")
+    if args.noise_seeds < 0:
+        raise UsageError(f"--noise-seeds must be non-negative (0: no distribution), got {args.noise_seeds}")
     check_outputs(args.rrd, args.video, folders=(args.out,))
-    out = reproduce(args.out, jobs=args.jobs, white_std=args.white_std, white_bandwidth=args.white_bandwidth, seed=args.seed,
-                    duration=args.duration, keep_trajectories=bool(args.rrd or args.video))
+    out = reproduce(args.out, jobs=args.jobs, white_model=args.white_model,
+                    white_power=scn.WHITE_POWER if args.white_power is None else args.white_power,
+                    white_sample_time=sample_time, white_std=scn.WHITE_STD if args.white_std is None else args.white_std,
+                    white_bandwidth=bandwidth, seed=args.seed, noise_seeds=args.noise_seeds, duration=args.duration,
+                    keep_trajectories=bool(args.rrd or args.video))
     if args.rrd or args.video:
         from .io import output_set
         from .labels import LABELS

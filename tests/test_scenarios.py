@@ -77,8 +77,10 @@ def test_white_noise_is_seeded_and_has_its_std():
     assert spectrum[f > 50].mean() < 1e-4 * spectrum[f < 2].mean()  # band-limited
 
 
-def test_seeded_white_noise_runs_are_bit_identical():
-    sc = scn.resolve((scn.thesis_preset("lqr", "x", "white"), "preset"), ({"sim": {"duration": 2.0}}, "test"))
+@pytest.mark.parametrize("model", ["filtered", "bandlimited"])
+def test_seeded_white_noise_runs_are_bit_identical(model):
+    # 6 s: the band-limited noise (Ts = 5 s) steps once within it.
+    sc = scn.resolve((scn.thesis_preset("lqr", "x", "white", white_model=model), "preset"), ({"sim": {"duration": 6.0}}, "test"))
     a, b = simulate(sc).trajectory, simulate(sc).trajectory
     assert a.names == b.names and all(np.array_equal(a[n], b[n], equal_nan=True) for n in a.names)
     assert np.std(a["u_x"] - a["u_cmd_x"]) > 1e3

@@ -63,12 +63,12 @@ def test_divergence_in_a_worker_is_one_line_exit_3_and_no_output(tmp_path, capsy
     fresh, kept = tmp_path / "new" / "res", tmp_path / "kept"
     before = _old_results(kept)
     for out in (fresh, kept):
-        assert main(["reproduce", "--white-std", "1e12", "--duration", "1", "--jobs", jobs, "--out", str(out)]) == 3
+        assert main(["reproduce", "--white-power", "1e30", "--duration", "1", "--jobs", jobs, "--out", str(out)]) == 3
         err = capsys.readouterr().err.splitlines()
         others = [line for line in err if not PROGRESS.match(line)]
         assert len(others) == 1, err
         # The case, the time and the cause, in one line.
-        assert re.match(r"^crane-mj: diverged: [a-z-]+/[xy]/white at t = \d+\.\d+ s: .*(Nan|unstable|diverg)", others[0]), others[0]
+        assert re.match(r"^crane-mj: diverged: [a-z-]+/[xy]/white( seed \d+)? at t = \d+\.\d+ s: .*(Nan|unstable|diverg)", others[0]), others[0]
     assert not (tmp_path / "new").exists()  # the folders it created for the output are gone again
     assert {p.name: p.read_text() for p in kept.iterdir()} == before
     assert _hidden(tmp_path) == [] and mp.active_children() == []

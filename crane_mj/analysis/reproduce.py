@@ -10,6 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from .. import scenario as scn
+from .. import thesis
+from ..scenario import presets
 from ..errors import DivergenceError
 from ..io import staged_folder, write_json, write_text
 from ..plant import Plant
@@ -21,11 +23,22 @@ CASE_TITLES = {"none": "No disturbance", "white": "White noise in the input path
 KINEMATIC_SECONDS = 10.0
 
 
+#: Seeds of the white-noise distribution by default: 3 controllers x 2 axes x
+#: 12 seeds of 30 s add about 12 s on 2 cores to the matrix's 15 s, so that
+#: `crane-mj reproduce` stays within about 30 s; `--noise-seeds N` for more.
+NOISE_SEEDS = 12
+
+
+def _layer(controller, axis, case, opts, seed):
+    return scn.thesis_preset(controller, axis, case, white_model=opts["white_model"], white_power=opts["white_power"],
+                             white_sample_time=opts["white_sample_time"], white_std=opts["white_std"],
+                             white_bandwidth=opts["white_bandwidth"], seed=seed, duration=opts["duration"])
+
+
 def run_matrix_entry(args):
     controller, axis, case, opts, keep = args
     t0 = time.perf_counter()
-    layer = scn.thesis_preset(controller, axis, case, white_std=opts["white_std"], white_bandwidth=opts["white_bandwidth"],
-                              seed=opts["seed"], duration=opts["duration"])
+    layer = _layer(controller, axis, case, opts, opts["seed"])
     try:
         result = simulate(scn.resolve((layer, f"preset {controller}/{axis}/{case}")))
     except DivergenceError as exc:
@@ -36,6 +49,45 @@ def run_matrix_entry(args):
     signals["force_command"] = tr.drive_force(axis)
     signals["t"] = tr.t
     return (controller, axis, case), result.metrics[axis], signals, result.trajectory if keep else None, time.perf_counter() - t0
+
+
+def run_noise_entry(args):
+    """One run of the white-noise distribution: ((controller, axis, seed), {"mse", "peak"}, seconds)."""
+    controller, axis, seed, opts = args
+    t0 = time.perf_counter()
+    layer = _layer(controller, axis, "white", opts, seed)
+    try:
+        m = simulate(scn.resolve((layer, f"preset {controller}/{axis}/white seed {seed}"))).metrics[axis]
+    except DivergenceError as exc:
+        raise DivergenceError(f"{controller}/{axis}/white seed {seed} {exc}", exc.time) from None
+    return (controller, axis, seed), {"mse": m["mse"], "peak": m["peak"]}, time.perf_counter() - t0
+
+
+def noise_distribution(samples: dict, names) -> dict:
+    """{"controller/axis": {metric: {median, p10, p90, thesis, thesis_percentile, samples}}} from
+    ``samples`` {(controller, axis, seed): {"mse", "peak"}} (seeds in increasing order)."""
+    out = {}
+    for c in names:
+        for a in ("x", "y"):
+            seeds = sorted(seed for cc, aa, seed in samples if (cc, aa) == (c, a))
+            if not seeds:
+                continue
+            entry = {"seeds": seeds}
+            for metric in ("mse", "peak"):
+                v = np.array([samples[(c, a, seed)][metric] for seed in seeds])
+                ref = thesis.WHITE_NOISE.get((c, a), {}).get(metric)
+                p10, med, p90 = (float(q) for q in np.percentile(v, [10, 50, 90]))
+                entry[metric] = {"median": med, "p10": p10, "p90": p90, "thesis": ref,
+                                 "thesis_percentile": None if ref is None else percentile_of(v, ref),
+                                 "samples": [float(x) for x in v]}
+            out[f"{c}/{a}"] = entry
+    return out
+
+
+def percentile_of(values, x) -> float:
+    """The percentage of ``values`` below ``x``, ties counting half (%)."""
+    v = np.asarray(values, dtype=float)
+    return float(100.0 * (np.mean(v < x) + 0.5 * np.mean(v == x)))
 
 
 def kinematic_check(out_dir: Path, seconds: float = KINEMATIC_SECONDS) -> dict:
@@ -92,19 +144,29 @@ class _Progress:
             self.open = False
 
 
-def reproduce(out_dir, *, jobs=None, white_std=scn.WHITE_STD, white_bandwidth=scn.WHITE_BANDWIDTH, seed=0,
-              duration=30.0, controllers=None, progress=True, keep_trajectories=False) -> dict:
+def reproduce(out_dir, *, jobs=None, white_model="bandlimited", white_power=presets.WHITE_POWER,
+              white_sample_time=presets.WHITE_SAMPLE_TIME, white_std=scn.WHITE_STD, white_bandwidth=scn.WHITE_BANDWIDTH,
+              seed=0, noise_seeds=NOISE_SEEDS, duration=30.0, controllers=None, progress=True,
+              keep_trajectories=False) -> dict:
     """Run the matrix and write report.md, metrics.json and PNGs into ``out_dir``.
 
-    The files are written into a hidden sibling folder that replaces
+    The white-noise case runs ``white_model``'s noise (crane_mj.scenario.presets)
+    from ``seed`` in the matrix, and again for seeds 0 to ``noise_seeds`` - 1
+    for the thesis's controllers, which the report gives as a distribution
+    (0: none). The files are written into a hidden sibling folder that replaces
     ``out_dir`` only once all of them are there: a run that fails or is
     interrupted leaves the previous results as they were.
     """
     names = controllers or (*scn.THESIS_CONTROLLERS, *scn.EXTRA_CONTROLLERS)
-    opts = {"white_std": white_std, "white_bandwidth": white_bandwidth, "seed": seed, "duration": duration}
+    opts = {"white_model": white_model, "white_power": white_power, "white_sample_time": white_sample_time,
+            "white_std": white_std, "white_bandwidth": white_bandwidth, "seed": seed, "duration": duration,
+            "noise_seeds": noise_seeds}
     tasks = [(c, a, case, opts, keep_trajectories) for case in scn.THESIS_CASES for a in ("x", "y") for c in names]
     keys = [(c, a, case) for c, a, case, _, _ in tasks]
-    jobs, note = capped_jobs(jobs, len(tasks))
+    # The distribution's seeds, less the matrix's own (its white runs are reused).
+    spread = [c for c in names if c in scn.THESIS_CONTROLLERS]
+    noise_tasks = [(c, a, s, opts) for s in range(noise_seeds) if s != seed for a in ("x", "y") for c in spread]
+    jobs, note = capped_jobs(jobs, len(tasks) + len(noise_tasks))
     show = _Progress(progress)
     if note:
         show(f"crane-mj: {note}", final=True)
@@ -114,17 +176,23 @@ def reproduce(out_dir, *, jobs=None, white_std=scn.WHITE_STD, white_bandwidth=sc
         try:
             with WorkerPool(jobs) as pool:
                 # The kinematic check last: a run that diverges is found before it.
-                calls = [(run_matrix_entry, t) for t in tasks] + [(kinematic_check, stage, min(KINEMATIC_SECONDS, duration))]
-                done = 0
+                calls = ([(run_matrix_entry, t) for t in tasks] + [(run_noise_entry, t) for t in noise_tasks]
+                         + [(kinematic_check, stage, min(KINEMATIC_SECONDS, duration))])
+                done, total, noise = 0, len(tasks) + len(noise_tasks), {}
                 for i, res in pool.run(calls):
-                    if i == len(tasks):
+                    if i == total:
                         kinematic = res
+                        continue
+                    done += 1
+                    if i >= len(tasks):
+                        key, m, sec = res
+                        noise[key] = m
+                        show(f"[{done:3d}/{total}] {'/'.join(key[:2])}/white seed {key[2]:<8d} {sec:5.2f} s")
                         continue
                     key, m, sig, traj, sec = res
                     results[key] = res
-                    done += 1
-                    show(f"[{done:2d}/{len(tasks)}] {'/'.join(key):28s} {sec:5.2f} s")
-                show(f"ran {len(tasks)} runs in {time.perf_counter() - t0:.1f} s with {jobs} process{'es' * (jobs != 1)}; "
+                    show(f"[{done:3d}/{total}] {'/'.join(key):28s} {sec:5.2f} s")
+                show(f"ran {total} runs in {time.perf_counter() - t0:.1f} s with {jobs} process{'es' * (jobs != 1)}; "
                      "plotting", final=True)
                 figs = []
                 for case in scn.THESIS_CASES:
@@ -138,12 +206,19 @@ def reproduce(out_dir, *, jobs=None, white_std=scn.WHITE_STD, white_bandwidth=sc
         # Task order, not completion order: the same settings give the same bytes.
         metrics = {key: results[key][1] for key in keys}
         flat = {"/".join(key): m for key, m in metrics.items()}
-        write_json(stage / "metrics.json", {"runs": flat, "kinematic_check": kinematic, "settings": opts})
+        if noise_seeds and seed < noise_seeds:
+            for c in spread:
+                for a in ("x", "y"):
+                    m = metrics[(c, a, "white")]
+                    noise[(c, a, seed)] = {"mse": m["mse"], "peak": m["peak"]}
+        spread_stats = noise_distribution(noise, spread)
+        write_json(stage / "metrics.json", {"runs": flat, "white_noise_distribution": spread_stats,
+                                            "kinematic_check": kinematic, "settings": opts})
         from .reproduce_report import render_report
 
-        write_text(stage / "report.md", render_report(metrics, names, kinematic, opts))
+        write_text(stage / "report.md", render_report(metrics, names, kinematic, opts, spread_stats))
     trajectories = {key: results[key][3] for key in keys if results[key][3] is not None}
     if progress:
         print(f"wrote {out_dir}/report.md, metrics.json and {len(figs) + 2} plots in {time.perf_counter() - t0:.1f} s",
               file=sys.stderr)
-    return {"metrics": flat, "kinematic": kinematic, "trajectories": trajectories}
+    return {"metrics": flat, "kinematic": kinematic, "trajectories": trajectories, "white_noise_distribution": spread_stats}

@@ -6,6 +6,7 @@ import math
 
 from .. import thesis
 from ..labels import LABELS
+from ..scenario import presets
 from .tables import fmt
 
 _COLUMNS = {
@@ -92,7 +93,7 @@ def _white_ordering(m, have) -> str:
     return f"; here that ordering holds on {' and '.join(held) or 'neither axis'}"
 
 
-def render_report(metrics, names, kinematic, opts) -> str:
+def render_report(metrics, names, kinematic, opts, spread=None) -> str:
     design = _design_facts()
     m = lambda c, a, case, k: metrics[(c, a, case)][k]  # noqa: E731
     have = lambda c: c in names  # noqa: E731
@@ -140,7 +141,7 @@ def render_report(metrics, names, kinematic, opts) -> str:
                     + (f"and its smaller overshoot on x ({fmt(pid_os)} m against LQR's {fmt(lqr_os)} m), "
                        if pid_os < lqr_os else
                        f"but not its smaller overshoot on x ({fmt(pid_os)} m against LQR's {fmt(lqr_os)} m), ")
-                    + "though not its exact figures: with Table 3.2's gains no structure we tried reproduced "
+                    + "though not its exact figures: with Table 3.2's gains no structure of the search (`docs/pid_search.md`) reproduced "
                     f"{fmt(thesis.NO_DISTURBANCE[('lqr-pid', 'x')]['mse'])}. After "
                     f"the overshoot ours swings back below the set point by {fmt(m('lqr-pid', 'x', 'none', 'undershoot'))} m "
                     f"on x and {fmt(m('lqr-pid', 'y', 'none', 'undershoot'))} m on y (LQR: "
@@ -162,27 +163,9 @@ def render_report(metrics, names, kinematic, opts) -> str:
                 f"On y, with the x-axis design, the cuts are {m('lqr-smc', 'y', 'none', 'u_total_variation') / m('smc-boundary', 'y', 'none', 'u_total_variation'):.0f}x "
                 f"and {m('lqr-smc', 'y', 'none', 'u_total_variation') / m('smc-twisting', 'y', 'none', 'u_total_variation'):.0f}x.", ""]
 
-    out += ["## 2. White noise in the input path", "", _table(metrics, names, "white"), ""]
-    out += [f"The thesis does not state the noise intensity. We use Gaussian noise of standard deviation "
-            f"{opts['white_std']:g} N band-limited to {opts['white_bandwidth']:g} Hz (4th-order Butterworth), seed {opts['seed']} "
-            "(flags `--white-std`, `--white-bandwidth`, `--seed`). Why: in the thesis's table the noise dominates the LQR's "
-            f"error (MSE {fmt(thesis.WHITE_NOISE[('lqr', 'x')]['mse'])} against {fmt(thesis.NO_DISTURBANCE[('lqr', 'x')]['mse'])} "
-            "without it), so the intensity must be large against the LQR's peak force "
-            + (f"({m('lqr', 'x', 'none', 'u_peak'):.2g} N); " if have("lqr") else "; ")
-            + f"{opts['white_std']:g} N makes the noise-driven error of the same order as the step's own, while |S B| w stays "
-            f"below SMC's reaching rate eta0 = 1 for all but the {1 / (design['SB'] * opts['white_std']):.2g}-sigma peaks, "
-            "so SMC's matched-disturbance rejection is tested, not assumed. "
-            f"{opts['white_bandwidth']:g} Hz is {opts['white_bandwidth'] * 2 * math.pi / design['fastest_pole']:.0f} times "
-            f"the fastest closed-loop pole ({design['fastest_pole']:.2g} rad/s) and below the "
-            "500 Hz Nyquist limit of the 1 kHz loop. The thesis's LQR figures (MSE "
-            f"{fmt(thesis.WHITE_NOISE[('lqr', 'x')]['mse'])}, {thesis.WHITE_NOISE[('lqr', 'x')]['peak']:.2f} m peak) imply still "
-            "stronger low-frequency noise than ours, so compare the ordering (LQR worst, then LQR-PID, SMC at its "
-            "no-disturbance value), not the absolute LQR and LQR-PID numbers"
-            + _white_ordering(m, have)
-            + (f"; here LQR's MSE rises by {m('lqr', 'x', 'white', 'mse') - m('lqr', 'x', 'none', 'mse'):+.4f} and SMC's by "
-               f"{m('lqr-smc', 'x', 'white', 'mse') - m('lqr-smc', 'x', 'none', 'mse'):+.4f}." if have("lqr") and have("lqr-smc") else ".")
-            + _pid_below_smc(m, have), "",
-            _effort_table(metrics, names, "white"), ""]
+    out += ["## 2. White noise in the input path", ""]
+    out += _white_section(metrics, names, opts, spread or {}, m, have, design)
+    out += ["Control effort of the one-seed runs:", "", _effort_table(metrics, names, "white"), ""]
 
     out += ["## 3. Sinusoid 1e4 N, 0.05 Hz in the input path", "", _table(metrics, names, "sine"), ""]
     para = []
@@ -236,3 +219,112 @@ def _pid_below_smc(m, have) -> str:
                     f"{fmt(m('lqr-smc', a, 'none', 'mse'))}), and our noise raises it by only "
                     f"{pid - m('lqr-pid', a, 'none', 'mse'):+.4f}.")
     return out
+
+
+def _filtered_text(metrics, names, opts, m, have, design) -> list[str]:
+    """Why the filtered model's intensity (the reproduction's model before the band-limited fit)."""
+    return [f"The thesis does not state the noise intensity. We use Gaussian noise of standard deviation "
+            f"{opts['white_std']:g} N band-limited to {opts['white_bandwidth']:g} Hz (4th-order Butterworth), seed {opts['seed']} "
+            "(flags `--white-model filtered`, `--white-std`, `--white-bandwidth`, `--seed`). Why: in the thesis's table the noise dominates the LQR's "
+            f"error (MSE {fmt(thesis.WHITE_NOISE[('lqr', 'x')]['mse'])} against {fmt(thesis.NO_DISTURBANCE[('lqr', 'x')]['mse'])} "
+            "without it), so the intensity must be large against the LQR's peak force "
+            + (f"({m('lqr', 'x', 'none', 'u_peak'):.2g} N); " if have("lqr") else "; ")
+            + f"{opts['white_std']:g} N makes the noise-driven error of the same order as the step's own, while |S B| w stays "
+            f"below SMC's reaching rate eta0 = 1 for all but the {1 / (design['SB'] * opts['white_std']):.2g}-sigma peaks, "
+            "so SMC's matched-disturbance rejection is tested, not assumed. "
+            f"{opts['white_bandwidth']:g} Hz is {opts['white_bandwidth'] * 2 * math.pi / design['fastest_pole']:.0f} times "
+            f"the fastest closed-loop pole ({design['fastest_pole']:.2g} rad/s) and below the "
+            "500 Hz Nyquist limit of the 1 kHz loop. The thesis's LQR figures (MSE "
+            f"{fmt(thesis.WHITE_NOISE[('lqr', 'x')]['mse'])}, {thesis.WHITE_NOISE[('lqr', 'x')]['peak']:.2f} m peak) imply still "
+            "stronger low-frequency noise than ours, so compare the ordering (LQR worst, then LQR-PID, SMC at its "
+            "no-disturbance value), not the absolute LQR and LQR-PID numbers"
+            + _white_ordering(m, have)
+            + (f"; here LQR's MSE rises by {m('lqr', 'x', 'white', 'mse') - m('lqr', 'x', 'none', 'mse'):+.4f} and SMC's by "
+               f"{m('lqr-smc', 'x', 'white', 'mse') - m('lqr-smc', 'x', 'none', 'mse'):+.4f}." if have("lqr") and have("lqr-smc") else ".")
+            + _pid_below_smc(m, have), "",
+            ""]
+
+
+
+def _white_section(metrics, names, opts, spread, m, have, design) -> list[str]:
+    seed = opts["seed"]
+    out = []
+    if opts.get("white_model", "filtered") == "filtered":
+        out += [f"### One seed (seed {seed}): a sample, not the answer", "", _table(metrics, names, "white"), ""]
+        out += _filtered_text(metrics, names, opts, m, have, design)
+    else:
+        P, ts = opts["white_power"], opts["white_sample_time"]
+        fitted = P == presets.WHITE_POWER and ts == presets.WHITE_SAMPLE_TIME
+        out += ["The thesis does not state its noise. We model it as Simulink's Band-Limited White Noise block (the "
+                f"thesis's tool): a Gaussian force held for Ts = {ts:g} s with variance P / Ts, P = {P:.3g} N^2 s "
+                f"(standard deviation {math.sqrt(P / ts):.3g} N), added to the drive command, the same sequence on the x "
+                "and the y runs (flags `--white-model`, `--white-power`, `--white-sample-time`, `--seed`). "
+                + (f"Both values were fitted on the linear model (`scripts/noise_fit.py`, 200 seeds): **P to the thesis's "
+                   f"LQR x MSE** (its median over the seeds is {fmt(thesis.WHITE_NOISE[('lqr', 'x')]['mse'])}), **Ts to "
+                   "the LQR-SMC row**: SMC rejects a matched force only while |S B w| < eta0 = 1, i.e. |w| < "
+                   f"{1 / design['SB']:.2g} N, so broadband noise (Ts of 1 s or less) at the power the LQR row needs "
+                   "breaks it, while a slow staircase leaves it at its undisturbed figures, as in the thesis. Every other "
+                   "figure of the table is then a prediction: LQR y's MSE, the six peaks, LQR-SMC's MSE (its y figures "
+                   "are the thesis's x figures printed again, section 1), and LQR-PID's, which depend on its lost "
+                   "structure too."
+                   if fitted else
+                   f"These are not the fitted values (P = {presets.WHITE_POWER:.3g} N^2 s to the LQR x MSE, Ts = "
+                   f"{presets.WHITE_SAMPLE_TIME:g} s to the LQR-SMC row; `crane_mj/scenario/presets.py`)."), ""]
+        out += [f"### One seed (seed {seed}): a sample, not the answer", "", _table(metrics, names, "white"), "",
+                f"With Ts = {ts:g} s a {opts['duration']:g} s run holds only {math.ceil(opts['duration'] / ts)} force "
+                f"level{'s' * (math.ceil(opts['duration'] / ts) != 1)}, so one seed's figures scatter widely: compare the thesis's figures with the distribution below, "
+                "not with this row.", ""]
+    out += _distribution(metrics, spread, m, have)
+    return out
+
+
+def _distribution(metrics, spread, m, have) -> list[str]:
+    if not spread:
+        return ["(No distribution over seeds in this run: `crane-mj reproduce --noise-seeds N` gives one.)", ""]
+    n = len(next(iter(spread.values()))["seeds"])
+    lines = [f"### Over {n} seeds", "",
+             "Median [10-90 % range] over seeds " + _seed_range(next(iter(spread.values()))["seeds"])
+             + ", and the percentile at which the thesis's figure falls among our runs (50 %: at our median).", "",
+             "| axis | controller | MSE median [10-90 %] | thesis MSE | at | peak m median [10-90 %] | thesis peak | at |",
+             "|---|---|---|---|---|---|---|---|"]
+    inside, outside = 0, []
+    for key, entry in spread.items():
+        c, a = key.split("/")
+        cells = []
+        for metric in ("mse", "peak"):
+            d = entry[metric]
+            cells += [f"{fmt(d['median'])} [{fmt(d['p10'])}-{fmt(d['p90'])}]", fmt(d["thesis"]),
+                      "-" if d["thesis_percentile"] is None else f"{d['thesis_percentile']:.0f} %"]
+            if d["thesis"] is not None and not (c == "lqr" and a == "x" and metric == "mse"):
+                if d["p10"] <= d["thesis"] <= d["p90"]:
+                    inside += 1
+                else:
+                    outside.append(f"{LABELS.get(c, c)} {a} {_HEAD[metric].split()[0]} ({fmt(d['thesis'])} at {d['thesis_percentile']:.0f} %)")
+        lines.append(f"| {a} | {LABELS.get(c, c)} | " + " | ".join(cells) + " |")
+    para = [f"One seed is a sample, not the answer: over {n} seeds the thesis's figure lies inside our 10-90 % range "
+            f"for {inside} of the {inside + len(outside)} figures besides the fitted LQR x MSE"
+            + (f"; outside it: {', '.join(outside)}." if outside else ".")]
+    if n < 50:
+        para.append(f"With {n} seeds the 10 % and 90 % points are rough; `--noise-seeds 100` steadies them.")
+    med = {k: v["mse"]["median"] for k, v in spread.items()}
+    if all(f"{c}/{a}" in med for c in ("lqr", "lqr-pid", "lqr-smc") for a in "xy"):
+        held = [a for a in "xy" if med[f"lqr/{a}"] > med[f"lqr-pid/{a}"] > med[f"lqr-smc/{a}"]]
+        para.append("The thesis's ranking of the medians (LQR worst, then LQR-PID, then LQR-SMC) holds on "
+                    + (" and ".join(held) if held else "neither axis") + ".")
+        for a in "xy":
+            lqr_rise = med[f"lqr/{a}"] - m("lqr", a, "none", "mse")
+            pid_rise = med[f"lqr-pid/{a}"] - m("lqr-pid", a, "none", "mse")
+            smc_rise = med[f"lqr-smc/{a}"] - m("lqr-smc", a, "none", "mse")
+            th = thesis.WHITE_NOISE
+            th_cut = 1 - (th[("lqr-pid", a)]["mse"] - thesis.NO_DISTURBANCE[("lqr-pid", a)]["mse"]) / (
+                th[("lqr", a)]["mse"] - thesis.NO_DISTURBANCE[("lqr", a)]["mse"])
+            text = f"On {a} the noise changes LQR's median MSE by {lqr_rise:+.4f} and LQR-SMC's by {smc_rise:+.4f}"
+            if lqr_rise > 0:
+                text += (f"; LQR-PID removes {100 * (1 - pid_rise / lqr_rise):.0f} % of LQR's noise-driven MSE (the "
+                         f"thesis's {100 * th_cut:.0f} %)")
+            para.append(text + ".")
+    return lines + ["", " ".join(para), ""]
+
+
+def _seed_range(seeds) -> str:
+    return f"{seeds[0]}-{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1)) else ", ".join(map(str, seeds))

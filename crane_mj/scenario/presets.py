@@ -16,12 +16,16 @@ THESIS_CASES = ("none", "white", "sine")
 #: default), and "filtered", Gaussian noise through a Butterworth low-pass.
 WHITE_MODELS = ("bandlimited", "filtered")
 #: Band-limited noise of the reproduction, fitted on the linear model by
-#: scripts/noise_fit.py (200 seeds, the same sequence on both axes): the
-#: sample time from the LQR-SMC row (which breaks under faster noise of the
-#: power the LQR row needs; 2-10 s fit, 5 s best), the power so that the median
-#: LQR x MSE is the thesis's 0.6172. The report says which figures are then predictions.
+#: scripts/noise_fit.py (seeds 0-199, the same sequence on both axes;
+#: docs/noise_fit.md). The power so that the median LQR x MSE is the thesis's
+#: 0.6172; the sample time from the LQR-SMC row, which breaks under faster
+#: noise of the power the LQR row needs (Ts = 1 s: its median MSE 0.10, the
+#: thesis's 0.0869 at the 7th percentile). Ts from 2 to 5 s fit the other
+#: predictions equally well (mean |percentile - 50| of 9.9 to 10.6, within the
+#: 3.5-point sampling error of a percentile from 200 seeds); 5 s, the issue's
+#: linear study's best, is kept. The report says which figures are then predictions.
 WHITE_SAMPLE_TIME = 5.0  # s
-WHITE_POWER = 2.7e10  # N^2 s (a held sample's standard deviation: sqrt(P / Ts) = 7.3e4 N)
+WHITE_POWER = 2.84e10  # N^2 s (a held sample's standard deviation: sqrt(P / Ts) = 7.5e4 N)
 #: The filtered model's intensity (the reproduction's before the band-limited fit).
 WHITE_STD = 1.0e5  # N
 WHITE_BANDWIDTH = 10.0  # Hz

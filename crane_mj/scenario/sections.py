@@ -209,7 +209,7 @@ class Controller(Section):
     horizon: float | None = field(None, unit="s", rule="pos", doc="super-twisting prediction horizon (0.05)")
     bandwidth: float | None = field(None, unit="rad/s", rule="pos", doc="servo bandwidth (3)", limit=MAX_BANDWIDTH)
     damping: float | None = field(None, rule="pos", doc="servo damping ratio (1)", limit=MAX_BANDWIDTH)
-    structure: str | None = field(None, "str", choices=("cascade", "cascade-inner", "parallel", "beside", "output"),
+    structure: str | None = field(None, "str", choices=("cascade", "cascade-inner", "parallel", "parallel-rate", "beside", "output"),
                                   doc="LQR-PID: where the PIDs sit (docs/pid_search.md)")
     eni: str | None = field(None, "str", choices=("force", "position", "latch", "off"),
                             doc="LQR-PID: the adaptive integrator's rule (docs/pid_search.md)")
