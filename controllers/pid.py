@@ -123,8 +123,8 @@ class LQRPID(Controller):
 
     def reset(self):
         # A fresh closure is a fresh state; the loop looks ``__call__`` up once per run.
-        if self.structure == "cascade" and self.eni == "force":
-            self._law = _one_pass(self.K, self.loops)
+        if self.structure == "cascade" and self.eni in ("force", "position"):
+            self._law = _one_pass(self.K, self.loops, self.eni)
         else:
             self._law = structured_law(self.K, self.loops, self.structure, self.eni)
         self.__call__ = self._law
@@ -141,21 +141,22 @@ class LQRPID(Controller):
         self.reset()
 
 
-def _pid_loop(K, gains):
+def _pid_loop(K, gains, by_position=False):
     """One loop's PID through its LQR gain K, as a closure keeping its
     integral and derivative filter: ``term(e, dt, band, first, ref)`` returns
-    K (Kp e_P + Ki int(w e dt) + Kd N s/(s + N) e_D), with the EnI weight w,
-    e = ref - y and the set-point weighted e_P = e + (b - 1) ref,
+    K (Kp e_P + Ki int(w e dt) + Kd N s/(s + N) e_D), with the EnI weight w
+    of the force K e asks for (of the position error's force ``g0`` with
+    ``by_position``, the "position" rule), e = ref - y and the set-point weighted e_P = e + (b - 1) ref,
     e_D = e + (c - 1) ref (eq. 2.11-2.12: b ref - y, c ref - y)."""
     kp, ki, kd, n, eni = gains.Kp, gains.Ki, gains.Kd, gains.N, gains.EnI
     b1, c1 = gains.b - 1.0, gains.c - 1.0
     adapts = eni < 1.0  # EnI = 100 % switches the adaptation off (see the module docstring)
     integral = f = 0.0
 
-    def term(e, dt, band, first, ref=0.0):
+    def term(e, dt, band, first, ref=0.0, g0=0.0):
         nonlocal integral, f
         if ki:
-            w = 1.0 - abs(K * e) / (eni * band) if adapts else 1.0
+            w = 1.0 - abs(g0 if by_position else K * e) / (eni * band) if adapts else 1.0
             if w > 0.0:
                 integral += w * e * dt
         d = 0.0
@@ -169,14 +170,16 @@ def _pid_loop(K, gains):
     return term
 
 
-def _one_pass(K, loops):
-    """The cascade law with its state, as a closure (see LQRPID)."""
+def _one_pass(K, loops, eni="force"):
+    """The cascade law with its state, as a closure (see LQRPID), under the
+    EnI rule ``eni``: "force" or "position" (controllers/pid_structures.py)."""
     K0, K1, K2, K3 = K
     ratio = K0 / K1
     p0 = loops[0]
     kp0, ki0, kd0, n0, en0, ad0 = p0.Kp, p0.Ki, p0.Kd, p0.N, p0.EnI, p0.EnI < 1.0
     b0, c0 = p0.b - 1.0, p0.c - 1.0
-    velocity, angle, rate = _pid_loop(K1, loops[1]), _pid_loop(K2, loops[2]), _pid_loop(K3, loops[3])
+    pos = eni == "position"
+    velocity, angle, rate = (_pid_loop(k, g, pos) for k, g in zip(K[1:], loops[1:]))
     kb = abs(K0)
     t_prev = band = r_last = x_start = None
     size, held = 0.0, False  # the move's size, m; whether the set point held still on the last tick
@@ -215,9 +218,10 @@ def _one_pass(K, loops):
             if w > 0.0:
                 i0 += w * e0 * dt
         u = K0 * ki0 * i0
-        u = u + velocity(e1, dt, band, first, v_ref)
-        u = u + angle(-s[2], dt, band, first)
-        return u + rate(-s[3], dt, band, first)
+        g0 = K0 * e0  # the position error's force: what the "position" rule gates on
+        u = u + velocity(e1, dt, band, first, v_ref, g0)
+        u = u + angle(-s[2], dt, band, first, 0.0, g0)
+        return u + rate(-s[3], dt, band, first, 0.0, g0)
 
     return law
 

@@ -105,7 +105,7 @@ def mujoco_figures(options, seeds, jobs) -> dict:
     jobs, _ = capped_jobs(jobs, len(tasks))
     res = {}
     with WorkerPool(jobs) as pool:
-        for i, m in pool.run([(_mujoco_run, t) for t in tasks]):
+        for i, m in pool.run([(_mujoco_run, *t) for t in tasks]):
             res[i] = m
     out = {}
     for axis in "xy":

@@ -33,9 +33,10 @@ class ReferencePID(Controller):
 
     stateful = True
 
-    def __init__(self, K, loops):
+    def __init__(self, K, loops, eni="force"):
         self.K = tuple(float(k) for k in K)
         self.loops = tuple(loops)
+        self.eni = eni  # "force": each loop's own force gates it; "position": the position error's
         self.branches = collections.Counter()  # ticks per (loop, EnI regime): the test checks coverage
         self.reset()
 
@@ -52,9 +53,10 @@ class ReferencePID(Controller):
             if g.EnI >= 1.0:
                 w = 1.0
             else:
-                q = self.K[i] * e / (g.EnI * self._band)
+                gate = self.K[0] * self._e0 if self.eni == "position" else self.K[i] * e
+                q = gate / (g.EnI * self._band)
                 self.branches[i, "in" if abs(q) < 1 else "out", "+" if q >= 0 else "-"] += 1
-                w = 1.0 - abs(self.K[i] * e) / (g.EnI * self._band)
+                w = 1.0 - abs(gate) / (g.EnI * self._band)
             if w > 0.0:
                 self._integral[i] += w * e * dt
         return self._integral[i]
@@ -84,6 +86,7 @@ class ReferencePID(Controller):
             dt = t - self._t_prev
         self._t_prev = t
         e0, e2, e3 = r - s[0], -s[2], -s[3]
+        self._e0 = e0
         if self._filter is None:
             self._filter = [None] * 4
         p0 = self.loops[0]
@@ -127,11 +130,12 @@ def _states(n, seed, r0, step):
     return [tuple(row) for row in s.tolist()]
 
 
+@pytest.mark.parametrize("eni", ["force", "position"])
 @pytest.mark.parametrize("h", [1e-3, 5e-3])
 @pytest.mark.parametrize("name", list(LOOPS))
-def test_one_pass_law_is_the_per_loop_law_to_the_bit(name, h):
+def test_one_pass_law_is_the_per_loop_law_to_the_bit(name, h, eni):
     loops = LOOPS[name]
-    fast, ref = ctl.LQRPID(K, loops), ReferencePID(K, loops)
+    fast, ref = ctl.LQRPID(K, loops, eni=eni), ReferencePID(K, loops, eni)
     for seed, (r0, step) in enumerate([(0.0, 1.0), (3.0, -2.0), (-0.5, 20.0)]):
         states = _states(3000, seed, r0, step)
         fast.reset()

@@ -45,7 +45,8 @@ def test_unit_loops_do_not_make_beside_the_lqr():
     assert pid(0.0, s, 1.0) - lqr(0.0, s, 1.0) == pytest.approx((1.0 - 0.1) - 0.2 - 0.01 + 0.02, rel=1e-6)
 
 
-def test_the_readable_cascade_is_the_fast_one():
+@pytest.mark.parametrize("eni", ["force", "position"])
+def test_the_readable_cascade_is_the_fast_one(eni):
     # The shipped cascade (controllers/pid.py, one straight-line pass) and the
     # same structure written loop by loop (controllers/pid_structures.py) on a
     # whole thesis step: the same forces to rounding (1e-9 of the 1.3e5 N peak).
@@ -53,12 +54,12 @@ def test_the_readable_cascade_is_the_fast_one():
         def reset(self):
             from crane_mj.controllers.pid_structures import structured_law
 
-            self.law = structured_law(K, ctl.THESIS_PID, "cascade", "force")
+            self.law = structured_law(K, ctl.THESIS_PID, "cascade", eni)
 
         def __call__(self, t, s, r, l=None):
             return self.law(t, s, r, l)
 
-    fast = run_linear(ctl.LQRPID(K), AX, BX, duration=20.0)["force"]
+    fast = run_linear(ctl.LQRPID(K, eni=eni), AX, BX, duration=20.0)["force"]
     slow = run_linear(Readable(), AX, BX, duration=20.0)["force"]
     assert np.abs(fast - slow).max() < 1e-9 * np.abs(fast).max()
 
