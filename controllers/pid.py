@@ -20,10 +20,12 @@ while velocity damping rises only 1.5 times, which is what makes the response
 faster than the LQR's (on the linear model its rise time is the thesis's
 6.333 s with the integrators off). The angle loop's integral is, for a
 pendulum, feedback of the payload's speed (int theta ~ -(x_dot + l theta_dot)
-/ g): it is what damps the overshoot (0.103 m without it, 0.042 m with it).
+/ g): it is what damps the overshoot (0.103 m without it, 0.042 m with it,
+under the force rule below).
 
 Why these choices, each tried against the alternatives on the linear model
-(figures: x overshoot in m / x MSE; LQR 0.0544 / 0.0908):
+(figures under the force rule below: x overshoot in m / x MSE; LQR 0.0544 /
+0.0908; docs/pid_search.md ranks every structure and rule on all the figures):
 - One PID in front of each LQR gain: the velocity loop's integral of
   (0 - x_dot) is a spring back to the start, which stalls the step at 40 %;
   with that integral switched off it is slower than the LQR (0.028 / 0.104).
@@ -37,22 +39,29 @@ Why these choices, each tried against the alternatives on the linear model
   zero, so derivative on the error or on the measurement (c = 0) is the same.
 
 Adaptive integrator (EnI): loop i integrates with weight
-w_i = max(0, 1 - |K_i e_i| / (EnI_i |K_0 dr|)), i.e. not at all while the
-force its error asks for exceeds EnI of the force the position step dr asks
-for, ramping to full weight as the error vanishes. Measuring every loop in
-force makes one rule serve loops whose references are zero. dr is the size of
-the move under way (controllers/pid_structures.py, MoveBand): from where the
-crane was when the set point began to move to the set point, growing with it
-through a smooth or trapezoid move, afresh at each new move (1 m when zero). An EnI of
+w_i = max(0, 1 - |K_0 e_0| / (EnI_i |K_0 dr|)) = max(0, 1 - |e_0| / (EnI_i |dr|)),
+i.e. not at all while the position error exceeds EnI_i of the move dr,
+ramping to full weight as it vanishes: the thesis's "0 % gain while the
+error is outside EnI of the reference", every loop gated on the one error
+that has a reference (``eni="position"``, the best of the search,
+docs/pid_search.md). dr is the size of the move under way
+(controllers/pid_structures.py, MoveBand): from where the crane was when
+the set point began to move to the set point, growing with it through a
+smooth or trapezoid move, afresh at each new move (1 m when zero). An EnI of
 100 % (the sway loops in Table 3.2) switches the adaptation off: that loop
-integrates at full weight always. (Ramping those too gives 0.062 / 0.081;
-gating every loop on the position error instead gives 0.049 / 0.081 but a
-10 % undershoot.)
+integrates at full weight always.
+
+``eni="force"``, the rule shipped before the search, gates each loop on the
+force its own error asks for instead, w_i = max(0, 1 - |K_i e_i| /
+(EnI_i |K_0 dr|)); it rises faster on y (6.88 s against 14.76 s on the
+linear model) but rejects the thesis's band-limited noise less (median white
+x MSE 0.26 against 0.20; the thesis 0.10) and overshoots more on x (0.0425 m
+against 0.0311 m; the thesis 0.0215 m).
 
 Known behaviour: after the overshoot the velocity loop's integrator pulls
-the crane about 7 % back below the set point (the LQR: 0.3 %) before it
-settles, so the 2 % settling time is longer than the LQR's, as in the
-thesis (14.74 s against 13.98 s there; longer here).
+the crane back below the set point before it settles, so the 2 % settling
+time is longer than the LQR's, as in the thesis (14.74 s against 13.98 s
+there; 25.6 s here on x).
 """
 
 from __future__ import annotations
@@ -93,7 +102,8 @@ THESIS_PID = (
 
 
 class LQRPID(Controller):
-    """LQR-PID cascade (see the module docstring for the structure).
+    """LQR-PID (see the module docstring for the structure; ``structure`` and
+    ``eni`` choose another of controllers/pid_structures.py).
 
     The per-tick law is a closure made once per design (:func:`_one_pass`),
     the velocity and sway loops closures of their own (:func:`_pid_loop`):
@@ -107,7 +117,7 @@ class LQRPID(Controller):
     name = "lqr-pid"
     stateful = True
 
-    def __init__(self, K, loops=THESIS_PID, *, structure="cascade", eni="force"):
+    def __init__(self, K, loops=THESIS_PID, *, structure="cascade", eni="position"):
         if len(loops) != 4:
             raise ValueError(f"LQR-PID needs 4 loops (one per state), got {len(loops)}")
         self.K = tuple(float(k) for k in K)
@@ -137,7 +147,7 @@ class LQRPID(Controller):
 
     def __setstate__(self, state):
         self.K, self.loops = state["K"], state["loops"]
-        self.structure, self.eni = state.get("structure", "cascade"), state.get("eni", "force")
+        self.structure, self.eni = state["structure"], state["eni"]
         self.reset()
 
 
@@ -226,7 +236,7 @@ def _one_pass(K, loops, eni="force"):
     return law
 
 
-def lqr_pid(A, B, *, Q=THESIS_Q, R=THESIS_R, loops=THESIS_PID, structure="cascade", eni="force") -> LQRPID:
+def lqr_pid(A, B, *, Q=THESIS_Q, R=THESIS_R, loops=THESIS_PID, structure="cascade", eni="position") -> LQRPID:
     """LQR gains from (A, B, Q, R) with the PID loops of Table 3.2 combined.
 
     Parameters
@@ -239,8 +249,9 @@ def lqr_pid(A, B, *, Q=THESIS_Q, R=THESIS_R, loops=THESIS_PID, structure="cascad
         Four :class:`PIDGains` (position, velocity, angle, angular velocity; Table 3.2).
     structure : {"cascade", "cascade-inner", "parallel", "beside", "output"}, keyword-only
         Where the PIDs sit (controllers/pid_structures.py).
-    eni : {"force", "position", "latch", "off"}, keyword-only
-        The adaptive integrator's rule (controllers/pid_structures.py).
+    eni : {"position", "force", "latch", "off"}, keyword-only
+        The adaptive integrator's rule (controllers/pid_structures.py);
+        "force" is the rule shipped before the search.
     """
     K, _ = lqr_gain(A, B, Q=Q, R=R)
     return LQRPID(K, loops, structure=structure, eni=eni)

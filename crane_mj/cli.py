@@ -278,7 +278,6 @@ def _positive(kind):
 
 
 def _add_reproduce(sub):
-    from .analysis.reproduce import NOISE_SEEDS
     from .scenario import presets as scn
 
     p = sub.add_parser("reproduce", help="the thesis's tables and figures on the MuJoCo model")
@@ -295,8 +294,8 @@ def _add_reproduce(sub):
     p.add_argument("--white-bandwidth", type=_positive(float), default=None, metavar="HZ",
                    help=f"filtered noise bandwidth in Hz (default {scn.WHITE_BANDWIDTH:g})")
     p.add_argument("--seed", type=int, default=0, help="white-noise seed of the main table (default 0)")
-    p.add_argument("--noise-seeds", type=int, default=NOISE_SEEDS, metavar="N",
-                   help=f"seeds of the white-noise distribution, 0 for none (default {NOISE_SEEDS}: "
+    p.add_argument("--noise-seeds", type=int, default=scn.NOISE_SEEDS, metavar="N",
+                   help=f"seeds of the white-noise distribution, 0 for none (default {scn.NOISE_SEEDS}: "
                         "reproduce stays near 30 s on 2 cores)")
     p.add_argument("--duration", type=_positive(float), default=30.0, metavar="S", help="seconds per run (default 30, the thesis's)")
     _add_media_args(p)

@@ -29,6 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from crane_mj import controllers as ctl  # noqa: E402
 from crane_mj import thesis  # noqa: E402
+from crane_mj.analysis.reproduce import percentile_of  # noqa: E402
 from crane_mj.analysis.linear import run_linear  # noqa: E402
 from crane_mj.analysis.metrics import mse, peak  # noqa: E402
 from crane_mj.plant.analytic import axis_matrices  # noqa: E402
@@ -37,12 +38,6 @@ from crane_mj.sim.disturbance import bandlimited_noise  # noqa: E402
 
 DURATION, DT = 30.0, 1e-3
 N = int(round(DURATION / DT)) + 1
-
-
-def percentile_of(values, x) -> float:
-    """Percentage of ``values`` below ``x`` (ties count half)."""
-    v = np.asarray(values)
-    return float(100.0 * (np.mean(v < x) + 0.5 * np.mean(v == x)))
 
 
 def models():

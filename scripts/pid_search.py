@@ -31,6 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from crane_mj import controllers as ctl  # noqa: E402
 from crane_mj import thesis  # noqa: E402
+from crane_mj.analysis.reproduce import percentile_of  # noqa: E402
 from crane_mj.analysis.linear import linear_metrics, run_linear  # noqa: E402
 from crane_mj.controllers.pid_structures import ENI_RULES, STRUCTURES  # noqa: E402
 from crane_mj.io import write_text  # noqa: E402
@@ -55,11 +56,6 @@ def fit_measure(figures: dict) -> float:
     """RMS of the relative differences to the thesis (a missing figure counts 1)."""
     rel = [1.0 if figures[f] is None else (figures[f] - thesis_figure(*f)) / thesis_figure(*f) for f in FIGURES]
     return float(math.sqrt(np.mean(np.square(rel))))
-
-
-def percentile_of(values, x) -> float:
-    v = np.asarray(values)
-    return float(100.0 * (np.mean(v < x) + 0.5 * np.mean(v == x)))
 
 
 def linear_figures(design, seeds) -> dict:
@@ -146,6 +142,22 @@ def _header() -> list[str]:
             "| | thesis | " + " | ".join(f"{thesis_figure(*f):.4f}" for f in FIGURES) + " | 0 |"]
 
 
+def _shipped(ranked, confirmed) -> str:
+    """What ``lqr-pid`` ships (its design's defaults) against the ranking, in a sentence."""
+    import inspect
+
+    sig = inspect.signature(ctl.lqr_pid).parameters
+    default = {"structure": sig["structure"].default, "eni": sig["eni"].default}
+    label = f"{default['structure']} / {default['eni']}"
+    lin = [r[1] for r in ranked]
+    muj = [r[1] for r in sorted(confirmed, key=lambda r: r[0])]
+    where = f"{lin.index(label) + 1} of {len(lin)} on the linear model"
+    if label in muj:
+        where += f", {muj.index(label) + 1} of the {len(muj)} run on MuJoCo"
+    return (f"`lqr-pid` ships **{label}** (the defaults of `crane_mj.controllers.lqr_pid`): ranked {where}; "
+            "the others are its `structure` and `eni` options.")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=40, help="noise seeds per axis on the linear model (default 40)")
@@ -210,7 +222,7 @@ def main(argv=None) -> int:
               + ("No structure reaches the thesis's numbers (within 5 % on every figure): the best "
                  if miss[0] > 0.05 else "The best is within 5 % of every figure; it ")
               + f"misses most on {miss[1][0]} {miss[1][1]} {SHORT[miss[1][2]]} ({best[3][miss[1]]:.4f} against "
-              f"{thesis_figure(*miss[1]):.4f}, {100 * miss[0]:.0f} %).", "",
+              f"{thesis_figure(*miss[1]):.4f}, {100 * miss[0]:.0f} %).", "", _shipped(ranked, confirmed), "",
               f"Took {time.perf_counter() - t0:.0f} s.", ""]
     write_text(Path(args.out), "\n".join(lines))
     print(f"wrote {args.out}", file=sys.stderr)

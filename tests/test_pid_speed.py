@@ -33,7 +33,7 @@ class ReferencePID(Controller):
 
     stateful = True
 
-    def __init__(self, K, loops, eni="force"):
+    def __init__(self, K, loops, eni="position"):
         self.K = tuple(float(k) for k in K)
         self.loops = tuple(loops)
         self.eni = eni  # "force": each loop's own force gates it; "position": the position error's

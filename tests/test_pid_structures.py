@@ -182,3 +182,25 @@ def test_unknown_structure_is_refused_naming_the_allowed():
         ctl.lqr_pid(AX, BX, structure="series")
     with pytest.raises(ValueError, match="EnI rule must be one of force, position, latch, off"):
         ctl.lqr_pid(AX, BX, eni="adaptive")
+
+
+def _script(name):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "scripts" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_search_measures_the_rms_relative_distance_to_all_fourteen_figures():
+    ps = _script("pid_search")
+    figures = {f: ps.thesis_figure(*f) for f in ps.FIGURES}
+    assert len(figures) == 14 and ps.fit_measure(figures) == 0.0
+    # One figure 50 % off: sqrt(0.5^2 / 14); one missing (never settles): sqrt(1 / 14).
+    off = {**figures, ("none", "x", "mse"): 1.5 * figures[("none", "x", "mse")]}
+    assert ps.fit_measure(off) == pytest.approx(0.5 / np.sqrt(14), rel=1e-12)
+    gone = {**figures, ("none", "y", "settling_time"): None}
+    assert ps.fit_measure(gone) == pytest.approx(1 / np.sqrt(14), rel=1e-12)

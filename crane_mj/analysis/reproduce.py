@@ -23,10 +23,7 @@ CASE_TITLES = {"none": "No disturbance", "white": "White noise in the input path
 KINEMATIC_SECONDS = 10.0
 
 
-#: Seeds of the white-noise distribution by default: 3 controllers x 2 axes x
-#: 12 seeds of 30 s add about 12 s on 2 cores to the matrix's 15 s, so that
-#: `crane-mj reproduce` stays within about 30 s; `--noise-seeds N` for more.
-NOISE_SEEDS = 12
+NOISE_SEEDS = presets.NOISE_SEEDS
 
 
 def _layer(controller, axis, case, opts, seed):

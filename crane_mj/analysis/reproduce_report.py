@@ -135,7 +135,8 @@ def render_report(metrics, names, kinematic, opts, spread=None) -> str:
                         and m("lqr-pid", a, "none", "rise_time") < m("lqr", a, "none", "rise_time") for a in "xy")
         pid_os, lqr_os = m("lqr-pid", "x", "none", "overshoot"), m("lqr", "x", "none", "overshoot")
         para.append("LQR-PID is our reading of a lost block diagram (a position -> velocity cascade in front of the LQR "
-                    "gains, the position integral beside it, see `controllers/pid.py`). "
+                    "gains, the position integral beside it, every integrator gated on the position error: the best "
+                    "of the structures ranked in `docs/pid_search.md`, see `controllers/pid.py`). "
                     + ("It keeps" if mse_kept else "It does not keep") + f" the thesis's ranking of MSE ({'; '.join(claims)}), "
                     + ("with a faster rise on both axes, " if rise_kept else "though not a faster rise on both axes, ")
                     + (f"and its smaller overshoot on x ({fmt(pid_os)} m against LQR's {fmt(lqr_os)} m), "

@@ -26,6 +26,14 @@ WHITE_MODELS = ("bandlimited", "filtered")
 #: linear study's best, is kept. The report says which figures are then predictions.
 WHITE_SAMPLE_TIME = 5.0  # s
 WHITE_POWER = 2.84e10  # N^2 s (a held sample's standard deviation: sqrt(P / Ts) = 7.5e4 N)
+#: Seeds of the white-noise distribution by default. A reproduce run costs
+#: about a + b runs: measured on this 2-core machine while others shared it
+#: (load 4), a = 12 s and b = 0.57 s (30 runs: 29 s; 96: 67 s), about twice
+#: the unshared 15 s for 30 runs. 8 seeds add 3 controllers x 2 axes x 7 runs
+#: (the matrix's seed is reused): about 26 s unshared, within the ~30 s budget
+#: of `crane-mj reproduce`. The report says how rough 8 seeds are;
+#: `--noise-seeds 100` (about 3 minutes) steadies the percentiles.
+NOISE_SEEDS = 8
 #: The filtered model's intensity (the reproduction's before the band-limited fit).
 WHITE_STD = 1.0e5  # N
 WHITE_BANDWIDTH = 10.0  # Hz
