@@ -305,6 +305,9 @@ def _distribution(metrics, spread, m, have) -> list[str]:
     para = [f"One seed is a sample, not the answer: over {n} seeds the thesis's figure lies inside our 10-90 % range "
             f"for {inside} of the {inside + len(outside)} figures besides the fitted LQR x MSE"
             + (f"; outside it: {', '.join(outside)}." if outside else ".")]
+    if any(o.startswith(f"{LABELS.get('lqr-smc', 'lqr-smc')} y ") for o in outside):
+        para.append("(LQR-SMC y: the thesis prints its x-axis figures again, section 1; ours on y is the linear "
+                    f"model's {fmt(thesis.LINEAR_SMC_Y_MSE)} without noise.)")
     if n < 50:
         para.append(f"With {n} seeds the 10 % and 90 % points are rough; `--noise-seeds 100` steadies them.")
     med = {k: v["mse"]["median"] for k, v in spread.items()}
