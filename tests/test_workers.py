@@ -114,7 +114,7 @@ def _interrupt(tmp_path, argv, signum, started):
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_reproduce_stops_at_a_signal(tmp_path, signum):
-    _interrupt(tmp_path, ["reproduce", "--jobs", "2"], signum, lambda err, kids: "[ 1/30]" in err)
+    _interrupt(tmp_path, ["reproduce", "--jobs", "2"], signum, lambda err, kids: re.search(r"\[ *1/\d+\]", err))
 
 
 def test_compare_stops_at_a_signal(tmp_path):

@@ -19,20 +19,19 @@ WHITE_MODELS = ("bandlimited", "filtered")
 #: scripts/noise_fit.py (seeds 0-199, the same sequence on both axes;
 #: docs/noise_fit.md). The power so that the median LQR x MSE is the thesis's
 #: 0.6172; the sample time from the LQR-SMC row, which breaks under faster
-#: noise of the power the LQR row needs (Ts = 1 s: its median MSE 0.10, the
-#: thesis's 0.0869 at the 7th percentile). Ts from 2 to 5 s fit the other
+#: noise of the power the LQR row needs (Ts = 1 s: its median MSE 0.105, the
+#: thesis's 0.0869 at the 8th percentile). Ts from 2 to 5 s fit the other
 #: predictions equally well (mean |percentile - 50| of 9.9 to 10.6, within the
 #: 3.5-point sampling error of a percentile from 200 seeds); 5 s, the issue's
 #: linear study's best, is kept. The report says which figures are then predictions.
 WHITE_SAMPLE_TIME = 5.0  # s
 WHITE_POWER = 2.84e10  # N^2 s (a held sample's standard deviation: sqrt(P / Ts) = 7.5e4 N)
-#: Seeds of the white-noise distribution by default. A reproduce run costs
-#: about a + b runs: measured on this 2-core machine while others shared it
-#: (load 4), a = 12 s and b = 0.57 s (30 runs: 29 s; 96: 67 s), about twice
-#: the unshared 15 s for 30 runs. 8 seeds add 3 controllers x 2 axes x 7 runs
-#: (the matrix's seed is reused): about 26 s unshared, within the ~30 s budget
-#: of `crane-mj reproduce`. The report says how rough 8 seeds are;
-#: `--noise-seeds 100` (about 3 minutes) steadies the percentiles.
+#: Seeds of the white-noise distribution by default: 8 add 3 controllers x
+#: 2 axes x 7 runs of 30 s (the matrix's own seed is reused). Measured on this
+#: 2-core machine, back to back (load about 2): `crane-mj reproduce` 26.2 s
+#: wall with them, 13.5 s with `--noise-seeds 0`, within its ~30 s budget. The
+#: report says how rough 8 seeds are; `--noise-seeds 100` (about 2.5 minutes)
+#: steadies the percentiles.
 NOISE_SEEDS = 8
 #: The filtered model's intensity (the reproduction's before the band-limited fit).
 WHITE_STD = 1.0e5  # N
