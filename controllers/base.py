@@ -76,3 +76,60 @@ def check_positive(value, name: str, *, allow_zero: bool = False) -> float:
         rule = "non-negative" if allow_zero else "positive"
         raise ValueError(f"{name} must be {rule} and finite, got {value!r}")
     return value
+
+
+class CraneController:
+    """A controller of the whole crane: both drives (and optionally the hoist) at once.
+
+    Called once per control tick as
+    ``commands = controller(t, state_x, state_y, rope_length, reference_x, reference_y)``
+    with ``t`` in s, each axis's state = [position m, velocity m/s, angle rad,
+    angular velocity rad/s] (measured, or the observer's estimate where the
+    scenario senses the crane), ``rope_length`` in m and the position set
+    points in m; returns the two drive commands ``(u_x, u_y)`` (the force in N
+    for a force drive, the speed set point in m/s for a ``drive_*.mode =
+    "speed"`` drive), or ``(u_x, u_y, hoist)`` where ``hoist`` replaces the hoist servo's
+    planned target (its ctrl, m of slide) for a controller that hoists.
+
+    A coupled law (an MPC, a learned policy) subclasses this, or is any
+    object with this ``__call__`` and a ``reset()``; the per-axis designs
+    are wrapped by :class:`PerAxis`.
+    """
+
+    name = "crane-controller"
+    #: True for controllers whose output has a third element, the hoist's command.
+    commands_hoist = False
+
+    def __call__(self, t: float, state_x, state_y, rope_length: float, reference_x: float,
+                 reference_y: float):  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def reset(self) -> None:
+        """Forget all internal state before a run."""
+
+
+class PerAxis(CraneController):
+    """Per-axis :class:`Controller` objects as one whole-crane controller.
+
+    ``controllers``: {"x": Controller or None, "y": ...}; an axis without one
+    gets no command (0 N). The closed loop calls built-in designs per axis
+    directly (one call fewer per tick); this wrapper is for code that wants
+    one interface for every controller (the Gymnasium policy, user code).
+    """
+
+    def __init__(self, controllers: dict):
+        unknown = set(controllers) - {"x", "y"}
+        if unknown:
+            raise ValueError(f"controllers for unknown axes {sorted(unknown)}; axes are x and y")
+        self.axes = {a: controllers.get(a) for a in ("x", "y")}
+        self.name = "+".join(sorted({c.name for c in self.axes.values() if c is not None})) or "none"
+
+    def __call__(self, t, state_x, state_y, rope_length, reference_x, reference_y):
+        cx, cy = self.axes["x"], self.axes["y"]
+        return (0.0 if cx is None else cx(t, state_x, reference_x, rope_length),
+                0.0 if cy is None else cy(t, state_y, reference_y, rope_length))
+
+    def reset(self) -> None:
+        for c in self.axes.values():
+            if c is not None:
+                c.reset()

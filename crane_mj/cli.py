@@ -197,14 +197,35 @@ def _add_run(sub):
     p.add_argument("--json", metavar="PATH", help="write the resolved scenario and the metrics")
     p.add_argument("--csv", metavar="PATH", help="write the trajectory, one row per recorded sample (every physics step unless sim.record_every)")
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
+    _add_controller_arg(p)
     _add_media_args(p)
     p.set_defaults(func=_cmd_run)
+
+
+def _add_controller_arg(p):
+    p.add_argument("--controller", metavar="FILE.py:FACTORY", help="your own controller: the factory in a Python file "
+                   "(or package.module:factory), called with the scenario; in place of controller.name")
+
+
+def with_user_controller(sc, name: str):
+    """``sc`` run by the factory ``name`` (``file.py:factory`` or
+    ``package.module:factory``): what the design assumes (design payload and
+    rope) kept, the built-in designs' options and schedule dropped."""
+    from .scenario import Controller
+
+    if ":" not in name:
+        raise UsageError(f"--controller must be 'path/to/file.py:factory' or 'package.module:factory', got {name!r}")
+    c = sc.controller
+    return sc.replace(controller=Controller(name=name, design_payload_mass=c.design_payload_mass,
+                                            design_rope_length=c.design_rope_length))
 
 
 def _add_render(sub):
     p = sub.add_parser("render", help="offscreen video of a scenario, several controllers side by side")
     _add_scenario_args(p)
-    p.add_argument("--controllers", metavar="LIST", help="comma-separated controllers to tile (default: the scenario's)")
+    p.add_argument("--controllers", metavar="LIST", help="comma-separated controllers to tile (default: the scenario's); "
+                   "built-in names or factories, file.py:factory")
+    _add_controller_arg(p)
     _add_media_args(p, video_required=True)
     p.set_defaults(func=_cmd_render)
 
@@ -214,21 +235,29 @@ def _cmd_render(args) -> int:
     check_outputs(args.rrd, args.video)
     from .analysis.simulate import simulate
     from .io import output_set
-    from .labels import LABELS
 
     sc = resolve_scenario(args)
+    if args.controller:
+        sc = with_user_controller(sc, args.controller)
     names = args.controllers.split(",") if args.controllers else [sc.controller.name]
     variants = []
     for name in names:
         try:
-            variants.append((name, sc.with_controller(name)))
+            variants.append((name, with_user_controller(sc, name) if ":" in name else sc.with_controller(name)))
         except UsageError as exc:
             raise UsageError(f"--controllers: {exc}") from None
-    runs = [("", LABELS.get(name, name), simulate(one).trajectory) for name, one in variants]
+    runs = [("", _label(name), simulate(one).trajectory) for name, one in variants]
     with output_set(args.rrd, args.video) as (rrd, video):
         _write_media(args, runs, rrd=rrd, video=video)
     _wrote((args.rrd, args.video))
     return 0
+
+
+def _label(name: str) -> str:
+    """A tile's or recording's label: the built-in's, or a factory's name."""
+    from .labels import LABELS
+
+    return name.rpartition(":")[2] if ":" in name else LABELS.get(name, name)
 
 
 def _cmd_run(args) -> int:
@@ -239,9 +268,10 @@ def _cmd_run(args) -> int:
     from .analysis.simulate import simulate
     from .analysis.tables import metrics_table
     from .io import output_set, write_json
-    from .labels import LABELS
 
     sc = resolve_scenario(args)
+    if args.controller:
+        sc = with_user_controller(sc, args.controller)
     from .progress import Progress
 
     result = simulate(sc, progress=None if args.quiet else Progress("run"))
@@ -253,7 +283,7 @@ def _cmd_run(args) -> int:
             np.savetxt(csv, table, delimiter=",", header=",".join(header), comments="", fmt="%.10g")
         if js:
             write_json(js, result.to_json())
-        _write_media(args, [("", LABELS.get(name, name), result.trajectory)], rrd=rrd, video=video, quiet=args.quiet)
+        _write_media(args, [("", _label(name), result.trajectory)], rrd=rrd, video=video, quiet=args.quiet)
     _wrote((args.csv, args.json, args.rrd, args.video), args.quiet)
     if not args.quiet:
         c = sc.controller

@@ -9,7 +9,7 @@ import math
 
 from .. import thesis
 from ..errors import UsageError
-from .fields import Section, field, show
+from .fields import Section, check_value, field, show
 
 AXES = ("x", "y")
 
@@ -187,7 +187,8 @@ class Initial(Section):
 @dataclasses.dataclass(frozen=True)
 class Controller(Section):
     section = "controller"
-    name: str = field("lqr", "str", choices=CONTROLLERS, doc="the feedback law on both axes")
+    name: str = field("lqr", "str", choices=CONTROLLERS,
+                      doc="the feedback law on both axes, or a user's factory: 'package.module:factory' or 'file.py:factory'")
     design_axis: str = field("x", "str", choices=("x", "own"),
                              doc="x: designed once on the x-axis model and reused on y, as the thesis; own: per axis")
     design_payload_mass: float | None = field(None, unit="kg", rule="pos", doc="payload the design assumes (mismatch)",
@@ -212,6 +213,30 @@ class Controller(Section):
     bandwidth: float | None = field(None, unit="rad/s", rule="pos", doc="servo bandwidth (3)", limit=MAX_BANDWIDTH)
     damping: float | None = field(None, rule="pos", doc="servo damping ratio (1)", limit=MAX_BANDWIDTH)
 
+    def __post_init__(self):
+        # A user's factory ("package.module:factory", "file.py:factory") is
+        # checked for its form here and imported only when a run designs it.
+        if isinstance(self.name, str) and ":" in self.name:
+            where, _, attr = self.name.rpartition(":")
+            if not where.strip() or not attr.isidentifier():
+                raise UsageError(f"controller.name must be one of {', '.join(CONTROLLERS)} or a factory "
+                                 f"'package.module:factory' or 'path/to/file.py:factory', got {show(self.name)}")
+            for f in dataclasses.fields(self):
+                if f.name != "name":
+                    object.__setattr__(self, f.name, check_value(f"{self.section}.{f.name}", f, getattr(self, f.name)))
+            for key in self.option_names():
+                if getattr(self, key) is not None:
+                    raise UsageError(f"controller.{key} is a built-in design's option; a factory controller "
+                                     f"({self.name}) takes none (its factory reads the scenario)")
+            if self.schedule == "rope":
+                raise UsageError('controller.schedule = "rope" blends built-in designs; a factory controller '
+                                 f"({self.name}) schedules itself")
+            return
+        if isinstance(self.name, str) and self.name not in CONTROLLERS:
+            raise UsageError(f"controller.name must be one of {', '.join(CONTROLLERS)} or a factory "
+                             f"'package.module:factory' or 'path/to/file.py:factory', got {show(self.name)}")
+        super().__post_init__()
+
     def _check(self):
         allowed = CONTROLLER_OPTIONS[self.name]
         for key in self.option_names():
@@ -230,7 +255,7 @@ class Controller(Section):
 
     def options(self) -> dict:
         """The chosen controller's design options that are set."""
-        return {k: (list(v) if isinstance(v, tuple) else v) for k in CONTROLLER_OPTIONS[self.name]
+        return {k: (list(v) if isinstance(v, tuple) else v) for k in CONTROLLER_OPTIONS.get(self.name, ())
                 if (v := getattr(self, k)) is not None}
 
     def with_name(self, name: str) -> "Controller":

@@ -36,3 +36,119 @@ def design_controllers(name: str, params: CraneParams, *, design_axis: str = "x"
         else:
             out[axis] = ctl.design(name, *axis_matrices(params, model_axis), **options)
     return out
+
+
+#: A user's controller factory as the scenario names it: ``package.module:factory``
+#: (an importable module) or ``path/to/file.py:factory`` (a Python file).
+FACTORY_HELP = "'package.module:factory' or 'path/to/file.py:factory'"
+
+
+def is_factory_name(name) -> bool:
+    """Whether ``name`` names a user's factory rather than a built-in controller."""
+    return isinstance(name, str) and ":" in name
+
+
+def load_factory(name: str):
+    """The factory function ``name`` names (see :data:`FACTORY_HELP`).
+
+    Raises
+    ------
+    UsageError : one line, naming what could not be imported or found.
+    """
+    import importlib
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    from ..errors import UsageError
+
+    where, _, attr = name.rpartition(":")
+    if not where or not attr.isidentifier():
+        raise UsageError(f"controller {name!r} must be {FACTORY_HELP}")
+    if where.endswith(".py"):
+        path = Path(where).expanduser()
+        if not path.is_file():
+            raise UsageError(f"controller {name!r}: no file {where}")
+        # A fresh module per file (its name from the resolved path): two files
+        # called controller.py do not collide, and a file is run once per process.
+        import hashlib
+
+        key = "crane_mj_user_" + hashlib.sha1(str(path.resolve()).encode()).hexdigest()[:12]
+        module = sys.modules.get(key)
+        if module is None:
+            spec = importlib.util.spec_from_file_location(key, path)
+            module = importlib.util.module_from_spec(spec)
+            try:
+                spec.loader.exec_module(module)
+            except Exception as exc:  # noqa: BLE001 - the user's file: any error is theirs, reported in one line
+                raise UsageError(f"controller {name!r}: importing {where} failed: {type(exc).__name__}: {exc}") from None
+            sys.modules[key] = module
+    else:
+        try:
+            module = importlib.import_module(where)
+        except Exception as exc:  # noqa: BLE001 - as above, for a module
+            raise UsageError(f"controller {name!r}: cannot import {where}: {type(exc).__name__}: {exc}") from None
+    factory = getattr(module, attr, None)
+    if factory is None or not callable(factory):
+        what = "no" if factory is None else "a non-callable"
+        raise UsageError(f"controller {name!r}: {where} has {what} factory {attr!r}")
+    return factory
+
+
+def user_controller(name: str, scenario):
+    """The controller a user's factory makes for ``scenario``.
+
+    The factory is called as ``factory(scenario)`` (a
+    :class:`crane_mj.scenario.Scenario`: its ``design_params()`` is the crane
+    to design on) and returns a whole-crane controller
+    (:class:`crane_mj.controllers.base.CraneController`: called as
+    ``c(t, state_x, state_y, rope_length, reference_x, reference_y)``) or
+    a per-axis {"x": Controller, "y": Controller}, wrapped here.
+
+    Raises
+    ------
+    UsageError : the factory cannot be loaded, does not take one argument,
+        fails, or returns something else.
+    """
+    import inspect
+
+    from ..controllers.base import PerAxis
+    from ..errors import UsageError
+
+    factory = load_factory(name)
+    try:
+        inspect.signature(factory).bind(scenario)
+    except TypeError:
+        raise UsageError(f"controller {name!r}: the factory must take one argument, the scenario; "
+                         f"its signature is {attr_signature(factory)}") from None
+    except ValueError:
+        pass  # no signature to read (a builtin): calling it decides
+    try:
+        out = factory(scenario)
+    except Exception as exc:  # noqa: BLE001 - the user's code
+        raise UsageError(f"controller {name!r}: the factory failed: {type(exc).__name__}: {exc}") from None
+    if isinstance(out, dict) and set(out) <= {"x", "y"} and all(callable(c) for c in out.values()):
+        return PerAxis(out)
+    call = getattr(out, "__call__", None)
+    if call is None or not callable(getattr(out, "reset", None)):
+        raise UsageError(f"controller {name!r}: the factory returned {type(out).__name__}; it must return a "
+                         "whole-crane controller (callable as c(t, state_x, state_y, rope_length, reference_x, "
+                         "reference_y), with reset()) or {'x': Controller, 'y': Controller}")
+    try:
+        inspect.signature(call).bind(0.0, (0.0,) * 4, (0.0,) * 4, 1.0, 0.0, 0.0)
+    except TypeError:
+        raise UsageError(f"controller {name!r}: the controller must be callable as c(t, state_x, state_y, "
+                         f"rope_length, reference_x, reference_y); its signature is {attr_signature(call)}") from None
+    except ValueError:
+        pass
+    return out
+
+
+def attr_signature(f) -> str:
+    """``f``'s signature as text, for a message."""
+    import inspect
+
+    try:
+        return str(inspect.signature(f))
+    except (TypeError, ValueError):
+        return "unknown"

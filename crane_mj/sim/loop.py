@@ -19,8 +19,9 @@ import math
 import mujoco
 import numpy as np
 
-from ..errors import DivergenceError
+from ..errors import DivergenceError, UsageError
 from ..plant import Plant
+from ..scenario.fields import show
 from ..plant.model import AXIS_ACTUATORS, CraneState, travel_limits
 from .inputs import Inputs, per_axis
 from .trajectory import Trajectory, derived_columns
@@ -68,7 +69,12 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
     model : the MjModel compiled for ``plant`` (crane_mj.plant.build_model).
     controllers : {"x": Controller or None, "y": ...}, each called per tick as
         ``u = c(t, (position, velocity, angle, rate), reference, rope_length)``
-        with t in s, the state in m, m/s, rad, rad/s and the rope length in m.
+        with t in s, the state in m, m/s, rad, rad/s and the rope length in m;
+        or one whole-crane controller (crane_mj.controllers.base.CraneController,
+        any object that is not a dict), called per tick as
+        ``c(t, state_x, state_y, rope_length, reference_x, reference_y)`` and
+        returning ``(u_x, u_y)``, or ``(u_x, u_y, hoist)`` with
+        ``c.commands_hoist`` true (the hoist servo's ctrl, m, in place of its plan).
     inputs : crane_mj.sim.inputs.Inputs (set points, disturbances, plans).
     hook : crane_mj.sim.hooks.StepHook, or None.
     observer : crane_mj.sim.sensing.Observer (built on ``data``), or None for
@@ -83,6 +89,9 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
         became non-finite, or a sway angle passed ``inputs.max_sway``; with
         the time of the first bad sample and the cause.
     """
+    whole = None
+    if controllers is not None and not isinstance(controllers, dict):
+        whole, controllers = controllers, {}
     unknown = set(controllers or {}) - {"x", "y"}
     if unknown:
         raise ValueError(f"controllers for unknown axes {sorted(unknown)}; axes are x and y")
@@ -108,7 +117,7 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
     # The pivot rides on the trolley: its world position less the slides is fixed.
     pivot = tuple(float(v) for v in d.site("pivot").xpos - [inputs.initial[0], inputs.initial[1], 0.0])
     cx, cy = (controllers or {}).get("x"), (controllers or {}).get("y")
-    for c in (cx, cy):
+    for c in (cx, cy, whole):
         if c is not None:
             c.reset()
 
@@ -132,6 +141,15 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
     sensors = memoryview(d.sensordata).cast("B")
     step = mujoco.mj_step
     nan = math.nan
+    # A whole-crane controller takes its own branch at a tick: the per-axis
+    # built-ins keep theirs, with no wrapper call between the loop and them.
+    fc = None if whole is None else whole.__call__
+    held = [0.0]  # the hoist command of a controller that hoists, written every step after the hook
+    if whole is not None and getattr(whole, "commands_hoist", False):
+        if not has_hoist:
+            raise ValueError(f"controller {getattr(whole, 'name', whole)!r} commands the hoist, but the plant has none "
+                             "(set hoist.target_length or hoist.enabled)")
+        hook = _HoistOverride(hook, ctrl, iux, iuy, model.actuator("drive_hoist").id, held)
     # Bound methods, looked up once: calling them skips the instance's __call__ lookup.
     fx = None if cx is None else cx.__call__
     fy = None if cy is None else cy.__call__
@@ -144,7 +162,7 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
     # With no input at all (no controller, disturbance, wind, payload force or
     # hoist plan) the crane's energy cannot grow: if it does, the numerics
     # diverged. MuJoCo's energy is computed for such a run only.
-    free = (cx is None and cy is None and not inputs.matched and inputs.payload_force is None and inputs.wind is None
+    free = (cx is None and cy is None and whole is None and not inputs.matched and inputs.payload_force is None and inputs.wind is None
             and inputs.hoist_ctrl is None)
     flags = int(model.opt.enableflags)
     if free:
@@ -174,7 +192,19 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
                     q = qpos.tolist()
                     v = qvel.tolist()
                     t = k * dt
-                    if observe is None:
+                    if fc is not None:
+                        if observe is None:
+                            l = l0 + q[ih] if has_hoist else l0
+                            ex, ey = (q[iqx], v[ivx], q[iqax], v[ivax]), (q[iqy], v[ivy], q[iqay], v[ivay])
+                        else:
+                            ex, ey, l = observe(k, q, v)
+                            orow = observe.row
+                        try:
+                            u = fc(t, ex, ey, l, brx[j], bry[j])
+                        except Exception as exc:  # noqa: BLE001 - a user's controller: one line, where it failed
+                            raise UsageError(_failed(whole, t, exc)) from None
+                        ux, uy, held[0] = _commands(whole, u, held[0])
+                    elif observe is None:
                         l = l0 + q[ih] if has_hoist else l0
                         if fx is not None:
                             ux = fx(t, (q[iqx], v[ivx], q[iqax], v[ivax]), brx[j], l)
@@ -226,6 +256,46 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
     for axis, r, w in (("x", rx, wx), ("y", ry, wy)):
         columns[f"ref_{axis}"], columns[f"w_{axis}"] = r[kept], w[kept]
     return Trajectory(t=inputs.t[kept], columns=derived_columns(columns, plant, pivot), plant=plant, pivot=pivot)
+
+
+def _commands(whole, u, hoist):
+    """(u_x, u_y, hoist) of a whole-crane controller's output (``hoist``
+    kept where it commands none); UsageError naming the controller unless
+    it gave two or three numbers."""
+    try:
+        if len(u) == 2:
+            return float(u[0]), float(u[1]), hoist
+        if len(u) == 3:
+            return float(u[0]), float(u[1]), float(u[2])
+    except (TypeError, ValueError):
+        pass
+    raise UsageError(f"controller {getattr(whole, 'name', type(whole).__name__)!r} returned {show(u)}; "
+                     "a whole-crane controller returns (u_x, u_y) or (u_x, u_y, hoist), numbers")
+
+
+def _failed(whole, t: float, exc: BaseException) -> str:
+    """One line: the controller that raised, when, what, and the line of
+    its code that raised."""
+    import traceback
+
+    frames = traceback.extract_tb(exc.__traceback__)
+    where = f" ({frames[-1].filename}:{frames[-1].lineno})" if frames else ""
+    name = getattr(whole, "name", type(whole).__name__)
+    return f"controller {name!r} failed at t = {t:.3f} s: {type(exc).__name__}: {exc}{where}"
+
+
+class _HoistOverride:
+    """The step hook of a run whose controller commands the hoist: the run's
+    own hook (or the plain write of the drive commands), then the hoist's
+    ctrl from the controller, over the plan the hook wrote."""
+
+    def __init__(self, hook, ctrl, iux: int, iuy: int, ihoist: int, held: list):
+        self.hook, self.ctrl, self.iux, self.iuy, self.ihoist, self.held = hook, ctrl, iux, iuy, ihoist, held
+
+    def __call__(self, k, ux, uy, wx, wy):
+        out = (ux + wx, uy + wy) if self.hook is None else self.hook(k, ux, uy, wx, wy)
+        self.ctrl[self.ihoist] = self.held[0]
+        return out
 
 
 class _Limits:

@@ -10,7 +10,7 @@ from ..controllers import speed_command
 from ..plant.analytic import axis_matrices
 from ..plant.model import CraneState, travel_limits
 from ..scenario import Scenario
-from .design import design_controllers
+from .design import design_controllers, is_factory_name, user_controller
 from .hooks import build_hook
 from .inputs import inputs_from_scenario
 from .loop import run_closed_loop
@@ -18,10 +18,15 @@ from .sensing import build_observer
 from .trajectory import Trajectory
 
 
-def controllers_for(sc: Scenario) -> dict:
+def controllers_for(sc: Scenario):
     """{axis: Controller} designed as the scenario asks; on an axis whose
-    drive takes a speed reference, the design's speed-commanding form."""
+    drive takes a speed reference, the design's speed-commanding form. For
+    ``controller.name = "package.module:factory"`` (or ``file.py:factory``),
+    the whole-crane controller the user's factory makes for the scenario
+    (crane_mj.sim.design.user_controller)."""
     c = sc.controller
+    if is_factory_name(c.name):
+        return user_controller(c.name, sc)
     try:
         out = design_controllers(c.name, sc.design_params(), design_axis=c.design_axis, options=c.options(),
                                  schedule_lengths=c.schedule_lengths if c.schedule == "rope" else None)
@@ -34,9 +39,16 @@ def controllers_for(sc: Scenario) -> dict:
 
 
 def run_scenario(sc: Scenario, *, model: mujoco.MjModel | None = None, data: mujoco.MjData | None = None,
-                 progress=None) -> Trajectory:
+                 progress=None, controller=None) -> Trajectory:
     """The trajectory of a scenario (``model``: one compiled for its plant, to
     reuse; ``progress``: see crane_mj.sim.loop.run_closed_loop).
+
+    ``controller``: in place of the scenario's, a whole-crane controller
+    (crane_mj.controllers.base.CraneController, or any object called as
+    ``c(t, state_x, state_y, rope_length, reference_x, reference_y)`` with a
+    ``reset()``), or per-axis controllers {"x": Controller, "y": Controller};
+    None for the one ``sc.controller`` names. Its commands go to the drives
+    as they are (a force in N, or a speed in m/s on a speed drive).
 
     OpenBLAS runs on one thread meanwhile: the designs' and the Kalman
     filter's matrices are 4x4 to 10x10, and on a busy machine its threads
@@ -46,10 +58,10 @@ def run_scenario(sc: Scenario, *, model: mujoco.MjModel | None = None, data: muj
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(1, user_api="blas"):
-        return _run(sc, model, data, progress)
+        return _run(sc, model, data, progress, controller)
 
 
-def _run(sc, model, data, progress) -> Trajectory:
+def _run(sc, model, data, progress, controller) -> Trajectory:
     plant = plant_from_scenario(sc)
     if model is None:
         model = build_model(plant)
@@ -61,7 +73,16 @@ def _run(sc, model, data, progress) -> Trajectory:
     _check_travel(inputs, travel_limits(model))
     hook = build_hook(sc, plant, inputs, model, data)
     observer = build_observer(sc, model, data, CraneState(model, data), has_hoist=plant.hoist is not None)
-    return run_closed_loop(model, plant, controllers_for(sc), inputs, hook=hook, data=data, progress=progress,
+    if controller is None:
+        controller = controllers_for(sc)
+    elif isinstance(controller, dict):
+        unknown = set(controller) - {"x", "y"}
+        if unknown:
+            raise UsageError(f"controller: per-axis controllers for unknown axes {sorted(unknown)}; axes are x and y")
+    elif not (callable(controller) and callable(getattr(controller, "reset", None))):
+        raise UsageError(f"controller must be a whole-crane controller (called as c(t, state_x, state_y, rope_length, "
+                         f"reference_x, reference_y), with reset()) or {{'x': ..., 'y': ...}}, got {type(controller).__name__}")
+    return run_closed_loop(model, plant, controller, inputs, hook=hook, data=data, progress=progress,
                            observer=observer)
 
 
