@@ -10,7 +10,7 @@ as allowed for it, nothing else from crane_mj):
   sim          crane_mj.sim.*
   analysis     crane_mj.analysis.*
   media        crane_mj.media.*
-  top          crane_mj, crane_mj.cli, crane_mj.__main__
+  top          crane_mj, crane_mj.cli, crane_mj.__main__, crane_mj.gym
 
 Every import counts, wherever it is (inside functions too), except for the
 cycle check, which follows only the imports that run when a module is
@@ -37,7 +37,7 @@ PACKAGE = "crane_mj"
 SOURCES = {ROOT / "crane_mj": "crane_mj", ROOT / "controllers": "crane_mj.controllers"}
 
 BASE = frozenset({"crane_mj.errors", "crane_mj.io", "crane_mj.thesis", "crane_mj.labels", "crane_mj.progress"})
-TOP = frozenset({"crane_mj", "crane_mj.cli", "crane_mj.__main__"})
+TOP = frozenset({"crane_mj", "crane_mj.cli", "crane_mj.__main__", "crane_mj.gym"})
 SUBPACKAGE_LAYERS = ("scenario", "controllers", "plant", "sim", "analysis", "media")
 ALLOWED = {
     "base": {"base"},
