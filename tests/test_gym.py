@@ -137,3 +137,12 @@ def test_reward_and_arrival_follow_their_definitions():
     assert not terminated
     assert reward == pytest.approx(-dt * 2 * offset**2, rel=1e-3)  # within the tick it barely moves (1e-6 rel)
     assert info["payload_error"] == pytest.approx(offset, rel=1e-3)
+
+
+def test_the_example_script_runs(capsys):
+    import runpy
+
+    module = runpy.run_path(str(ROOT / "scripts" / "gym_example.py"))
+    module["main"](["--seconds", "0.5"])
+    out = capsys.readouterr().out.splitlines()
+    assert out[1].split()[:2] == ["policy", "return"] and [line.split()[0] for line in out[2:]] == ["random", "lqr"]
