@@ -170,7 +170,8 @@ def _write_media(args, runs, *, rrd=None, video=None, quiet=False):
         from .media.video import render_video
 
         render_video(video, [(label, traj) for _, label, traj in runs], size=args.size, fps=args.fps, camera=args.camera,
-                     progress=None if quiet else Progress("video", "frames"))
+                     progress=None if quiet else Progress("video", "frames"), charts=getattr(args, "charts", True),
+                     trace=getattr(args, "trace", False))
 
 
 def _wrote(paths, quiet=False) -> None:
@@ -199,7 +200,14 @@ def _add_run(sub):
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
     _add_controller_arg(p)
     _add_media_args(p)
+    _add_chart_args(p)
     p.set_defaults(func=_cmd_run)
+
+
+def _add_chart_args(p):
+    p.add_argument("--no-charts", dest="charts", action="store_false",
+                   help="videos without the strip charts (payload offset from the trolley, trolley position)")
+    p.add_argument("--trace", action="store_true", help="videos: beside each chart, the payload's path seen from above")
 
 
 def _add_controller_arg(p):
@@ -227,6 +235,7 @@ def _add_render(sub):
                    "built-in names or factories, file.py:factory")
     _add_controller_arg(p)
     _add_media_args(p, video_required=True)
+    _add_chart_args(p)
     p.set_defaults(func=_cmd_render)
 
 

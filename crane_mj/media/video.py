@@ -13,6 +13,11 @@ Each run is drawn with the model compiled for its own plant
 physics step). On software GL the expensive parts are switched off: shadows,
 reflections, multisampling (``offsamples = 0``) and the planes' lighting
 subdivision.
+
+Each tile carries a strip chart under its 3D view (crane_mj.media.charts:
+the payload's offset from the trolley in mm and the trolley's position, on
+scales every tile shares, with an optional top view of the payload's path);
+a grid's empty tile holds the legend.
 """
 
 from __future__ import annotations
@@ -29,6 +34,10 @@ import numpy as np
 
 from ..errors import UsageError
 from ..io import atomic_path
+from . import charts as strip
+
+#: Share of a tile's height the strip chart takes.
+CHART_SHARE = 0.3
 
 CAMERAS = ("follow", "overview")
 FALLBACK_BACKENDS = ("egl", "osmesa")
@@ -113,12 +122,18 @@ class _Scene:
     """One run on its own model (compiled for ``traj.plant``) with an
     offscreen renderer of ``width`` x ``height`` pixels."""
 
-    def __init__(self, label: str, traj, width: int, height: int, camera: str):
+    def __init__(self, label: str, traj, width: int, height: int, camera: str, chart=None):
         import mujoco
 
         from ..plant import CraneState, build_model
 
         self.label, self.traj, self.camera = label, traj, camera
+        # With a chart (crane_mj.media.charts.TileChart) the 3D view is the
+        # tile above it: fewer pixels to render.
+        self.chart = chart
+        tile_height = height
+        if chart is not None:
+            height = tile_height - chart.height
         model = build_model(traj.plant)
         model.vis.quality.offsamples = 0
         model.vis.quality.numquads = 1  # planes drawn as one quad: fine without shadows
@@ -133,7 +148,8 @@ class _Scene:
             self.renderer = mujoco.Renderer(model, height, width)
         except Exception as exc:  # noqa: BLE001 - any backend's failure to make a context (ImportError, GLFW, EGL, FatalError)
             raise _NoContext(_one_line(exc)) from exc
-        self.buffer = np.empty((height, width, 3), dtype=np.uint8)
+        self.tile = np.empty((tile_height, width, 3), dtype=np.uint8)
+        self.buffer = self.tile[:height]  # the leading rows: contiguous, the renderer writes there
 
     def frame(self, k: int, caption: bool = True) -> np.ndarray:
         """The image of sample ``k`` (the scene's buffer: copy it to keep it)."""
@@ -154,7 +170,12 @@ class _Scene:
         self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
         self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
         image = self.renderer.render(out=self.buffer)
-        return _caption(image, f"{self.label}  t = {self.traj.t[k]:5.2f} s") if caption else image
+        if caption:
+            _caption(image, f"{self.label}  t = {self.traj.t[k]:5.2f} s")
+        if self.chart is None:
+            return image
+        self.chart.draw(k, self.tile[image.shape[0]:])
+        return self.tile
 
     def close(self) -> None:
         self.renderer.close()
@@ -174,12 +195,16 @@ def _import_mujoco() -> None:
         raise _NoContext(_one_line(exc)) from exc
 
 
-def _scenes(runs, width: int, height: int, camera: str) -> list[_Scene]:
-    """A scene per run; the GL contexts made so far are closed if one fails."""
+def _scenes(runs, width: int, height: int, camera: str, charts: bool = False, trace: bool = False) -> list[_Scene]:
+    """A scene per run (with its strip chart if ``charts``, on scales all
+    runs share); the GL contexts made so far are closed if one fails."""
     scenes = []
+    scales = strip.shared_scales([traj for _, traj in runs]) if charts else None
+    ch = chart_height(height) if charts else 0
     try:
         for label, traj in runs:
-            scenes.append(_Scene(label, traj, width, height, camera))
+            chart = strip.TileChart(traj, width, ch, scales, trace=trace) if charts else None
+            scenes.append(_Scene(label, traj, width, height, camera, chart))
     except BaseException:
         for scene in scenes:
             scene.close()
@@ -187,7 +212,13 @@ def _scenes(runs, width: int, height: int, camera: str) -> list[_Scene]:
     return scenes
 
 
-def _render(path: str, runs: list, size, fps: float, camera: str, progress=None) -> int:
+def chart_height(tile_height: int) -> int:
+    """Pixels of a tile's height its strip chart takes (even, at least 48)."""
+    return max(48, int(tile_height * CHART_SHARE) // 2 * 2)
+
+
+def _render(path: str, runs: list, size, fps: float, camera: str, charts: bool = True, trace: bool = False,
+            progress=None) -> int:
     """Render ``runs`` [(label, Trajectory)] tiled into ``path``; the number of frames.
 
     Raises :class:`_NoContext` if no GL context can be made here; every
@@ -196,7 +227,11 @@ def _render(path: str, runs: list, size, fps: float, camera: str, progress=None)
     _import_mujoco()
     width, height = size
     cols, rows, tw, th = _grid(len(runs), width, height)
-    scenes = _scenes(runs, tw, th, camera)
+    scenes = _scenes(runs, tw, th, camera, charts=charts, trace=trace)
+    # The grid's first empty tile holds the shared legend.
+    legend = None
+    if charts and len(runs) < cols * rows:
+        legend = strip.legend_tile(tw, th, strip.shared_scales([traj for _, traj in runs]), trace=trace)
     try:
         indices = [frame_indices(scene.traj.t, fps) for scene in scenes]
         n_frames = min(len(idx) for idx in indices)
@@ -218,6 +253,9 @@ def _render(path: str, runs: list, size, fps: float, camera: str, progress=None)
                         writer.append_data(scenes[0].frame(indices[0][i]).copy())
                         continue
                     canvas = np.zeros((height, width, 3), dtype=np.uint8)
+                    if legend is not None:
+                        r, c = divmod(len(scenes), cols)
+                        canvas[r * th:(r + 1) * th, c * tw:(c + 1) * tw] = legend
                     for j, (scene, idx) in enumerate(zip(scenes, indices)):
                         r, c = divmod(j, cols)
                         canvas[r * th:(r + 1) * th, c * tw:(c + 1) * tw] = scene.frame(idx[i])
@@ -288,14 +326,17 @@ def _render_in(backend: str, *args) -> int:
 
 
 def render_video(path, runs, *, size=(1280, 720), fps: float = 30.0, camera: str = "follow", backends=None,
-                 progress=None) -> int:
+                 progress=None, charts: bool = True, trace: bool = False) -> int:
     """Write an MP4 (H.264) or, for a .gif path, a GIF of ``runs`` side by side.
 
     ``runs``: list of (label, Trajectory), each drawn with its own plant's
     model. ``size``: (width, height) in pixels; ``fps``: frames per second of
     simulation time; ``backends``: MUJOCO_GL values to try, in order (default:
     the current one, then egl, then osmesa); ``progress``: called as
-    ``progress(frames_done, frames)`` while rendering in this process.
+    ``progress(frames_done, frames)`` while rendering in this process;
+    ``charts``: a strip chart under each tile (the payload's offset from the
+    trolley, mm, and the trolley's position, m; the legend in an empty
+    tile); ``trace``: beside each chart, the payload's path seen from above.
     Returns the number of frames. Raises :class:`RenderError` if no OpenGL
     backend works, ``UsageError`` for a bad camera, fps or path, and
     ``OSError`` if the file cannot be written.
@@ -309,7 +350,7 @@ def render_video(path, runs, *, size=(1280, 720), fps: float = 30.0, camera: str
     runs = [(str(label), traj) for label, traj in runs]
     if not runs:
         raise UsageError("no runs to render")
-    args = (str(path), runs, tuple(size), float(fps), camera)
+    args = (str(path), runs, tuple(size), float(fps), camera, bool(charts), bool(trace))
     here = _normal(default_gl_backend())  # rendering starts: MUJOCO_GL defaults to egl only now
     current = os.environ.get("MUJOCO_GL", "")
     candidates = list(dict.fromkeys(backends or (current or "egl", *FALLBACK_BACKENDS)))

@@ -1,0 +1,221 @@
+"""Strip charts drawn into video frames with numpy: the sway made visible.
+
+At the thesis's scale (0.8 deg of sway on a 10 m rope, 140 mm) a rendered
+crane does not visibly swing. Each tile of a video gets, under its 3D view,
+two synchronised panels over the whole run: the payload's offset from the
+trolley (mm; x and y) and the trolley's position (m; x and y, with the set
+points), the traces revealed up to the frame's time with a cursor there;
+optionally a third, square panel: the payload's path seen from above.
+
+Everything that does not change is drawn once (the panels, their text with
+PIL, every trace at full length); a frame copies the revealed columns from
+that image and the rest from the blank one, two slice copies, and adds the
+path drawn since the last frame. Matplotlib per frame cost ~50 ms a tile;
+this is about 0.1 ms (scripts/bench_render.py).
+
+Scales are shared by every tile of a video (:func:`shared_scales`), so that
+tiles compare at a glance; the legend is drawn once, in the empty tile of a
+grid (:func:`legend_tile`) or, with no empty tile, as the panels' titles.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import numpy as np
+
+BACKGROUND = (24, 24, 28)
+GRID = (70, 70, 78)
+TEXT = (220, 220, 220)
+X_COLOR = (255, 150, 30)  # orange: the x axis (bridge)
+Y_COLOR = (80, 170, 255)  # blue: the y axis (trolley)
+REF_COLOR = (150, 150, 150)
+CURSOR = (255, 255, 255)
+TROLLEY = (255, 255, 255)
+
+
+@dataclasses.dataclass(frozen=True)
+class Scales:
+    """What every tile's panels span: time (s), the payload's offset (mm,
+    symmetric about 0), the trolley's position (m) and the top view (m)."""
+
+    t: tuple[float, float]
+    offset_mm: float
+    position: tuple[float, float]
+    plan: tuple[float, float, float, float]  # x_lo, x_hi, y_lo, y_hi
+
+
+def shared_scales(trajs) -> Scales:
+    """Scales that hold every run of ``trajs``, with 5 % headroom."""
+    t0 = min(float(tr.t[0]) for tr in trajs)
+    t1 = max(float(tr.t[-1]) for tr in trajs)
+    off = max(max(np.abs(tr["payload_dx"]).max(), np.abs(tr["payload_dy"]).max()) for tr in trajs) * 1e3
+    pos = [np.concatenate([tr[c] for c in ("x", "y", "ref_x", "ref_y")]) for tr in trajs]
+    lo, hi = min(p.min() for p in pos), max(p.max() for p in pos)
+    pad = 0.05 * max(hi - lo, 1e-3)
+    px = np.concatenate([tr["payload_x"] - tr.pivot[0] for tr in trajs] + [tr[c] for tr in trajs for c in ("x", "ref_x")])
+    py = np.concatenate([tr["payload_y"] - tr.pivot[1] for tr in trajs] + [tr[c] for tr in trajs for c in ("y", "ref_y")])
+    span = max(px.max() - px.min(), py.max() - py.min(), 1.0) * 1.1  # equal aspect, at least 1 m
+    cx, cy = 0.5 * (px.max() + px.min()), 0.5 * (py.max() + py.min())
+    return Scales((t0, max(t1, t0 + 1e-9)), max(off * 1.05, 1.0), (lo - pad, hi + pad),
+                  (cx - span / 2, cx + span / 2, cy - span / 2, cy + span / 2))
+
+
+@functools.lru_cache(maxsize=8)
+def _font(size: int):
+    from PIL import ImageFont
+
+    try:
+        return ImageFont.load_default(size=size)
+    except TypeError:  # Pillow without FreeType sizes
+        return ImageFont.load_default()
+
+
+def _text(image: np.ndarray, xy, parts, size: int) -> None:
+    """Write ``parts`` [(text, colour)] one after another at ``xy`` into ``image`` (in place)."""
+    from PIL import Image, ImageDraw
+
+    pil = Image.fromarray(image)
+    draw, font = ImageDraw.Draw(pil), _font(size)
+    x, y = xy
+    for text, colour in parts:
+        draw.text((x, y), text, fill=colour, font=font)
+        x += draw.textlength(text, font=font)
+    image[:] = np.asarray(pil)
+
+
+def _column_ranges(t, values, t0, t1, width):
+    """Per pixel column, the lowest and highest value of the samples in it,
+    widened to the previous column's last sample (so the trace is connected)."""
+    edges = t0 + (t1 - t0) * np.arange(width) / width
+    starts = np.clip(np.searchsorted(t, edges), 0, len(t) - 1)
+    lo, hi = np.minimum.reduceat(values, starts), np.maximum.reduceat(values, starts)
+    prev = values[np.maximum(starts - 1, 0)]
+    return np.minimum(lo, prev), np.maximum(hi, prev)
+
+
+def _trace(panel: np.ndarray, t, values, t0, t1, v_lo, v_hi, colour, thick: int = 1) -> None:
+    """Draw ``values`` over ``t`` into ``panel`` (rows: v_hi at the top), one
+    vertical span per column from its lowest to its highest value."""
+    h, w = panel.shape[:2]
+    lo, hi = _column_ranges(t, values, t0, t1, w)
+    scale = (h - 1) / (v_hi - v_lo)
+    top = np.clip(np.floor((v_hi - hi) * scale), 0, h - 1) - (thick - 1)
+    bottom = np.clip(np.ceil((v_hi - lo) * scale), 0, h - 1)
+    rows = np.arange(h)[:, None]
+    panel[(rows >= top[None, :]) & (rows <= bottom[None, :])] = colour
+
+
+class TileChart:
+    """The chart strip of one tile: ``height`` x ``width`` pixels under the 3D view.
+
+    ``draw(k, out)`` writes the strip at sample ``k`` of ``traj`` into ``out``
+    ((height, width, 3) uint8), revealing the traces up to the sample's time.
+    """
+
+    def __init__(self, traj, width: int, height: int, scales: Scales, *, trace: bool = False, titles: bool = True):
+        self.traj, self.width, self.height = traj, width, height
+        side = height if trace else 0
+        cw = width - side
+        self.chart_width = cw
+        font = max(9, height // 13)
+        gap = font + 4
+        ph = (height - 2 * gap - 4) // 2
+        self.blank = np.empty((height, cw, 3), np.uint8)
+        self.blank[:] = BACKGROUND
+        self.left, self.right = 4, cw - 4
+        panels = ((gap, gap + ph), (2 * gap + ph + 2, 2 * gap + 2 * ph + 2))
+        t, (t0, t1) = traj.t, scales.t
+        w = self.right - self.left
+        m = scales.offset_mm
+        (a0, a1), (b0, b1) = panels
+        for r0, r1 in panels:
+            self.blank[r0:r1, self.left:self.right] = (34, 34, 40)
+        self.blank[(a0 + a1) // 2, self.left:self.right] = GRID  # zero offset
+        lo, hi = scales.position
+        if titles:
+            _text(self.blank, (self.left, a0 - gap + 1), [(f"payload - trolley, mm (+/-{m:.0f})  ", TEXT),
+                                                          ("x ", X_COLOR), ("y", Y_COLOR)], font)
+            _text(self.blank, (self.left, b0 - gap + 1), [(f"trolley, m ({lo:.1f} to {hi:.1f}), ", TEXT),
+                                                          ("set point", REF_COLOR)], font)
+        full = self.blank.copy()
+        top, bottom = full[a0:a1, self.left:self.right], full[b0:b1, self.left:self.right]
+        for col in ("ref_x", "ref_y"):
+            _trace(bottom, t, traj[col], t0, t1, lo, hi, REF_COLOR)
+        for col, colour in (("y", Y_COLOR), ("x", X_COLOR)):
+            _trace(bottom, t, traj[col], t0, t1, lo, hi, colour, thick=2)
+        for col, colour in (("payload_dy", Y_COLOR), ("payload_dx", X_COLOR)):
+            _trace(top, t, traj[col] * 1e3, t0, t1, -m, m, colour, thick=2)
+        self.full = full
+        # The sample times as pixel columns of the strip (the cursor's place).
+        self.columns = np.clip(self.left + np.floor((t - t0) / (t1 - t0) * w).astype(int), self.left, self.right - 1)
+        self.panel_rows = (a0, b1)
+        self.side = side
+        if side:
+            x0, x1, y0, y1 = scales.plan
+            n = side - 8
+            # Seen from above: x to the right, y up; payload and trolley in pixels of the square.
+            px = traj["payload_x"] - traj.pivot[0]
+            py = traj["payload_y"] - traj.pivot[1]
+            self.plan = [np.clip(((a - x0) / (x1 - x0) * n).astype(int) + 4, 0, side - 1) for a in (px, traj["x"])]
+            self.plan_y = [np.clip(side - 5 - ((b - y0) / (y1 - y0) * n).astype(int), 0, side - 1)
+                           for b in (py, traj["y"])]
+            self.plan_blank = np.empty((side, side, 3), np.uint8)
+            self.plan_blank[:] = (34, 34, 40)
+            gx = int(np.clip((traj["ref_x"][-1] - x0) / (x1 - x0) * n + 4, 0, side - 1))
+            gy = int(np.clip(side - 5 - (traj["ref_y"][-1] - y0) / (y1 - y0) * n, 0, side - 1))
+            self.plan_blank[max(gy - 3, 0):gy + 4, gx] = REF_COLOR  # the destination, a cross
+            self.plan_blank[gy, max(gx - 3, 0):gx + 4] = REF_COLOR
+            if titles:
+                _text(self.plan_blank, (4, 2), [("path from above", TEXT)], font)
+            self.plan_image = self.plan_blank.copy()
+            self.drawn = 0
+
+    def draw(self, k: int, out: np.ndarray) -> np.ndarray:
+        """The strip at sample ``k`` into ``out``; returns ``out``."""
+        c = int(self.columns[k])
+        cw = self.chart_width
+        out[:, :c] = self.full[:, :c]
+        out[:, c:cw] = self.blank[:, c:]
+        r0, r1 = self.panel_rows
+        out[r0:r1, c] = CURSOR
+        if self.side:
+            if k < self.drawn:  # played back from an earlier time: start the path again
+                self.plan_image[:] = self.plan_blank
+                self.drawn = 0
+            (pxs, txs), (pys, tys) = self.plan, self.plan_y
+            seg = slice(self.drawn, k + 1)
+            self.plan_image[pys[seg], pxs[seg]] = X_COLOR
+            self.drawn = k + 1
+            square = out[:, cw:]
+            square[:] = self.plan_image
+            for xs, ys, colour in ((txs, tys, TROLLEY), (pxs, pys, X_COLOR)):
+                x, y = int(xs[k]), int(ys[k])
+                square[max(y - 2, 0):y + 3, max(x - 2, 0):x + 3] = colour
+        return out
+
+
+def legend_tile(width: int, height: int, scales: Scales, *, trace: bool = False) -> np.ndarray:
+    """The shared legend, a (height, width, 3) image for a grid's empty tile."""
+    image = np.empty((height, width, 3), np.uint8)
+    image[:] = BACKGROUND
+    size = max(10, min(height // 20, width // 26))
+    line = int(size * 1.5)
+    t0, t1 = scales.t
+    lo, hi = scales.position
+    rows = [
+        [("Every tile, on the same scales:", TEXT)],
+        [("upper strip: ", TEXT), ("payload - trolley, mm", TEXT)],
+        [(f"   +/-{scales.offset_mm:.0f} mm, the sway made visible", TEXT)],
+        [("lower strip: trolley position, m", TEXT)],
+        [(f"   {lo:.1f} to {hi:.1f} m", TEXT)],
+        [("   x (bridge)", X_COLOR), ("   y (trolley)", Y_COLOR), ("   set point", REF_COLOR)],
+        [(f"time {t0:g} to {t1:g} s, white line: now", TEXT)],
+    ]
+    if trace:
+        rows.append([("square: payload path seen from above", TEXT)])
+        rows.append([("   payload", X_COLOR), ("   trolley", TROLLEY), ("   + destination", REF_COLOR)])
+    for i, parts in enumerate(rows):
+        _text(image, (size, size + i * line), parts, size)
+    return image
