@@ -147,7 +147,7 @@ def test_video_shows_the_payload_moving(tmp_path):
 def test_side_by_side_gif(tmp_path):
     path = tmp_path / "cmp.gif"
     argv = ["render", "--set", "sim.duration=1", "--controllers", "lqr,lqr-smc,smc-boundary", "--out", str(path),
-            "--size", "480x272", "--fps", "10"]
+            "--size", "480x272", "--fps", "10", "--no-charts"]  # with charts the fourth tile is the legend (test_video_charts)
     assert main(argv) == 0
     frames = iio.imread(path, index=None)
     assert frames.shape[0] == 11 and frames.shape[1:3] == (272, 480)

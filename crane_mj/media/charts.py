@@ -72,14 +72,23 @@ def _font(size: int):
         return ImageFont.load_default()
 
 
+#: A part of a legend line that is a colour swatch, not text.
+SWATCH = None
+
+
 def _text(image: np.ndarray, xy, parts, size: int) -> None:
-    """Write ``parts`` [(text, colour)] one after another at ``xy`` into ``image`` (in place)."""
+    """Write ``parts`` [(text, colour)] one after another at ``xy`` into
+    ``image`` (in place); a text of :data:`SWATCH` draws a bar of the colour."""
     from PIL import Image, ImageDraw
 
     pil = Image.fromarray(image)
     draw, font = ImageDraw.Draw(pil), _font(size)
     x, y = xy
     for text, colour in parts:
+        if text is SWATCH:
+            draw.rectangle((x, y + size // 4, x + 1.5 * size, y + 3 * size // 4), fill=colour)
+            x += 2 * size
+            continue
         draw.text((x, y), text, fill=colour, font=font)
         x += draw.textlength(text, font=font)
     image[:] = np.asarray(pil)
@@ -210,12 +219,14 @@ def legend_tile(width: int, height: int, scales: Scales, *, trace: bool = False)
         [(f"   +/-{scales.offset_mm:.0f} mm, the sway made visible", TEXT)],
         [("lower strip: trolley position, m", TEXT)],
         [(f"   {lo:.1f} to {hi:.1f} m", TEXT)],
-        [("   x (bridge)", X_COLOR), ("   y (trolley)", Y_COLOR), ("   set point", REF_COLOR)],
+        [(SWATCH, X_COLOR), ("x (bridge)  ", X_COLOR), (SWATCH, Y_COLOR), ("y (trolley)", Y_COLOR)],
+        [(SWATCH, REF_COLOR), ("set point", REF_COLOR)],
         [(f"time {t0:g} to {t1:g} s, white line: now", TEXT)],
     ]
     if trace:
         rows.append([("square: payload path seen from above", TEXT)])
-        rows.append([("   payload", X_COLOR), ("   trolley", TROLLEY), ("   + destination", REF_COLOR)])
+        rows.append([(SWATCH, X_COLOR), ("payload  ", X_COLOR), (SWATCH, TROLLEY), ("trolley  ", TROLLEY),
+                     ("+ destination", REF_COLOR)])
     for i, parts in enumerate(rows):
         _text(image, (size, size + i * line), parts, size)
     return image
