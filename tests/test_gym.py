@@ -68,10 +68,18 @@ def test_lqr_through_the_env_matches_the_cli_csv(tmp_path):
 
 
 def test_passes_gymnasiums_env_checker():
+    import warnings
+
     from gymnasium.utils.env_checker import check_env
 
-    env = CraneEnv(REALISTIC, ["sim.duration=0.5", "disturbance.kind=white"], render_mode="rgb_array", size=(64, 48))
-    check_env(env, skip_render_check=False)
+    import crane_mj.gym  # noqa: F401 - registers the ids
+
+    env = gymnasium.make("CraneMJ-v0", overrides=["sim.duration=0.5", "disturbance.kind=white"], render_mode="rgb_array",
+                         size=(64, 48)).unwrapped  # made, so that it has a spec: the checker also tries render_mode None
+    with warnings.catch_warnings():
+        # The observation is unbounded on purpose (speeds and rates have no bound): the checker's warning about it.
+        warnings.filterwarnings("ignore", message=".*Box observation space (minimum|maximum) value is")
+        check_env(env, skip_render_check=False)
     frame = env.render()
     assert frame.shape == (48, 64, 3) and frame.dtype == np.uint8 and frame.std() > 0  # a picture, not a blank
     env.close()

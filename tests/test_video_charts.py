@@ -106,8 +106,11 @@ def test_the_path_from_above():
 
 def test_five_controllers_put_the_legend_in_the_sixth_tile(tmp_path):
     path = tmp_path / "five.mp4"
+    mine = tmp_path / "mine.py"  # a user's factory among the tiles: render --controllers takes file.py:factory
+    mine.write_text("import crane_mj as cm\n\ndef make(sc):\n"
+                    "    A, B = cm.linearize(sc, 'x')\n    return {'x': cm.design('lqr', A, B), 'y': cm.design('lqr', A, B)}\n")
     argv = ["render", "--set", "sim.duration=0.5", "--set", "reference.x=2",
-            "--controllers", "lqr,lqr-pid,lqr-smc,smc-boundary,smc-twisting", "--out", str(path),
+            "--controllers", f"lqr,lqr-pid,lqr-smc,smc-boundary,{mine}:make", "--out", str(path),
             "--size", "640x352", "--fps", "10", "--trace"]
     assert main(argv) == 0
     frames = iio.imread(path, index=None, plugin="FFMPEG")
