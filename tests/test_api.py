@@ -84,7 +84,7 @@ def test_the_readme_example_runs():
     section = readme[readme.index("### Your own controller: the Python API"):readme.index("### Gymnasium")]
     block = re.search(r"\n\n((?:    .*\n|\n)+)", section[section.index("(tests/test_api.py runs this very block)"):])
     code = textwrap.dedent(block.group(1))
-    assert "cm.simulate(sc, controller=Mine())" in code and len(code.strip().splitlines()) <= 12
+    assert "cm.simulate(sc, controller=Mine())" in code and len(code.strip().splitlines()) <= 11  # ten lines and a blank
     proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     figures = eval(proc.stdout.strip(), {"nan": float("nan")})  # the payload's metrics dict, printed
