@@ -215,19 +215,6 @@ def _add_controller_arg(p):
                    "(or package.module:factory), called with the scenario; in place of controller.name")
 
 
-def with_user_controller(sc, name: str):
-    """``sc`` run by the factory ``name`` (``file.py:factory`` or
-    ``package.module:factory``): what the design assumes (design payload and
-    rope) kept, the built-in designs' options and schedule dropped."""
-    from .scenario import Controller
-
-    if ":" not in name:
-        raise UsageError(f"--controller must be 'path/to/file.py:factory' or 'package.module:factory', got {name!r}")
-    c = sc.controller
-    return sc.replace(controller=Controller(name=name, design_payload_mass=c.design_payload_mass,
-                                            design_rope_length=c.design_rope_length))
-
-
 def _add_render(sub):
     p = sub.add_parser("render", help="offscreen video of a scenario, several controllers side by side")
     _add_scenario_args(p)
@@ -245,14 +232,16 @@ def _cmd_render(args) -> int:
     from .analysis.simulate import simulate
     from .io import output_set
 
+    from .sim.design import with_factory
+
     sc = resolve_scenario(args)
     if args.controller:
-        sc = with_user_controller(sc, args.controller)
+        sc = with_factory(sc, args.controller, "--controller")
     names = args.controllers.split(",") if args.controllers else [sc.controller.name]
     variants = []
     for name in names:
         try:
-            variants.append((name, with_user_controller(sc, name) if ":" in name else sc.with_controller(name)))
+            variants.append((name, with_factory(sc, name) if ":" in name else sc.with_controller(name)))
         except UsageError as exc:
             raise UsageError(f"--controllers: {exc}") from None
     runs = [("", _label(name), simulate(one).trajectory) for name, one in variants]
@@ -278,9 +267,11 @@ def _cmd_run(args) -> int:
     from .analysis.tables import metrics_table
     from .io import output_set, write_json
 
+    from .sim.design import with_factory
+
     sc = resolve_scenario(args)
     if args.controller:
-        sc = with_user_controller(sc, args.controller)
+        sc = with_factory(sc, args.controller, "--controller")
     from .progress import Progress
 
     result = simulate(sc, progress=None if args.quiet else Progress("run"))

@@ -152,3 +152,19 @@ def attr_signature(f) -> str:
         return str(inspect.signature(f))
     except (TypeError, ValueError):
         return "unknown"
+
+
+def with_factory(sc, name: str, option: str = "controller.name"):
+    """``sc`` run by the factory ``name`` (``file.py:factory`` or
+    ``package.module:factory``): what the design assumes (design payload and
+    rope) kept, the built-in designs' options and schedule dropped.
+    ``option``: what to call the setting in the message of a bad name."""
+    import dataclasses
+
+    from ..errors import UsageError
+
+    if not is_factory_name(name):
+        raise UsageError(f"{option} must be {FACTORY_HELP}, got {name!r}")
+    c = sc.controller
+    return sc.replace(controller=type(c)(name=name, design_payload_mass=c.design_payload_mass,
+                                         design_rope_length=c.design_rope_length))
