@@ -199,5 +199,5 @@ def test_a_controller_that_hoists():
     traj = cm.simulate(sc, controller=Hoister()).trajectory
     # w = 10 rad/s, critically damped: after 4 s (40 time constants) the servo is at rest.
     assert traj["rope_length"][-1] == pytest.approx(7.0, abs=1e-4)
-    with pytest.raises(ValueError, match="commands the hoist, but the plant has none"):
+    with pytest.raises(UsageError, match="commands the hoist, but the plant has none"):
         cm.simulate(cm.load_scenario(None, ["sim.duration=0.1"]), controller=Hoister())

@@ -21,8 +21,8 @@ import numpy as np
 
 from ..errors import DivergenceError, UsageError
 from ..plant import Plant
-from ..scenario.fields import show
 from ..plant.model import AXIS_ACTUATORS, CraneState, travel_limits
+from ..scenario.fields import show
 from .inputs import Inputs, per_axis
 from .trajectory import Trajectory, derived_columns
 
@@ -147,9 +147,9 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
     held = [0.0]  # the hoist command of a controller that hoists, written every step after the hook
     if whole is not None and getattr(whole, "commands_hoist", False):
         if not has_hoist:
-            raise ValueError(f"controller {getattr(whole, 'name', whole)!r} commands the hoist, but the plant has none "
-                             "(set hoist.target_length or hoist.enabled)")
-        hook = _HoistOverride(hook, ctrl, iux, iuy, model.actuator("drive_hoist").id, held)
+            raise UsageError(f"controller {getattr(whole, 'name', type(whole).__name__)!r} commands the hoist, but the "
+                             "plant has none (set hoist.target_length)")
+        hook = _HoistOverride(hook, ctrl, model.actuator("drive_hoist").id, held)
     # Bound methods, looked up once: calling them skips the instance's __call__ lookup.
     fx = None if cx is None else cx.__call__
     fy = None if cy is None else cy.__call__
@@ -289,8 +289,8 @@ class _HoistOverride:
     own hook (or the plain write of the drive commands), then the hoist's
     ctrl from the controller, over the plan the hook wrote."""
 
-    def __init__(self, hook, ctrl, iux: int, iuy: int, ihoist: int, held: list):
-        self.hook, self.ctrl, self.iux, self.iuy, self.ihoist, self.held = hook, ctrl, iux, iuy, ihoist, held
+    def __init__(self, hook, ctrl, ihoist: int, held: list):
+        self.hook, self.ctrl, self.ihoist, self.held = hook, ctrl, ihoist, held
 
     def __call__(self, k, ux, uy, wx, wy):
         out = (ux + wx, uy + wy) if self.hook is None else self.hook(k, ux, uy, wx, wy)
