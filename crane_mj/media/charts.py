@@ -63,7 +63,8 @@ def shared_scales(trajs) -> Scales:
 
 
 @functools.lru_cache(maxsize=8)
-def _font(size: int):
+def font(size: int):
+    """PIL's default font at ``size`` px (cached)."""
     from PIL import ImageFont
 
     try:
@@ -82,15 +83,15 @@ def _text(image: np.ndarray, xy, parts, size: int) -> None:
     from PIL import Image, ImageDraw
 
     pil = Image.fromarray(image)
-    draw, font = ImageDraw.Draw(pil), _font(size)
+    draw, face = ImageDraw.Draw(pil), font(size)
     x, y = xy
     for text, colour in parts:
         if text is SWATCH:
             draw.rectangle((x, y + size // 4, x + 1.5 * size, y + 3 * size // 4), fill=colour)
             x += 2 * size
             continue
-        draw.text((x, y), text, fill=colour, font=font)
-        x += draw.textlength(text, font=font)
+        draw.text((x, y), text, fill=colour, font=face)
+        x += draw.textlength(text, font=face)
     image[:] = np.asarray(pil)
 
 

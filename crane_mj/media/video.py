@@ -22,7 +22,6 @@ a grid's empty tile holds the legend.
 
 from __future__ import annotations
 
-import functools
 import math
 import multiprocessing
 import os
@@ -88,21 +87,12 @@ def _grid(n: int, width: int, height: int) -> tuple[int, int, int, int]:
     return cols, rows, (width // cols) // 16 * 16, (height // rows) // 16 * 16
 
 
-@functools.lru_cache(maxsize=8)
-def _font(size: int):
-    from PIL import ImageFont
-
-    try:
-        return ImageFont.load_default(size=size)
-    except TypeError:  # Pillow without FreeType sizes
-        return ImageFont.load_default()
-
 
 def _caption(frame: np.ndarray, text: str) -> np.ndarray:
     from PIL import Image, ImageDraw
 
     size = max(12, frame.shape[0] // 22)
-    font = _font(size)
+    font = strip.font(size)
     # Draw on the top band only: converting the whole frame costs more than rendering text.
     band = Image.fromarray(frame[: 2 * size])
     ImageDraw.Draw(band).text((size // 2, size // 3), text, fill=(255, 255, 255), font=font,
