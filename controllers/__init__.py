@@ -9,8 +9,10 @@ from __future__ import annotations
 import inspect
 
 from .base import Controller
-from .lqr import LQR, lqr, lqr_gain
+from .lqr import LQR, THESIS_Q, THESIS_R, lqr, lqr_gain
 from .pid import LQRPID, PIDGains, THESIS_PID, lqr_pid
+from .mpc import MPC, mpc
+from .planned import TRACKING_Q, AxisPlan, IntegralLQR, PlannedTracker, integral_lqr, planned
 from .schedule import GainScheduled
 from .servo import PositionServo, servo
 from .speed import ForceToSpeed, SpeedServo, speed_command
@@ -34,7 +36,12 @@ DESIGNS = {
     "smc-boundary": smc_boundary,
     "smc-twisting": smc_twisting,
     "servo": servo,
+    # Plan-following designs: crane_mj.sim.design gives them the scenario's planner (and the MPC its model and limits).
+    "planned": planned,
+    "mpc": mpc,
 }
+#: Designs that follow a plan made from the scenario (start, goal, limits, hoist).
+PLANNED = ("planned", "mpc")
 
 
 def design_options(name: str) -> tuple[str, ...]:
@@ -55,6 +62,8 @@ def design(name: str, A, B, **options) -> Controller:
 
 
 __all__ = [
+    "AxisPlan", "IntegralLQR", "MPC", "PLANNED", "PlannedTracker", "THESIS_Q", "THESIS_R", "TRACKING_Q", "integral_lqr", "mpc",
+    "planned",
     "BoundaryLayerSMC", "Controller", "DESIGNS", "ForceToSpeed", "SpeedServo", "speed_command", "GainScheduled", "PositionServo", "servo", "LQR", "LQRPID", "PIDGains", "SlidingMode", "SuperTwistingSMC",
     "THESIS_PID", "design", "design_options", "lqr", "lqr_gain", "lqr_pid", "lqr_smc", "regular_form",
     "sliding_poles", "sliding_surface", "smc_boundary", "smc_twisting",

@@ -24,6 +24,8 @@ CONTROLLER_OPTIONS = {
     "smc-boundary": ("Qs", "eta0", "eta1", "phi"),
     "smc-twisting": ("Qs", "k1", "k2", "discretization", "horizon"),
     "servo": ("bandwidth", "damping"),
+    "planned": ("Q", "R", "plan_force_fraction", "plan_speed_fraction"),
+    "mpc": ("Q", "R", "plan_force_fraction", "plan_speed_fraction", "mpc_rate", "mpc_horizon", "mpc_max_sway"),
 }
 CONTROLLERS = tuple(CONTROLLER_OPTIONS)
 DISTURBANCE_KINDS = ("none", "white", "sine", "step")
@@ -211,6 +213,16 @@ class Controller(Section):
     horizon: float | None = field(None, unit="s", rule="pos", doc="super-twisting prediction horizon (0.05)")
     bandwidth: float | None = field(None, unit="rad/s", rule="pos", doc="servo bandwidth (3)", limit=MAX_BANDWIDTH)
     damping: float | None = field(None, rule="pos", doc="servo damping ratio (1)", limit=MAX_BANDWIDTH)
+    plan_force_fraction: float | None = field(None, rule="pos", doc="planned, mpc: share of the drive's force limit "
+                                              "the plan uses (0.85; the rest is the feedback's)", limit=1.0)
+    plan_speed_fraction: float | None = field(None, rule="pos", doc="planned, mpc: share of the drive's speed limit "
+                                              "the plan uses (0.97)", limit=1.0)
+    mpc_rate: float | None = field(None, unit="Hz", rule="pos", doc="mpc: solves per second (20)", minimum=1.0,
+                                   limit=1000.0)
+    mpc_horizon: float | None = field(None, unit="s", rule="pos", doc="mpc: prediction horizon (3)", minimum=0.01,
+                                      limit=60.0)
+    mpc_max_sway: float | None = field(None, unit="rad", rule="pos", degrees=True,
+                                       doc="mpc: sway-angle constraint, soft (5 deg)", limit=math.pi / 4)
 
     def _check(self):
         allowed = CONTROLLER_OPTIONS[self.name]

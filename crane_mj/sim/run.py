@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import mujoco
+import numpy as np
 
 from ..errors import UsageError
 from ..plant import Plant, build_model, plant_from_scenario
-from ..controllers import speed_command
+from ..controllers import PLANNED, speed_command
 from ..plant.analytic import axis_matrices
 from ..plant.model import CraneState, travel_limits
 from ..scenario import Scenario
@@ -14,23 +17,52 @@ from .design import design_controllers
 from .hooks import build_hook
 from .inputs import inputs_from_scenario
 from .loop import run_closed_loop
+from .planner import plan_axis
 from .sensing import build_observer
 from .trajectory import Trajectory
 
 
-def controllers_for(sc: Scenario) -> dict:
+def controllers_for(sc: Scenario, limits=None) -> dict:
     """{axis: Controller} designed as the scenario asks; on an axis whose
-    drive takes a speed reference, the design's speed-commanding form."""
+    drive takes a speed reference, the design's speed-commanding form.
+    ``limits``: the rails ({axis: (low m, high m)}, travel_limits of the
+    compiled model) for the designs that plan; None compiles the model for them."""
     c = sc.controller
+    planners = drive_limits = None
+    if c.name in PLANNED:
+        planners, drive_limits = _planning(sc, limits)
     try:
         out = design_controllers(c.name, sc.design_params(), design_axis=c.design_axis, options=c.options(),
-                                 schedule_lengths=c.schedule_lengths if c.schedule == "rope" else None)
+                                 schedule_lengths=c.schedule_lengths if c.schedule == "rope" else None,
+                                 planners=planners, drive_limits=drive_limits)
         for axis, law in out.items():
             if sc.drive(axis).mode == "speed":
                 out[axis] = speed_command(c.name, law, *axis_matrices(sc.design_params(), axis))
         return out
     except ValueError as exc:
         raise UsageError(f"controller design failed: {exc}") from None
+
+
+def _planning(sc: Scenario, limits):
+    """Each axis's planner (called by the design with its fractions of the
+    limits) and each drive's (force N, speed m/s) limits."""
+    if limits is None:
+        limits = travel_limits(build_model(plant_from_scenario(sc)))
+    c = sc.crane
+    drive_limits = {axis: (sc.drive(axis).effective_force_limit(c.driven_mass(axis) + c.payload_mass),
+                           sc.drive(axis).speed_limit) for axis in ("x", "y")}
+    for axis, (force, speed) in drive_limits.items():
+        moves = getattr(sc.reference, axis) != getattr(sc.initial, axis)
+        if sc.controller.name == "mpc" and (force is None or speed is None) and moves:
+            raise UsageError(f"controller.name = 'mpc' needs drive_{axis}.speed_limit and drive_{axis}.accel_limit "
+                             "(or force_limit): it plans and constrains within them")
+        if force is None or speed is None:  # an axis that stays: nothing to constrain but its own state
+            drive_limits[axis] = (force or 1e6, speed or 1.0)
+
+    def planner(axis):
+        return lambda force_fraction, speed_fraction: plan_axis(sc, axis, limits, force_fraction, speed_fraction)
+
+    return {axis: planner(axis) for axis in ("x", "y")}, drive_limits
 
 
 def run_scenario(sc: Scenario, *, model: mujoco.MjModel | None = None, data: mujoco.MjData | None = None,
@@ -61,8 +93,31 @@ def _run(sc, model, data, progress) -> Trajectory:
     _check_travel(inputs, travel_limits(model))
     hook = build_hook(sc, plant, inputs, model, data)
     observer = build_observer(sc, model, data, CraneState(model, data), has_hoist=plant.hoist is not None)
-    return run_closed_loop(model, plant, controllers_for(sc), inputs, hook=hook, data=data, progress=progress,
-                           observer=observer)
+    controllers = controllers_for(sc, travel_limits(model))
+    tr = run_closed_loop(model, plant, controllers, inputs, hook=hook, data=data, progress=progress, observer=observer)
+    return _with_solve_times(tr, controllers)
+
+
+def _with_solve_times(tr: Trajectory, controllers: dict) -> Trajectory:
+    """The MPC's solve times (ms) as columns ``solve_ms_x``/``_y``: NaN but at
+    the recorded sample of each solve (where record_every keeps fewer samples
+    than solves, the last solve of each sample's interval)."""
+    extra = {}
+    for axis, c in controllers.items():
+        times = getattr(c, "solve_times", None)
+        if not times:
+            continue
+        col = np.full(len(tr.t), np.nan)
+        t = np.array([s[0] for s in times])
+        k = np.clip(np.searchsorted(tr.t, t - 1e-9), 0, len(tr.t) - 1)
+        col[k] = [1e3 * s[1] for s in times]
+        extra[f"solve_ms_{axis}"] = col
+        missed = [s for s in times if not s[2]]
+        extra[f"solve_missed_{axis}"] = np.zeros(len(tr.t))
+        extra[f"solve_missed_{axis}"][k[[not s[2] for s in times]]] = 1.0
+    if not extra:
+        return tr
+    return dataclasses.replace(tr, columns={**tr.columns, **extra})
 
 
 __all__ = ["Plant", "controllers_for", "run_scenario"]

@@ -1,0 +1,175 @@
+"""A planned trajectory as feed-forward, tracked by a linear feedback law.
+
+The plan (crane_mj.sim.planner) is computed before the run; here it is only
+a table sampled on a uniform grid. The tracker commands
+``u = u_ff(t) + law(t, x - x_plan(t), 0, rope_length)``: the plan's force
+plus the inner law (an LQR, gain-scheduled over the rope length or not)
+acting on the error state, so that the feedback rejects what the plan does
+not know (the gust, the friction, a payload of another mass).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .base import Controller
+
+#: Shares of the drive's force and speed limits a plan may use by default:
+#: the rest is the feedback's headroom (the realistic crane's unknown friction
+#: takes about 8 % of its force limit at full speed).
+PLAN_FORCE_FRACTION = 0.85
+PLAN_SPEED_FRACTION = 0.97
+
+
+class AxisPlan:
+    """One axis's planned state and force on a uniform time grid.
+
+    Parameters
+    ----------
+    dt : float
+        Grid step, s (the first sample at t = 0).
+    position, velocity, angle, rate : array_like
+        Trolley (or bridge) position m, velocity m/s, sway angle rad and its
+        rate rad/s per sample.
+    force : array_like
+        Feed-forward drive force per sample, N.
+    arrival : float
+        When the planned move ends, s (the state is held after the grid).
+    """
+
+    def __init__(self, dt, position, velocity, angle, rate, force, arrival):
+        self.dt = float(dt)
+        self.columns = np.array([position, velocity, angle, rate, force], dtype=float)
+        if self.columns.ndim != 2 or self.columns.shape[1] < 2:
+            raise ValueError("a plan needs at least two samples of each of position, velocity, angle, rate, force")
+        self.arrival = float(arrival)
+        self._rows = [tuple(row) for row in self.columns.T.tolist()]
+
+    @property
+    def t(self) -> np.ndarray:
+        return np.arange(self.columns.shape[1]) * self.dt
+
+    def at(self, t: float) -> tuple:
+        """(position, velocity, angle, rate, force) at ``t`` s, linear between samples."""
+        x = t / self.dt
+        k = int(math.floor(x)) if x > 0 else 0
+        rows = self._rows
+        if k >= len(rows) - 1:
+            return rows[-1]
+        w = x - k
+        a, b = rows[k], rows[k + 1]
+        return tuple(p + w * (q - p) for p, q in zip(a, b))
+
+
+class IntegralLQR(Controller):
+    """``u = -K (x - [r, 0, 0, 0]) - ki z``, z the integral of the position
+    error (m s): the friction a plan does not know is a steady force, which
+    a proportional law alone leaves as a position offset (3 kN over the
+    thesis LQR's 7e4 N/m is 42 mm)."""
+
+    name = "lqr-integral"
+    stateful = True
+
+    def __init__(self, K, ki):
+        self.K = np.asarray(K, dtype=float).reshape(-1)
+        self.ki = float(ki)
+        self._k = tuple(float(k) for k in self.K)
+        self.reset()
+
+    def reset(self):
+        self._z = 0.0
+        self._t = None
+
+    def __call__(self, t, s, r, l=None):
+        e = s[0] - r
+        if self._t is not None:
+            self._z += e * (t - self._t)
+        self._t = t
+        k0, k1, k2, k3 = self._k
+        return -(k0 * e + k1 * s[1] + k2 * s[2] + k3 * s[3]) - self.ki * self._z
+
+
+class PlannedTracker(Controller):
+    """``u = force_plan(t) + law(t, state - state_plan(t), 0, rope_length)``."""
+
+    def __init__(self, plan: AxisPlan, law: Controller, name: str = "planned"):
+        self.plan = plan
+        self.law = law
+        self.name = name
+        self.stateful = law.stateful
+        self.has_sliding_variable = law.has_sliding_variable
+        self.sigma = None
+
+    def reset(self):
+        self.law.reset()
+        self.sigma = None
+
+    def __call__(self, t, s, r, l=None):
+        p0, p1, p2, p3, f = self.plan.at(t)
+        u = f + self.law(t, (s[0] - p0, s[1] - p1, s[2] - p2, s[3] - p3), 0.0, l)
+        if self.has_sliding_variable:
+            self.sigma = self.law.sigma
+        return u
+
+
+#: The trackers' default state weight: the thesis's, with the position
+#: weighted 4x more (5e8 -> 2e9 per m^2): the plan already moves the crane,
+#: the feedback only corrects it, and a stiffer one rejects the gust sooner.
+TRACKING_Q = (2e9, 1e2, 5e11, 1e2)
+
+#: Weight of the position error's integral in the tracker's LQR, per (m s)^2:
+#: its closed-loop pole near 0.5 rad/s, slower than the sway, faster than
+#: the move's end.
+INTEGRAL_WEIGHT = 1e8
+
+
+def integral_lqr(A, B, *, Q, R, weight=INTEGRAL_WEIGHT) -> tuple[np.ndarray, float]:
+    """(K (4,), ki) of the LQR on the model augmented with the position
+    error's integral z' = x_0: u = -K x - ki z."""
+    from .lqr import lqr_gain
+    import scipy.linalg
+
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float).reshape(4, 1)
+    Aa = np.zeros((5, 5))
+    Aa[:4, :4], Aa[4, 0] = A, 1.0
+    Ba = np.vstack([B, [[0.0]]])
+    Qd = np.diag(Q) if np.ndim(Q) == 1 else np.asarray(Q, dtype=float)
+    Qa = scipy.linalg.block_diag(Qd, [[weight]])
+    P = scipy.linalg.solve_continuous_are(Aa, Ba, Qa, np.array([[float(R)]]))
+    K = (Ba.T @ P / float(R)).reshape(-1)
+    return K[:4], float(K[4])
+
+
+def planned(A, B, planner=None, *, Q=None, R=None, plan_force_fraction=None, plan_speed_fraction=None):
+    """Design the planned-trajectory tracker with an LQR on (A, B).
+
+    Parameters
+    ----------
+    A, B : array_like
+        Axis model (state [position, velocity, angle, angular velocity], input N).
+    planner : callable
+        ``planner(force_fraction, speed_fraction) -> AxisPlan``: the axis's
+        plan within those fractions of the drive's force and speed limits
+        (crane_mj.sim.design passes one made from the scenario).
+    Q, R : keyword-only
+        The inner LQR's weights (:data:`TRACKING_Q` and the thesis's R = 0.1 by default), on the model
+        augmented with the position error's integral (weight
+        :data:`INTEGRAL_WEIGHT`).
+    plan_force_fraction, plan_speed_fraction : float, keyword-only
+        Share of the force and speed limits the plan may use (PLAN_FORCE_FRACTION, PLAN_SPEED_FRACTION):
+        the rest is the feedback's headroom.
+    """
+    from .base import check_model, check_positive, check_weight
+    from .lqr import THESIS_R
+
+    if planner is None:
+        raise ValueError("the planned controller needs a planner (the scenario's start, goal and limits)")
+    A, B = check_model(A, B)
+    Q = check_weight(TRACKING_Q if Q is None else Q, "Q")
+    R = check_positive(THESIS_R if R is None else R, "R")
+    plan = planner(PLAN_FORCE_FRACTION if plan_force_fraction is None else plan_force_fraction,
+                   PLAN_SPEED_FRACTION if plan_speed_fraction is None else plan_speed_fraction)
+    return PlannedTracker(plan, IntegralLQR(*integral_lqr(A, B, Q=Q, R=R)))
