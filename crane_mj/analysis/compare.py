@@ -16,8 +16,40 @@ from .pool import WorkerPool, capped_jobs, sigterm_as_interrupt
 from .simulate import simulate
 from .tables import fmt
 
-COMPARED = ("servo", "lqr", "lqr-pid", "lqr-smc", "smc-boundary", "smc-twisting")
-FEEDBACK = COMPARED[1:]
+COMPARED = ("servo", "lqr", "lqr-pid", "lqr-smc", "smc-boundary", "smc-twisting", "planned", "mpc")
+FEEDBACK = ("lqr", "lqr-pid", "lqr-smc", "smc-boundary", "smc-twisting")
+#: Controllers that follow their own plan: the set point's shaping does not
+#: reach them, so they run unshaped only.
+PLANNING = ("planned", "mpc")
+
+
+def _plannable(sc) -> bool:
+    """Whether the planners can run: every moving axis's drive in force mode
+    with speed and acceleration limits (what they plan within)."""
+    for axis in ("x", "y"):
+        d = sc.drive(axis)
+        moves = getattr(sc.reference, axis) != getattr(sc.initial, axis)
+        if moves and (d.mode != "force" or d.speed_limit is None or d.accel_limit is None):
+            return False
+    return not sc.reference.waypoints
+
+
+def _runs(sc, shaped):
+    """(controller, shaper) of every run of the main table, in order."""
+    names = [n for n in COMPARED if n not in PLANNING or _plannable(sc)]
+    return [(n, s) for n in names for s in (("none",) if n in PLANNING else ("none", shaped))]
+
+
+def _solve_stats(tr) -> dict | None:
+    """The MPC's solve times over both axes (ms): median, 99th percentile,
+    max, and how many solves missed their period or failed."""
+    cols = [a for a in ("x", "y") if f"solve_ms_{a}" in tr.columns]
+    if not cols:
+        return None
+    ms = np.concatenate([tr[f"solve_ms_{a}"][np.isfinite(tr[f"solve_ms_{a}"])] for a in cols])
+    missed = int(sum(tr[f"solve_missed_{a}"].sum() for a in cols))
+    return {"median": float(np.median(ms)), "p99": float(np.percentile(ms, 99)), "max": float(ms.max()),
+            "solves": int(len(ms)), "missed": missed}
 
 
 def _estimators(sc, sensing) -> list[str]:
@@ -85,6 +117,10 @@ def _run(args):
         on = "" if estimator is None else f" on the {estimator} estimate"
         raise DivergenceError(f"{name} with shaper {shaper}{on} {exc}", exc.time) from None
     tr = result.trajectory
+    metrics = result.metrics
+    stats = _solve_stats(tr)
+    if stats is not None:
+        metrics = {**metrics, "solve_ms": stats}
     keep = slice(None, None, 10)
     c = tr.columns
     signals = {"t": tr.t[keep], "x": c["x"][keep], "y": c["y"][keep],
@@ -97,7 +133,7 @@ def _run(args):
             signals.update({f"theta_{axis}": c[f"theta_{axis}"][keep], f"est_theta_{axis}": c[f"est_theta_{axis}"][keep],
                             f"sample_t_{axis}": tr.t[taken], f"sample_{axis}": c[f"meas_theta_{axis}"][taken]})
     key = (name, shaper) if estimator is None else (name, shaper, estimator)
-    return key, result.metrics, signals, time.perf_counter() - t0
+    return key, metrics, signals, time.perf_counter() - t0
 
 
 OUTPUTS = ("report.md", "metrics.json", "compare.png", "sensing.png")
@@ -112,7 +148,7 @@ def compare(sc, out_dir, *, jobs=None, shaper=None, progress=True, sensing=()) -
     report adds their estimation errors and each one's cost against the
     exact state."""
     shaped = shaper or (sc.shaping.shaper if sc.shaping.shaper != "none" else "zvd")
-    tasks = [(sc, name, s, None) for name in COMPARED for s in ("none", shaped)]
+    tasks = [(sc, name, s, None) for name, s in _runs(sc, shaped)]
     estimators = _estimators(sc, sensing)
     tasks += [(sc, name, "none", e) for e in estimators for name in FEEDBACK]
     keys = [(name, s) if e is None else (name, s, e) for _, name, s, e in tasks]
@@ -152,20 +188,22 @@ def _report(sc, metrics, shaped) -> str:
              "+/- 50 mm of the final set point; **residual sway** is the payload's largest offset from the trolley "
              "after the travel stops (bridge and trolley below 2 cm/s). Forces are what the drives deliver. "
              "The chattering index is the total variation of the force per second.", "",
-             "| controller | shaper | time to 50 mm s | stop s | residual sway mm | max sway mm | peak force x / y N | "
-             "energy x + y J | chattering x / y N/s |",
-             "|---|---|---|---|---|---|---|---|---|"]
-    for name in COMPARED:
-        for s in ("none", shaped):
-            m = metrics[(name, s)]
-            p = m["payload"]
-            lines.append(
-                f"| {LABELS.get(name, name)} | {s} | {fmt(p['time_to_50mm'])} | {fmt(p['stop_time'])} | "
-                f"{fmt(p['residual_sway_mm'])} | {fmt(p['max_sway_mm'])} | {fmt(m['x']['u_peak'])} / {fmt(m['y']['u_peak'])} | "
-                f"{fmt(m['x']['energy'] + m['y']['energy'])} | {fmt(m['x']['u_total_variation'])} / {fmt(m['y']['u_total_variation'])} |")
+             "| controller | shaper | time to 50 mm s | vs minimum | stop s | residual sway mm | max sway mm | "
+             "peak force x / y N | energy x + y J | chattering x / y N/s |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    t_min = _minimum_time(sc)
+    for name, s in _runs(sc, shaped):
+        m = metrics[(name, s)]
+        p = m["payload"]
+        ratio = "-" if t_min is None or not t_min or p["time_to_50mm"] is None else f"{p['time_to_50mm'] / t_min:.3f}"
+        lines.append(
+            f"| {LABELS.get(name, name)} | {s} | {fmt(p['time_to_50mm'])} | {ratio} | {fmt(p['stop_time'])} | "
+            f"{fmt(p['residual_sway_mm'])} | {fmt(p['max_sway_mm'])} | {fmt(m['x']['u_peak'])} / {fmt(m['y']['u_peak'])} | "
+            f"{fmt(m['x']['energy'] + m['y']['energy'])} | {fmt(m['x']['u_total_variation'])} / {fmt(m['y']['u_total_variation'])} |")
+    lines += ["", _planning_note(sc, metrics, t_min)]
     smc, bl = metrics[("lqr-smc", "none")], metrics[("smc-boundary", "none")]
     sv, svs = metrics[("servo", "none")]["payload"], metrics[("servo", shaped)]["payload"]
-    fb = [n for n in COMPARED if n != "servo"]
+    fb = list(FEEDBACK)
     lines += ["", f"Open loop (the servo, no sway feedback) the residual sway is {fmt(sv['residual_sway_mm'])} mm unshaped and "
               f"{fmt(svs['residual_sway_mm'])} mm shaped: a shaper cancels the sway its own reference would excite, at the "
               "frequency it was tuned for, and nothing else (a gust, the friction it does not know, a servo that lags). "
@@ -177,6 +215,34 @@ def _report(sc, metrics, shaped) -> str:
               f"{fmt(bl['x']['u_total_variation'])} N/s for the boundary-layer law on the same surface.", "",
               "Scenario (resolved):", "", "```", _toml_like(sc), "```", "", "![comparison](compare.png)", ""]
     return "\n".join(lines)
+
+
+def _minimum_time(sc) -> float | None:
+    """The drive-limited minimum travel time (s), None where a moving axis has no limits."""
+    from ..errors import UsageError
+    from ..sim.planner import minimum_travel_time
+
+    try:
+        return minimum_travel_time(sc)
+    except UsageError:
+        return None
+
+
+def _planning_note(sc, metrics, t_min) -> str:
+    if t_min is None:
+        return ("The drive-limited minimum travel time needs every moving axis's speed and acceleration limits; "
+                "**vs minimum** is left out.")
+    text = (f"**vs minimum** is the time to 50 mm over the drive-limited minimum travel time, {t_min:.2f} s: the longest "
+            "of each moving axis's trapezoid at its drive's speed and acceleration limits (sway ignored) and the end of "
+            "the hoist's move.")
+    if not _plannable(sc):
+        return text + " The planner and the MPC need force-mode drives with speed and acceleration limits and one move: not run."
+    stats = metrics.get(("mpc", "none"), {}).get("solve_ms")
+    if stats:
+        text += (f" MPC solve time per tick (both axes, {stats['solves']} solves, this machine, wall clock): median "
+                 f"{stats['median']:.2f} ms, 99th percentile {stats['p99']:.2f} ms, max {stats['max']:.2f} ms; "
+                 f"{stats['missed']} missed the control period or failed (the last plan held).")
+    return text
 
 
 def _toml_like(sc) -> str:
@@ -198,6 +264,8 @@ def _plot(path, signals, shaped):
     fig, axes = plt.subplots(4, 2, figsize=(13, 12), constrained_layout=True, sharex=True)
     for col, s in enumerate(("none", shaped)):
         for name in COMPARED:
+            if (name, s) not in signals:  # the planners run unshaped only, where they can run
+                continue
             sig = signals[(name, s)]
             # Classic SMC's chattering force would hide the others: draw it underneath.
             kw = {"color": COLORS.get(name, "tab:gray"), "lw": 1.0, "label": LABELS.get(name, name),

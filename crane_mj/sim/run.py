@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import sys
 
 import mujoco
 import numpy as np
@@ -112,9 +113,16 @@ def _with_solve_times(tr: Trajectory, controllers: dict) -> Trajectory:
         k = np.clip(np.searchsorted(tr.t, t - 1e-9), 0, len(tr.t) - 1)
         col[k] = [1e3 * s[1] for s in times]
         extra[f"solve_ms_{axis}"] = col
-        missed = [s for s in times if not s[2]]
+        missed = np.array([not s[2] for s in times])
         extra[f"solve_missed_{axis}"] = np.zeros(len(tr.t))
-        extra[f"solve_missed_{axis}"][k[[not s[2] for s in times]]] = 1.0
+        extra[f"solve_missed_{axis}"][k[missed]] = 1.0
+        if missed.any():
+            # The run says so (one line per axis), and goes on: the MPC held its last plan.
+            first = t[missed][0]
+            why = f"; the last solver error: {c.last_error}" if getattr(c, "last_error", None) else ""
+            print(f"crane-mj: warning: mpc {axis}: {int(missed.sum())} of {len(times)} solves missed the "
+                  f"{1e3 * c.period:g} ms control period or failed (the first at t = {first:.2f} s); the last plan "
+                  f"was held{why}", file=sys.stderr)
     if not extra:
         return tr
     return dataclasses.replace(tr, columns={**tr.columns, **extra})
