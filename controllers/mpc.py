@@ -23,7 +23,8 @@ convex QPs: maintained, Apache-2.0, warm-started from the last solution
 (OSQP's warm_starting), and its matrices' values updatable in place
 when the model is re-linearised) solves it. The first input is held until the next
 solve. A solve that fails, or takes longer than its period (a real
-controller would not have had its answer in time), is dropped: the last
+controller would not have had its answer in time; the first, cold solve
+excepted, before the crane moves), is dropped: the last
 plan's next input is used instead, and the miss counted.
 
 Offset-free: what the model does not know (the friction, the gust, a
@@ -202,59 +203,69 @@ class MPC(Controller):
         self._solver.update(Px=self._P.data, Ax=self._A.data)
 
     def _solve(self, t, state, length):
+        """The QP at ``t`` from ``state``: the scaled input sequence, or None."""
         N = self.steps
-        nx, nu, ns = self._n
-        plan = [self.plan.at(t + k * self.period) for k in range(N + 1)]
-        xr = np.array([p[:4] for p in plan])
-        # The planned force averaged over each hold: its value at the period's middle.
-        ur = np.array([self.plan.at(t + (k + 0.5) * self.period)[4] for k in range(N)]) / self.force_limit
-        Qs = self._Qs
+        nx, nu, _ = self._n
+        Bd = self._Bd
+        Ad = self._models[self._length][0]
+        if self._predicted is not None:  # the disturbance estimate: the last prediction's gap on the input direction
+            gap = state - self._predicted
+            self._d += DISTURBANCE_GAIN * float(np.linalg.lstsq(Bd, gap, rcond=None)[0][0])
+        xr = np.array([self.plan.at(t + k * self.period)[:4] for k in range(N + 1)])
+        # The planned force over each hold (its value at the period's middle),
+        # less the estimated disturbance: holding the plan against a steady
+        # force then costs nothing (offset-free).
+        ur = np.array([self.plan.at(t + (k + 0.5) * self.period)[4] for k in range(N)]) / self.force_limit - self._d
         q = np.zeros(self._nvar)
-        for k in range(N):
-            q[4 * k:4 * k + 4] = -Qs @ xr[k]
+        q[:4 * N] = -(xr[:N] @ self._Qs).reshape(-1)
         q[4 * N:4 * N + 4] = -self._terminal @ xr[N]
         q[nx:nx + nu] = -self._Rs * ur
         q[nx + nu:] = SLACK_LINEAR
-        Bd = self._Bd
-        nx = 4 * (N + 1)
-        nu = N
-        if self._predicted is not None:
-            gap = state - self._predicted
-            self._d += DISTURBANCE_GAIN * float(np.linalg.lstsq(Bd, gap, rcond=None)[0][0])
         l, u = self._l.copy(), self._u_bound.copy()
         l[:4] = u[:4] = state
         # The disturbance enters each step's dynamics as a known input: x_k+1 - Ad x_k - Bd u_k = Bd d.
         rhs = np.tile(Bd[:, 0] * self._d, N)
         l[4:nx], u[4:nx] = rhs, rhs
         self._solver.update(q=q, l=l, u=u)
-        res = self._solver.solve()
-        ok = res.info.status_val in (1, 2) and res.x is not None and np.all(np.isfinite(res.x))
-        if not ok:
+        res = self._solver.solve(raise_error=False)
+        self.last_info = res.info  # OSQP's status, iterations and times of the last solve
+        if res.info.status_val not in (1, 2) or res.x is None or not np.all(np.isfinite(res.x)):
             return None
-        # What this plan predicts for the next solve, x_1 (the solve after it checks the gap).
-        self._pending = res.x[4:8].copy()
-        return np.clip(res.x[nx:nx + nu], -1.0, 1.0) * self.force_limit
+        u_seq = np.clip(res.x[nx:nx + nu], -1.0, 1.0)
+        # What the model predicts for the next solve from the input applied
+        # (exactly: the QP's x_1 holds the dynamics only to OSQP's tolerance).
+        self._pending = Ad @ state + Bd[:, 0] * (u_seq[0] + self._d)
+        return u_seq * self.force_limit
 
     # ---- the control law ---------------------------------------------------------------------
 
     def __call__(self, t, s, r, l=None):
         if t >= self._next - 1e-9:
             self._next = t + self.period
-            t0 = time.perf_counter()
             try:
                 length = self._length if l is None else self._grid_length(float(l))
                 if length is None:
                     raise ValueError("the MPC needs the rope length with each call")
-                if self._solver is None:
-                    self._setup(length)
-                elif length != self._length:
+            except (TypeError, ValueError) as exc:
+                length = None
+                self.last_error = f"{type(exc).__name__}: {exc}"
+            if self._solver is None and length is not None:
+                self._setup(length)  # once, before the first solve: a design-time cost, not a tick's
+            t0 = time.perf_counter()
+            try:
+                if length is None:
+                    raise ValueError(self.last_error)
+                if length != self._length:
                     self._update_model(length)
                 u = self._solve(t, np.asarray(s, dtype=float), length)
             except Exception as exc:  # noqa: BLE001 - any solver failure: hold the last plan, count it
                 self.last_error = f"{type(exc).__name__}: {exc}"
                 u = None
             took = time.perf_counter() - t0
-            accepted = u is not None and took <= self.period
+            # The first solve starts cold (no warm start: thousands of ADMM
+            # iterations, tens of ms) while the crane waits at rest for its
+            # controller: it has no deadline. Every later one has its period.
+            accepted = u is not None and (took <= self.period or not self.solve_times)
             self.solve_times.append((t, took, accepted))
             if accepted:
                 self._u, self._t_plan = u, t

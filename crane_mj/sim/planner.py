@@ -259,6 +259,9 @@ def plan_axis(sc: Scenario, axis: str, limits, force_fraction: float, speed_frac
     v_max = speed_fraction * drive.speed_limit
     body = _Axis(pieces, g, M, m)
     move = _solve(body, abs(distance), v_max, f_max, kinds)
+    # The grid covers the run and the move (a short run ends mid-move: an MPC
+    # looking past it must see the rest of the move, not a frozen moving state).
+    n = max(n, int(math.ceil(move.end / step)) + 2)
     return _sample(body, move, start, 1.0 if distance > 0 else -1.0, step, n)
 
 
