@@ -11,7 +11,11 @@ both axes with no Python per step (the arithmetic of a real run; the hoist
 servo holds its ctrl), and the closed loop is crane_mj.sim.run_scenario on
 the same compiled model, every sample recorded; on the realistic crane also
 LQR acting on the Kalman filter's and the sensorless observer's estimates.
-Run: python scripts/bench.py [--seconds 10] [--repeats 5]
+Last, the MPC's solve time per control tick (both axes, OSQP, 20 Hz,
+re-linearised on the rope length while hoisting) over one run of
+realistic.toml with controller.name = mpc: median, 99th percentile and max,
+wall clock in this process, and how many solves missed their 50 ms period.
+Run: python scripts/bench.py [--seconds 10] [--repeats 5] [--mpc-seconds 30]
 """
 
 from __future__ import annotations
@@ -72,6 +76,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=10.0, help="simulated seconds per trial (default 10)")
     ap.add_argument("--repeats", type=int, default=5, help="interleaved trials of each loop (default 5)")
+    ap.add_argument("--mpc-seconds", type=float, default=30.0,
+                    help="simulated seconds of the MPC run (default 30: the whole move and the hoisting)")
     args = ap.parse_args(argv)
     duration = [f"sim.duration={args.seconds}"]
     cases = {}
@@ -107,6 +113,25 @@ def main(argv=None):
             sec = best[(c, name)]
             setup = "" if name == bare_name else f"{_setup_ms(scenarios[c][name.split()[-1]]):18.1f}"
             print(f"  {name:28s} {sec / n * 1e6:8.2f}  {sec / base:20.3f}  {setup}")
+    _mpc_solve_times(args.mpc_seconds)
+
+
+def _mpc_solve_times(seconds):
+    """One MPC run of realistic.toml; its solve times from the trajectory's columns."""
+    import numpy as np
+
+    from crane_mj.sim.run import run_scenario
+
+    sc = load_scenario(REALISTIC, [f"sim.duration={seconds}", "controller.name=mpc"])
+    t0 = time.perf_counter()
+    tr = run_scenario(sc)
+    wall = time.perf_counter() - t0
+    ms = np.concatenate([tr[f"solve_ms_{a}"][np.isfinite(tr[f"solve_ms_{a}"])] for a in ("x", "y")])
+    missed = int(tr["solve_missed_x"].sum() + tr["solve_missed_y"].sum())
+    rate = sc.controller.mpc_rate or 20.0
+    print(f"mpc solve per tick (realistic, {seconds:g} s, {rate:g} Hz, {len(ms)} solves of both axes): "
+          f"median {np.median(ms):.3f} ms, p99 {np.percentile(ms, 99):.3f} ms, max {ms.max():.3f} ms, {missed} missed "
+          f"the {1e3 / rate:g} ms period; whole run {wall:.2f} s")
 
 
 if __name__ == "__main__":
