@@ -22,10 +22,14 @@ the planned trajectory and its force. OSQP (an ADMM solver for sparse
 convex QPs: maintained, Apache-2.0, warm-started from the last solution
 (OSQP's warm_starting), and its matrices' values updatable in place
 when the model is re-linearised) solves it. The first input is held until the next
-solve. A solve that fails, or takes longer than its period (a real
+solve. A solve that fails (OSQP does not converge within its iteration
+budget, or raises) is dropped: the last plan's next input is used instead,
+and the miss counted. Every solve's wall-clock time is kept; one longer
+than its period is counted, and with ``realtime`` dropped too (a real
 controller would not have had its answer in time; the first, cold solve
-excepted, before the crane moves), is dropped: the last
-plan's next input is used instead, and the miss counted.
+excepted, before the crane moves). ``realtime`` is off by default because
+it makes a run depend on how busy the machine is: off, the same scenario
+gives the same trajectory.
 
 Offset-free: what the model does not know (the friction, the gust, a
 payload of another mass) shows as the gap between the state measured at a
@@ -78,12 +82,13 @@ class MPC(Controller):
     Q, R : state weight (4, or 4x4) and input weight, per N^2.
     rate : solves per second, Hz.
     horizon : prediction horizon, s (rounded to whole periods).
+    realtime : drop a solve that took longer than its period (wall clock).
     """
 
     name = "mpc"
     stateful = True
 
-    def __init__(self, plan, model, *, force_limit, speed_limit, max_sway, Q, R, rate, horizon):
+    def __init__(self, plan, model, *, force_limit, speed_limit, max_sway, Q, R, rate, horizon, realtime=False):
         import osqp  # noqa: F401 - fail at design time, not at the first solve
 
         self.plan, self.model = plan, model
@@ -94,13 +99,14 @@ class MPC(Controller):
         self.R = check_positive(R, "R")
         self.period = 1.0 / check_positive(rate, "rate")
         self.steps = max(2, int(round(check_positive(horizon, "horizon") / self.period)))
+        self.realtime = bool(realtime)
         self.reset()
 
     # ---- bookkeeping -------------------------------------------------------------------------
 
     def reset(self):
         self.solve_times = []  # (t s, seconds the solve took, accepted)
-        self.misses = 0  # solves dropped: too slow or failed
+        self.misses = 0  # solves dropped (failed, or too slow with realtime): the last plan held
         self._next = 0.0
         self._u = None  # the last accepted plan of inputs, N
         self._t_plan = 0.0
@@ -265,7 +271,8 @@ class MPC(Controller):
             # The first solve starts cold (no warm start: thousands of ADMM
             # iterations, tens of ms) while the crane waits at rest for its
             # controller: it has no deadline. Every later one has its period.
-            accepted = u is not None and (took <= self.period or not self.solve_times)
+            on_time = took <= self.period or not self.solve_times
+            accepted = u is not None and (on_time or not self.realtime)
             self.solve_times.append((t, took, accepted))
             if accepted:
                 self._u, self._t_plan = u, t
@@ -280,7 +287,7 @@ class MPC(Controller):
 
 
 def mpc(A, B, planner=None, model=None, limits=None, *, Q=None, R=None, plan_force_fraction=None,
-        plan_speed_fraction=None, mpc_rate=None, mpc_horizon=None, mpc_max_sway=None):
+        plan_speed_fraction=None, mpc_rate=None, mpc_horizon=None, mpc_max_sway=None, mpc_realtime=None):
     """Design the plan-tracking MPC of one axis.
 
     Parameters
@@ -298,7 +305,8 @@ def mpc(A, B, planner=None, model=None, limits=None, *, Q=None, R=None, plan_for
         Tracking weights (default crane_mj.controllers.planned.TRACKING_Q and the thesis's R = 0.1).
     plan_force_fraction, plan_speed_fraction : keyword-only
         The plan's shares of the limits (see crane_mj.controllers.planned).
-    mpc_rate : Hz (20); mpc_horizon : s (3); mpc_max_sway : rad (5 deg).
+    mpc_rate : Hz (20); mpc_horizon : s (3); mpc_max_sway : rad (5 deg);
+    mpc_realtime : drop solves slower than their period (False).
     """
     from .base import check_model
     from .lqr import THESIS_R
@@ -314,4 +322,5 @@ def mpc(A, B, planner=None, model=None, limits=None, *, Q=None, R=None, plan_for
     return MPC(plan, model, force_limit=force_limit, speed_limit=speed_limit,
                max_sway=math.radians(5.0) if mpc_max_sway is None else mpc_max_sway,
                Q=TRACKING_Q if Q is None else Q, R=THESIS_R if R is None else R,
-               rate=20.0 if mpc_rate is None else mpc_rate, horizon=3.0 if mpc_horizon is None else mpc_horizon)
+               rate=20.0 if mpc_rate is None else mpc_rate, horizon=3.0 if mpc_horizon is None else mpc_horizon,
+               realtime=bool(mpc_realtime))

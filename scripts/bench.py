@@ -118,20 +118,18 @@ def main(argv=None):
 
 def _mpc_solve_times(seconds):
     """One MPC run of realistic.toml; its solve times from the trajectory's columns."""
-    import numpy as np
-
+    from crane_mj.analysis.compare import solve_stats
     from crane_mj.sim.run import run_scenario
 
     sc = load_scenario(REALISTIC, [f"sim.duration={seconds}", "controller.name=mpc"])
     t0 = time.perf_counter()
     tr = run_scenario(sc)
     wall = time.perf_counter() - t0
-    ms = np.concatenate([tr[f"solve_ms_{a}"][np.isfinite(tr[f"solve_ms_{a}"])] for a in ("x", "y")])
-    missed = int(tr["solve_missed_x"].sum() + tr["solve_missed_y"].sum())
     rate = sc.controller.mpc_rate or 20.0
-    print(f"mpc solve per tick (realistic, {seconds:g} s, {rate:g} Hz, {len(ms)} solves of both axes): "
-          f"median {np.median(ms):.3f} ms, p99 {np.percentile(ms, 99):.3f} ms, max {ms.max():.3f} ms, {missed} missed "
-          f"the {1e3 / rate:g} ms period; whole run {wall:.2f} s")
+    s = solve_stats(tr, 1.0 / rate)
+    print(f"mpc solve per tick (realistic, {seconds:g} s, {rate:g} Hz, {s['solves']} solves of both axes): "
+          f"median {s['median']:.3f} ms, p99 {s['p99']:.3f} ms, max {s['max']:.3f} ms, {s['over_period']} over the "
+          f"{1e3 / rate:g} ms period, {s['held']} dropped; whole run {wall:.2f} s")
 
 
 if __name__ == "__main__":

@@ -481,7 +481,8 @@ def test_compare_command(tmp_path):
     saved = json.loads((out / "metrics.json").read_text())
     assert saved["scenario"]["sim"]["duration"] == 32.0
     runs = saved["runs"]
-    assert len(runs) == 12 and "lqr-smc/none" in runs and "servo/zvd" in runs
+    # six controllers with and without shaping, the planner and the MPC (they plan their own path) unshaped
+    assert len(runs) == 14 and "lqr-smc/none" in runs and "servo/zvd" in runs and "mpc/none" in runs
     tv = {k: v["x"]["u_total_variation"] for k, v in runs.items()}
     # Classic SMC chatters on the saturated drive; the chattering-free variants do not
     # (their total variation stays within a few times the LQR's).

@@ -88,7 +88,7 @@ def test_speed_constraint_holds_on_a_long_move():
 
 
 def test_a_slow_solve_is_dropped_and_the_last_plan_held(monkeypatch):
-    c = _mpc(_still_plan(1.0))
+    c = _mpc(_still_plan(1.0), realtime=True)
     u0 = c(0.0, (0.0, 0.0, 0.0, 0.0), 0.0, 10.0)
     held = list(c._u)
     assert u0 == held[0] and c.misses == 0
@@ -99,6 +99,15 @@ def test_a_slow_solve_is_dropped_and_the_last_plan_held(monkeypatch):
         assert u == held[k]  # the held plan, one period on each time
     assert c.misses == 3
     assert [a for _, _, a in c.solve_times] == [True, False, False, False]
+
+
+def test_without_realtime_a_slow_solve_is_counted_but_used(monkeypatch):
+    c = _mpc(_still_plan(1.0))
+    c(0.0, (0.0, 0.0, 0.0, 0.0), 0.0, 10.0)
+    clock = iter(np.arange(0.0, 100.0, 0.5))
+    monkeypatch.setattr(mpc_module.time, "perf_counter", lambda: next(clock))
+    c(c.period, (0.0, 0.1, 0.0, 0.0), 0.0, 10.0)  # another state: another plan
+    assert c.misses == 0 and c._t_plan == c.period and c.solve_times[-1][1] == 0.5
 
 
 def test_a_failing_solver_is_survived(monkeypatch):
@@ -144,6 +153,6 @@ def test_the_run_says_when_solves_were_missed(monkeypatch, capsys):
     monkeypatch.setattr(mpc_module.MPC, "_solve", flaky)
     tr = run_scenario(sc)
     err = capsys.readouterr().err
-    assert "crane-mj: warning: mpc x:" in err and "the last plan was held" in err
-    assert tr["solve_missed_x"].sum() + tr["solve_missed_y"].sum() == len(calls) // 3
+    assert "crane-mj: warning: mpc x:" in err and "the last plan held" in err
+    assert tr["solve_held_x"].sum() + tr["solve_held_y"].sum() == len(calls) // 3
     assert np.isfinite(tr["x"]).all()

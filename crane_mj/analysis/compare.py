@@ -40,16 +40,19 @@ def _runs(sc, shaped):
     return [(n, s) for n in names for s in (("none",) if n in PLANNING else ("none", shaped))]
 
 
-def _solve_stats(tr) -> dict | None:
-    """The MPC's solve times over both axes (ms): median, 99th percentile,
-    max, and how many solves missed their period or failed."""
+def solve_stats(tr, period: float) -> dict | None:
+    """The MPC's solve times over both axes (ms, wall clock): median, 99th
+    percentile, max, how many took longer than ``period`` (s; the first,
+    cold one of each axis has no deadline) and how many were dropped (the
+    last plan held). None for a run without an MPC."""
     cols = [a for a in ("x", "y") if f"solve_ms_{a}" in tr.columns]
     if not cols:
         return None
-    ms = np.concatenate([tr[f"solve_ms_{a}"][np.isfinite(tr[f"solve_ms_{a}"])] for a in cols])
-    missed = int(sum(tr[f"solve_missed_{a}"].sum() for a in cols))
+    per_axis = [tr[f"solve_ms_{a}"][np.isfinite(tr[f"solve_ms_{a}"])] for a in cols]
+    ms = np.concatenate(per_axis)
     return {"median": float(np.median(ms)), "p99": float(np.percentile(ms, 99)), "max": float(ms.max()),
-            "solves": int(len(ms)), "missed": missed}
+            "solves": int(len(ms)), "over_period": int(sum((m[1:] > 1e3 * period).sum() for m in per_axis)),
+            "held": int(sum(tr[f"solve_held_{a}"].sum() for a in cols))}
 
 
 def _estimators(sc, sensing) -> list[str]:
@@ -118,9 +121,8 @@ def _run(args):
         raise DivergenceError(f"{name} with shaper {shaper}{on} {exc}", exc.time) from None
     tr = result.trajectory
     metrics = result.metrics
-    stats = _solve_stats(tr)
-    if stats is not None:
-        metrics = {**metrics, "solve_ms": stats}
+    # Wall-clock solve times stay out of metrics.json (the same scenario gives the same bytes): the report has them.
+    stats = solve_stats(tr, 1.0 / (one.controller.mpc_rate or 20.0))
     keep = slice(None, None, 10)
     c = tr.columns
     signals = {"t": tr.t[keep], "x": c["x"][keep], "y": c["y"][keep],
@@ -132,6 +134,7 @@ def _run(args):
             taken = np.isfinite(c[f"meas_theta_{axis}"])
             signals.update({f"theta_{axis}": c[f"theta_{axis}"][keep], f"est_theta_{axis}": c[f"est_theta_{axis}"][keep],
                             f"sample_t_{axis}": tr.t[taken], f"sample_{axis}": c[f"meas_theta_{axis}"][taken]})
+    signals["solve_ms"] = stats
     key = (name, shaper) if estimator is None else (name, shaper, estimator)
     return key, metrics, signals, time.perf_counter() - t0
 
@@ -170,7 +173,7 @@ def compare(sc, out_dir, *, jobs=None, shaper=None, progress=True, sensing=()) -
             _plot_sensing(stage / "sensing.png", signals, sc.sensing.estimator, estimators)
         flat = {"/".join(key): m for key, m in metrics.items()}
         write_json(stage / "metrics.json", {"scenario": sc.to_json(), "runs": flat})
-        text = _report(sc, metrics, shaped)
+        text = _report(sc, metrics, shaped, signals.get(("mpc", "none"), {}).get("solve_ms"))
         if estimators:
             text = text.replace("Scenario (resolved):", _sensing_report(sc, metrics, estimators)
                                 + "\n\n![sensing](sensing.png)\n\nScenario (resolved):")
@@ -180,7 +183,7 @@ def compare(sc, out_dir, *, jobs=None, shaper=None, progress=True, sensing=()) -
     return flat
 
 
-def _report(sc, metrics, shaped) -> str:
+def _report(sc, metrics, shaped, solve_ms=None) -> str:
     lines = ["# Controller comparison", "",
              "Every controller on the same scenario, without and with input shaping "
              f"(`{shaped}`, tuned on the pendulum frequency of the planned rope length). "
@@ -200,7 +203,7 @@ def _report(sc, metrics, shaped) -> str:
             f"| {LABELS.get(name, name)} | {s} | {fmt(p['time_to_50mm'])} | {ratio} | {fmt(p['stop_time'])} | "
             f"{fmt(p['residual_sway_mm'])} | {fmt(p['max_sway_mm'])} | {fmt(m['x']['u_peak'])} / {fmt(m['y']['u_peak'])} | "
             f"{fmt(m['x']['energy'] + m['y']['energy'])} | {fmt(m['x']['u_total_variation'])} / {fmt(m['y']['u_total_variation'])} |")
-    lines += ["", _planning_note(sc, metrics, t_min)]
+    lines += ["", _planning_note(sc, t_min, solve_ms)]
     smc, bl = metrics[("lqr-smc", "none")], metrics[("smc-boundary", "none")]
     sv, svs = metrics[("servo", "none")]["payload"], metrics[("servo", shaped)]["payload"]
     fb = list(FEEDBACK)
@@ -228,7 +231,7 @@ def _minimum_time(sc) -> float | None:
         return None
 
 
-def _planning_note(sc, metrics, t_min) -> str:
+def _planning_note(sc, t_min, stats) -> str:
     if t_min is None:
         return ("The drive-limited minimum travel time needs every moving axis's speed and acceleration limits; "
                 "**vs minimum** is left out.")
@@ -237,11 +240,11 @@ def _planning_note(sc, metrics, t_min) -> str:
             "the hoist's move.")
     if not _plannable(sc):
         return text + " The planner and the MPC need force-mode drives with speed and acceleration limits and one move: not run."
-    stats = metrics.get(("mpc", "none"), {}).get("solve_ms")
     if stats:
         text += (f" MPC solve time per tick (both axes, {stats['solves']} solves, this machine, wall clock): median "
                  f"{stats['median']:.2f} ms, 99th percentile {stats['p99']:.2f} ms, max {stats['max']:.2f} ms; "
-                 f"{stats['missed']} missed the control period or failed (the last plan held).")
+                 f"{stats['over_period']} took longer than the control period, {stats['held']} were dropped "
+                 "(the last plan held).")
     return text
 
 

@@ -25,7 +25,8 @@ CONTROLLER_OPTIONS = {
     "smc-twisting": ("Qs", "k1", "k2", "discretization", "horizon"),
     "servo": ("bandwidth", "damping"),
     "planned": ("Q", "R", "plan_force_fraction", "plan_speed_fraction"),
-    "mpc": ("Q", "R", "plan_force_fraction", "plan_speed_fraction", "mpc_rate", "mpc_horizon", "mpc_max_sway"),
+    "mpc": ("Q", "R", "plan_force_fraction", "plan_speed_fraction", "mpc_rate", "mpc_horizon", "mpc_max_sway",
+            "mpc_realtime"),
 }
 CONTROLLERS = tuple(CONTROLLER_OPTIONS)
 DISTURBANCE_KINDS = ("none", "white", "sine", "step")
@@ -223,6 +224,8 @@ class Controller(Section):
                                       limit=60.0)
     mpc_max_sway: float | None = field(None, unit="rad", rule="pos", degrees=True,
                                        doc="mpc: sway-angle constraint, soft (5 deg)", limit=math.pi / 4)
+    mpc_realtime: bool | None = field(None, "bool", doc="mpc: drop a solve slower than its period (wall clock: the run "
+                                      "then depends on the machine's load); off: such solves are counted and used (false)")
 
     def _check(self):
         allowed = CONTROLLER_OPTIONS[self.name]

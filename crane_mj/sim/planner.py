@@ -1,22 +1,24 @@
 """Near-minimum-time travel with zero residual sway: the plan the planned
 tracker and the MPC follow.
 
-Per axis the drive accelerates at a constant a1 for T1, coasts at the speed
-v, and decelerates at a constant a2 for T2 (bang-coast-bang; v = a1 T1 =
-a2 T2). On a rope of constant length l this arrives with no residual sway
-exactly when T1 and T2 are whole pendulum periods 2 pi sqrt(l / g): the
-closed form the tests check. While the rope is hoisted the period changes
-during each phase, so T1 and T2 are found by shooting: the exact planar
-pendulum on a moving pivot with a varying rope,
+Per axis the drive speeds up, coasts at the speed v and slows down. Each
+phase is one of two shapes (:func:`phase_segments`): a constant
+acceleration v / T (bang-coast-bang), which on a rope of constant length l
+leaves no residual sway exactly when T is a whole number of pendulum
+periods 2 pi sqrt(l / g) (the closed form the tests check), or a rectangle
+convolved with two half impulses half a period apart (ZV), longer by half a
+period but with no overshoot of the payload's acceleration, so that its
+rectangle may be higher. The shorter of the two whose planned force M x'' +
+m p'' (the horizontal momentum of drive and payload, p the payload's
+position) stays within its share of the drive's force limit is taken.
+While the rope is hoisted the period changes during each phase, so the
+phases' free lengths are found by shooting: the exact planar pendulum on a
+moving pivot with a varying rope,
 
     l theta'' + 2 l' theta' + x'' cos(theta) + g sin(theta) = 0,
 
 is integrated (scipy's DOP853) from rest, and scipy.optimize.least_squares
-drives the sway angle and rate at the end of the move to zero. The shortest
-phases that keep the planned force M x'' + m p'' (the horizontal momentum
-of drive and payload, p the payload's position) within its share of the
-drive's force limit are taken: one period each where the drive allows it,
-more where it does not.
+drives the sway angle and rate at the end of the move to zero.
 
 The payload's position is the pendulum-on-cart's flat output: the trolley
 position follows from it as x = p + h p'' / (g - h''), h the payload's depth
@@ -77,8 +79,7 @@ def _rope(pieces, t):
         if t >= t0:
             s = t - t0
             return l + v * s + 0.5 * a * s * s, v + a * s, a
-    t0, l, v, a = pieces[0]
-    return l, 0.0, 0.0
+    return pieces[0][1], 0.0, 0.0
 
 
 def _trapezoid_time(distance, speed, accel) -> float:
@@ -361,10 +362,4 @@ def _sample(body, move, start, sign, step, n) -> AxisPlan:
     return AxisPlan(step, pos, vel, th, dth, force, move.end)
 
 
-def plan_scenario(sc: Scenario, limits, force_fraction: float, speed_fraction: float) -> dict:
-    """{axis: AxisPlan} for both axes."""
-    return {axis: plan_axis(sc, axis, limits, force_fraction, speed_fraction) for axis in ("x", "y")}
-
-
-__all__ = ["KINDS", "Move", "PLAN_STEP", "hoist_pieces", "minimum_travel_time", "phase_segments", "plan_axis",
-           "plan_scenario"]
+__all__ = ["KINDS", "Move", "PLAN_STEP", "hoist_pieces", "minimum_travel_time", "phase_segments", "plan_axis"]

@@ -114,15 +114,15 @@ def _with_solve_times(tr: Trajectory, controllers: dict) -> Trajectory:
         col[k] = [1e3 * s[1] for s in times]
         extra[f"solve_ms_{axis}"] = col
         missed = np.array([not s[2] for s in times])
-        extra[f"solve_missed_{axis}"] = np.zeros(len(tr.t))
-        extra[f"solve_missed_{axis}"][k[missed]] = 1.0
-        if missed.any():
-            # The run says so (one line per axis), and goes on: the MPC held its last plan.
-            first = t[missed][0]
-            why = f"; the last solver error: {c.last_error}" if getattr(c, "last_error", None) else ""
-            print(f"crane-mj: warning: mpc {axis}: {int(missed.sum())} of {len(times)} solves missed the "
-                  f"{1e3 * c.period:g} ms control period or failed (the first at t = {first:.2f} s); the last plan "
-                  f"was held{why}", file=sys.stderr)
+        extra[f"solve_held_{axis}"] = np.zeros(len(tr.t))
+        extra[f"solve_held_{axis}"][k[missed]] = 1.0
+        slow = np.array([s[1] > c.period for s in times[1:]])  # the first, cold solve has no deadline
+        if missed.any() or slow.any():
+            # The run says so (one line per axis), and goes on.
+            held = (f"{int(missed.sum())} were dropped and the last plan held"
+                    + (f" (the last solver error: {c.last_error})" if getattr(c, "last_error", None) else ""))
+            print(f"crane-mj: warning: mpc {axis}: {int(slow.sum())} of {len(times)} solves took longer than the "
+                  f"{1e3 * c.period:g} ms control period (wall clock); {held}", file=sys.stderr)
     if not extra:
         return tr
     return dataclasses.replace(tr, columns={**tr.columns, **extra})
