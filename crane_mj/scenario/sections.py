@@ -24,6 +24,9 @@ CONTROLLER_OPTIONS = {
     "smc-boundary": ("Qs", "eta0", "eta1", "phi"),
     "smc-twisting": ("Qs", "k1", "k2", "discretization", "horizon"),
     "servo": ("bandwidth", "damping"),
+    "planned": ("Q", "R", "plan_force_fraction", "plan_speed_fraction"),
+    "mpc": ("Q", "R", "plan_force_fraction", "plan_speed_fraction", "mpc_rate", "mpc_horizon", "mpc_max_sway",
+            "mpc_realtime"),
 }
 CONTROLLERS = tuple(CONTROLLER_OPTIONS)
 DISTURBANCE_KINDS = ("none", "white", "bandlimited", "sine", "step")
@@ -216,6 +219,19 @@ class Controller(Section):
                                   doc="LQR-PID: where the PIDs sit (docs/pid_search.md)")
     eni: str | None = field(None, "str", choices=("force", "position", "latch", "off"),
                             doc="LQR-PID: the adaptive integrator's rule (docs/pid_search.md)")
+
+    plan_force_fraction: float | None = field(None, rule="pos", doc="planned, mpc: share of the drive's force limit "
+                                              "the plan uses (0.85; the rest is the feedback's)", limit=1.0)
+    plan_speed_fraction: float | None = field(None, rule="pos", doc="planned, mpc: share of the drive's speed limit "
+                                              "the plan uses (0.97)", limit=1.0)
+    mpc_rate: float | None = field(None, unit="Hz", rule="pos", doc="mpc: solves per second (20)", minimum=1.0,
+                                   limit=1000.0)
+    mpc_horizon: float | None = field(None, unit="s", rule="pos", doc="mpc: prediction horizon (3)", minimum=0.01,
+                                      limit=60.0)
+    mpc_max_sway: float | None = field(None, unit="rad", rule="pos", degrees=True,
+                                       doc="mpc: sway-angle constraint, soft (5 deg)", limit=math.pi / 4)
+    mpc_realtime: bool | None = field(None, "bool", doc="mpc: drop a solve slower than its period (wall clock: the run "
+                                      "then depends on the machine's load); off: such solves are counted and used (false)")
 
     def __post_init__(self):
         # A user's factory ("package.module:factory", "file.py:factory") is

@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
+import sys
+
 import mujoco
+import numpy as np
 
 from ..errors import UsageError
 from ..plant import Plant, build_model, plant_from_scenario
-from ..controllers import speed_command
+from ..controllers import PLANNED, speed_command
 from ..plant.analytic import axis_matrices
 from ..plant.model import CraneState, travel_limits
 from ..scenario import Scenario
@@ -14,28 +18,57 @@ from .design import design_controllers, is_factory_name, user_controller
 from .hooks import build_hook
 from .inputs import inputs_from_scenario
 from .loop import run_closed_loop
+from .planner import plan_axis
 from .sensing import build_observer
 from .trajectory import Trajectory
 
 
-def controllers_for(sc: Scenario):
+def controllers_for(sc: Scenario, limits=None):
     """{axis: Controller} designed as the scenario asks; on an axis whose
     drive takes a speed reference, the design's speed-commanding form. For
     ``controller.name = "package.module:factory"`` (or ``file.py:factory``),
     the whole-crane controller the user's factory makes for the scenario
-    (crane_mj.sim.design.user_controller)."""
+    (crane_mj.sim.design.user_controller). ``limits``: the rails ({axis:
+    (low m, high m)}, travel_limits of the compiled model) for the designs
+    that plan; None compiles the model for them."""
     c = sc.controller
     if is_factory_name(c.name):
         return user_controller(c.name, sc)
+    planners = drive_limits = None
+    if c.name in PLANNED:
+        planners, drive_limits = _planning(sc, limits)
     try:
         out = design_controllers(c.name, sc.design_params(), design_axis=c.design_axis, options=c.options(),
-                                 schedule_lengths=c.schedule_lengths if c.schedule == "rope" else None)
+                                 schedule_lengths=c.schedule_lengths if c.schedule == "rope" else None,
+                                 planners=planners, drive_limits=drive_limits)
         for axis, law in out.items():
             if sc.drive(axis).mode == "speed":
                 out[axis] = speed_command(c.name, law, *axis_matrices(sc.design_params(), axis))
         return out
     except ValueError as exc:
         raise UsageError(f"controller design failed: {exc}") from None
+
+
+def _planning(sc: Scenario, limits):
+    """Each axis's planner (called by the design with its fractions of the
+    limits) and each drive's (force N, speed m/s) limits."""
+    if limits is None:
+        limits = travel_limits(build_model(plant_from_scenario(sc)))
+    c = sc.crane
+    drive_limits = {axis: (sc.drive(axis).effective_force_limit(c.driven_mass(axis) + c.payload_mass),
+                           sc.drive(axis).speed_limit) for axis in ("x", "y")}
+    for axis, (force, speed) in drive_limits.items():
+        moves = getattr(sc.reference, axis) != getattr(sc.initial, axis)
+        if sc.controller.name == "mpc" and (force is None or speed is None) and moves:
+            raise UsageError(f"controller.name = 'mpc' needs drive_{axis}.speed_limit and drive_{axis}.accel_limit "
+                             "(or force_limit): it plans and constrains within them")
+        if force is None or speed is None:  # an axis that stays: nothing to constrain but its own state
+            drive_limits[axis] = (force or 1e6, speed or 1.0)
+
+    def planner(axis):
+        return lambda force_fraction, speed_fraction: plan_axis(sc, axis, limits, force_fraction, speed_fraction)
+
+    return {axis: planner(axis) for axis in ("x", "y")}, drive_limits
 
 
 def run_scenario(sc: Scenario, *, model: mujoco.MjModel | None = None, data: mujoco.MjData | None = None,
@@ -74,7 +107,7 @@ def _run(sc, model, data, progress, controller) -> Trajectory:
     hook = build_hook(sc, plant, inputs, model, data)
     observer = build_observer(sc, model, data, CraneState(model, data), has_hoist=plant.hoist is not None)
     if controller is None:
-        controller = controllers_for(sc)
+        controller = controllers_for(sc, travel_limits(model))
     elif isinstance(controller, dict):
         unknown = set(controller) - {"x", "y"}
         if unknown:
@@ -82,8 +115,8 @@ def _run(sc, model, data, progress, controller) -> Trajectory:
     elif not (callable(controller) and callable(getattr(controller, "reset", None))):
         raise UsageError(f"controller must be a whole-crane controller (called as c(t, state_x, state_y, rope_length, "
                          f"reference_x, reference_y), with reset()) or {{'x': ..., 'y': ...}}, got {type(controller).__name__}")
-    return run_closed_loop(model, plant, controller, inputs, hook=hook, data=data, progress=progress,
-                           observer=observer)
+    tr = run_closed_loop(model, plant, controller, inputs, hook=hook, data=data, progress=progress, observer=observer)
+    return _with_solve_times(tr, controller) if isinstance(controller, dict) else tr
 
 
 __all__ = ["Plant", "controllers_for", "run_scenario"]
