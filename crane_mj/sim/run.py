@@ -119,6 +119,35 @@ def _run(sc, model, data, progress, controller) -> Trajectory:
     return _with_solve_times(tr, controller) if isinstance(controller, dict) else tr
 
 
+def _with_solve_times(tr: Trajectory, controllers: dict) -> Trajectory:
+    """The MPC's solve times (ms) as columns ``solve_ms_x``/``_y``: NaN but at
+    the recorded sample of each solve (where record_every keeps fewer samples
+    than solves, the last solve of each sample's interval)."""
+    extra = {}
+    for axis, c in controllers.items():
+        times = getattr(c, "solve_times", None)
+        if not times:
+            continue
+        col = np.full(len(tr.t), np.nan)
+        t = np.array([s[0] for s in times])
+        k = np.clip(np.searchsorted(tr.t, t - 1e-9), 0, len(tr.t) - 1)
+        col[k] = [1e3 * s[1] for s in times]
+        extra[f"solve_ms_{axis}"] = col
+        missed = np.array([not s[2] for s in times])
+        extra[f"solve_held_{axis}"] = np.zeros(len(tr.t))
+        extra[f"solve_held_{axis}"][k[missed]] = 1.0
+        slow = np.array([s[1] > c.period for s in times[1:]])  # the first, cold solve has no deadline
+        if missed.any() or slow.any():
+            # The run says so (one line per axis), and goes on.
+            held = (f"{int(missed.sum())} were dropped and the last plan held"
+                    + (f" (the last solver error: {c.last_error})" if getattr(c, "last_error", None) else ""))
+            print(f"crane-mj: warning: mpc {axis}: {int(slow.sum())} of {len(times)} solves took longer than the "
+                  f"{1e3 * c.period:g} ms control period (wall clock); {held}", file=sys.stderr)
+    if not extra:
+        return tr
+    return dataclasses.replace(tr, columns={**tr.columns, **extra})
+
+
 __all__ = ["Plant", "controllers_for", "run_scenario"]
 
 
