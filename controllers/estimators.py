@@ -114,6 +114,7 @@ class KalmanFilter:
         self.reschedule = reschedule
         self.initial_sway_std = check_positive(initial_sway_std, "initial_sway_std", allow_zero=True)
         self._cache = {}
+        self._start = {}  # the steady state's covariance per design, where a filter starts
         self._schedule(rope_length)
         self.reset()
 
@@ -171,7 +172,9 @@ class KalmanFilter:
         that first encoder sample (a sway sample comes with fuse_angle)."""
         x = np.zeros(self.n)
         x[0] = position
-        P = self.steady_state()
+        if self.key not in self._start:  # a DARE per design, not per reset
+            self._start[self.key] = self.steady_state()
+        P = self._start[self.key].copy()
         P[ANGLE, ANGLE] += self.initial_sway_std**2
         P[ANGLE + 1, ANGLE + 1] += self.initial_sway_std**2
         x, P = self._update(x, P, 0, position, self.r_pos)

@@ -2,7 +2,7 @@
 with its own speed loop) instead of a force.
 
 - :class:`SpeedServo`: the open-loop travel of industry: the set point's
-  rate fed forward and a proportional position trim, no sway feedback. With
+  rate fed forward, no position or sway feedback. With
   a shaped set point it is the input-shaping baseline.
 - :class:`ForceToSpeed`: a force-designed feedback law (LQR, SMC, ...) on
   a speed drive: the force it asks for, over the driven mass it was designed
@@ -17,14 +17,16 @@ from .base import Controller, check_model, check_positive
 
 
 class SpeedServo(Controller):
-    """v_ref = dr/dt + k (r - x): the set point's rate (a backward difference
-    over the control tick) and a position trim of gain ``k`` 1/s."""
+    """v_ref = dr/dt, the set point's rate (a backward difference over the
+    control tick): open-loop travel, the speed loop's integral holding the
+    speed. No position trim: on realistic_speed.toml a trim of 0.5 1/s,
+    unwinding the speed loop's lag after the move, re-excited 230 mm of the
+    sway a ZV-shaped move had avoided (86 mm without it)."""
 
     name = "servo"
     stateful = True
 
-    def __init__(self, position_gain: float):
-        self.k = check_positive(position_gain, "position_gain", allow_zero=True)
+    def __init__(self):
         self.reset()
 
     def reset(self):
@@ -33,7 +35,7 @@ class SpeedServo(Controller):
     def __call__(self, t, s, r, l=None):
         rate = 0.0 if self._t is None or t <= self._t else (r - self._r) / (t - self._t)
         self._t, self._r = t, r
-        return rate + self.k * (r - s[0])
+        return rate
 
 
 class ForceToSpeed(Controller):
@@ -71,17 +73,11 @@ class ForceToSpeed(Controller):
         return ref
 
 
-#: Position trim of the speed servo, 1/s: well below the pendulum's
-#: sqrt(g / l) (1 rad/s at 10 m, 1.4 at 5 m), so that the trim does not
-#: excite the sway a shaped set point avoids; the feed-forward does the travel.
-SERVO_TRIM = 0.0
-
-
 def speed_command(name: str, controller: Controller, A, B) -> Controller:
     """The speed-commanding form of controller ``name`` designed on (A, B):
     the position servo becomes a :class:`SpeedServo`, any other law a
     :class:`ForceToSpeed` on the design's driven mass 1 / B[1]."""
     A, B = check_model(A, B)
     if name == "servo":
-        return SpeedServo(SERVO_TRIM)
+        return SpeedServo()
     return ForceToSpeed(controller, 1.0 / float(B[1, 0]))

@@ -307,3 +307,27 @@ def test_a_sensor_off_the_control_clock_is_warned_about():
     # The observer samples as the warning says.
     tr = simulate(sc.replace(sim=sc.sim.replace(duration=1.0))).trajectory
     assert np.all(np.diff(np.nonzero(np.isfinite(tr["meas_theta_x"]))[0]) == 30)
+
+
+def test_recording_fewer_samples_does_not_change_what_the_observer_sees():
+    # Sensing meets sim.record_every: the observer samples every tick whatever is
+    # recorded, so the kept rows of a decimated run are the full run's rows.
+    layer = {"sensing": {"estimator": "kalman"}, "sim": {"duration": 3.0}}
+    full = _sim(layer).trajectory
+    thin = _sim({**layer, "sim": {"duration": 3.0, "record_every": 7}}).trajectory
+    rows = np.searchsorted(full.t, thin.t)
+    for name in ("est_theta_x", "est_x_dot", "theta_x", "u_x"):
+        np.testing.assert_array_equal(thin[name], full[name][rows])
+
+
+def test_a_speed_drive_on_the_kalman_estimate():
+    # Sensing meets the speed loop: LQR's speed reference from the estimate; the
+    # filter's known input is the force the speed loop made.
+    layer = {"drive_x": {"mode": "speed"}, "sim": {"duration": 20.0}}
+    tr = _sim({**layer, "sensing": {"estimator": "kalman"}}).trajectory
+    exact = _sim(layer).trajectory
+    err = np.degrees(np.abs(tr["est_theta_x"] - tr["theta_x"]))
+    assert err[tr.t > 1.0].max() < 0.3  # the camera's 0.1 deg noise, filtered
+    # As on the exact state (achieved: 0.9968 m against 0.9978 m at 20 s; 3 mm is a
+    # fraction of the camera's 0.1 deg x 10 m = 17 mm).
+    assert abs(tr["x"][-1] - exact["x"][-1]) < 0.003

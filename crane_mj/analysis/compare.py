@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from ..errors import DivergenceError
+from ..errors import DivergenceError, UsageError
 from ..io import staged_folder, write_json, write_text
 from ..labels import COLORS, LABELS
 from .pool import WorkerPool, capped_jobs, sigterm_as_interrupt
@@ -62,8 +62,6 @@ def _estimators(sc, sensing) -> list[str]:
 
     unknown = [e for e in sensing if e not in ESTIMATORS]
     if unknown:
-        from ..errors import UsageError
-
         raise UsageError(f"unknown estimator {unknown[0]!r} in --sensing; allowed: {', '.join(ESTIMATORS)}")
     own = sc.sensing.estimator
     wanted = list(dict.fromkeys(sensing))

@@ -108,7 +108,6 @@ class Observer:
         self.queue = collections.deque()  # (due tick, taken tick, axis values)
         self.last = {axis: 0.0 for axis in AXES}  # the latest sway sample (estimator = measured)
         self.row = self.held = [math.nan] * len(COLUMNS)
-        self.samples = 0
 
     def _sway_sample(self, n: int):
         """The sway sensor's reading at tick ``n``: {axis: rad or None (lost)}."""
@@ -117,7 +116,6 @@ class Observer:
         dx, dy, dz = (x[self.payload] - x[self.pivot]).tolist()
         true = dict(zip(AXES, angle_from_offset(dx, dy, dz)))
         j = n // self.every
-        self.samples += 1
         return {a: None if self.lost[a][j] else true[a] + self.noise[a][j] + self.wrong[a][j] for a in AXES}
 
     def __call__(self, k: int, q, v):
