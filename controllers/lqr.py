@@ -4,7 +4,8 @@ The gain comes from scipy's continuous algebraic Riccati solver, the one
 python-control's ``lqr`` calls without slycot: importing python-control
 costs 0.8 s (it pulls scipy.signal, scipy.stats and matplotlib), more than a
 whole thesis run. python-control stays the reference: a test checks that
-``lqr_gain`` equals ``control.lqr``.
+``lqr_gain`` equals ``control.lqr``. The solution is remembered across
+processes (controllers.riccati), so that a run need not import scipy.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from .base import Controller, check_model, check_positive, check_weight
+from .riccati import care
 
 #: Thesis weights (spec section 2).
 THESIS_Q = (5e8, 1e2, 5e11, 1e2)
@@ -36,12 +38,10 @@ class LQR(Controller):
 def lqr_gain(A, B, *, Q=THESIS_Q, R=THESIS_R):
     """K and closed-loop poles of the continuous LQR: K = R^-1 B^T P with P
     the stabilising solution of A^T P + P A - P B R^-1 B^T P + Q = 0."""
-    import scipy.linalg
-
     A, B = check_model(A, B)
     Q = check_weight(Q, "Q")
     R = check_positive(R, "R")
-    P = scipy.linalg.solve_continuous_are(A, B, Q, np.array([[R]]))
+    P = care(A, B, Q, np.array([[R]]))
     K = (B.T @ P / R).reshape(-1)
     poles = np.linalg.eigvals(A - B @ K.reshape(1, -1))
     return K, poles

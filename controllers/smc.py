@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from .base import Controller, check_model, check_positive, check_weight
+from .riccati import care
 
 #: Thesis surface weight (spec section 2, step 2).
 THESIS_QS = (2e3, 1e4, 2e6, 2e6)
@@ -51,9 +52,7 @@ def sliding_surface(A, B, *, Qs=THESIS_QS, S2: float = 1.0):
     Qhat = Q11 - Q12 @ Q22inv @ Q12.T
     Ahat = A11 - A12 @ Q22inv @ Q12.T
     # A^T P + P A^ - P A12 Q22^-1 A12^T P + Q^ = 0 (step 3; eq. 2.36 corrected)
-    import scipy.linalg
-
-    P = scipy.linalg.solve_continuous_are(Ahat, A12, Qhat, Q22)
+    P = care(Ahat, A12, Qhat, Q22)
     M = Q22inv @ (Q12.T + A12.T @ P)
     S = S2 * np.hstack([M, np.ones((1, 1))]) @ T
     return T, M.ravel(), S.ravel()
