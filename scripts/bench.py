@@ -15,13 +15,22 @@ Last, the MPC's solve time per control tick (both axes, OSQP, 20 Hz,
 re-linearised on the rope length while hoisting) over one run of
 realistic.toml with controller.name = mpc: median, 99th percentile and max,
 wall clock in this process, and how many solves missed their 50 ms period.
-Run: python scripts/bench.py [--seconds 10] [--repeats 5] [--mpc-seconds 30]
+First, start-up: whole processes, interleaved, best of --startup-repeats:
+Python doing nothing (the floor of `crane-mj --help`), `crane-mj --help`,
+and `crane-mj run --quiet` (the thesis's x-axis LQR run, 30 s) with the
+designs' Riccati memo warm and off (controllers/riccati.py), beside the
+floor of `run`: the closed loop of that run alone, timed in this process.
+Run: python scripts/bench.py [--seconds 10] [--repeats 5] [--mpc-seconds 30] [--startup-repeats 7]
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -78,7 +87,10 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=5, help="interleaved trials of each loop (default 5)")
     ap.add_argument("--mpc-seconds", type=float, default=30.0,
                     help="simulated seconds of the MPC run (default 30: the whole move and the hoisting)")
+    ap.add_argument("--startup-repeats", type=int, default=7, help="interleaved trials of each process (0: skip)")
     args = ap.parse_args(argv)
+    if args.startup_repeats > 0:
+        _startup(args.startup_repeats)
     duration = [f"sim.duration={args.seconds}"]
     cases = {}
     thesis = {name: load_scenario(None, duration + [f"controller.name={name}", "reference.y=1"])
@@ -114,6 +126,41 @@ def main(argv=None):
             setup = "" if name == bare_name else f"{_setup_ms(scenarios[c][name.split()[-1]]):18.1f}"
             print(f"  {name:28s} {sec / n * 1e6:8.2f}  {sec / base:20.3f}  {setup}")
     _mpc_solve_times(args.mpc_seconds)
+
+
+def _startup(repeats):
+    """Whole-process times of the command line against their floors (see the module)."""
+    cli = [sys.executable, "-m", "crane_mj"]
+    with tempfile.TemporaryDirectory() as memo:
+        warm = dict(os.environ, CRANE_MJ_CACHE=memo)
+        cold = dict(os.environ, CRANE_MJ_CACHE="off")
+        subprocess.run([*cli, "run", "--quiet"], env=warm, check=True)  # fills the memo
+        procs = {"python -c pass": ([sys.executable, "-c", "pass"], warm),
+                 "crane-mj --help": ([*cli, "--help"], warm),
+                 "crane-mj run, memo warm": ([*cli, "run", "--quiet"], warm),
+                 "crane-mj run, memo off": ([*cli, "run", "--quiet"], cold)}
+        sc = load_scenario(None, [])
+        model = build_model(plant_from_scenario(sc))
+        loop = _closed(sc, model, mujoco.MjData(model))
+        best = dict.fromkeys([*procs, "loop"], math.inf)
+        for _ in range(repeats):
+            for name, (cmd, env) in procs.items():
+                t0 = time.perf_counter()
+                subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL)
+                best[name] = min(best[name], time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            loop()
+            best["loop"] = min(best["loop"], time.perf_counter() - t0)
+    floor = {"crane-mj --help": "python -c pass", "crane-mj run, memo warm": "loop", "crane-mj run, memo off": "loop"}
+    print(f"start-up, whole processes, best of {repeats} (the run: thesis x-axis LQR, 30 s; "
+          "its loop alone timed in this process):")
+    print(f"  {'':28s} {'s':>8s}  {'floor':>22s}  {'ratio':>6s}")
+    for name, sec in best.items():
+        under = floor.get(name)
+        line = f"  {name:28s} {sec:8.3f}"
+        if under:
+            line += f"  {under + f' {best[under]:.3f} s':>22s}  {sec / best[under]:6.2f}"
+        print(line)
 
 
 def _mpc_solve_times(seconds):

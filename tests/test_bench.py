@@ -5,11 +5,14 @@ import pathlib
 import subprocess
 import sys
 
+import pytest
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 def test_bench_prints_both_cranes_baselines_and_closed_loops():
-    out = subprocess.run([sys.executable, str(ROOT / "scripts" / "bench.py"), "--seconds", "0.05", "--repeats", "1"],
+    out = subprocess.run([sys.executable, str(ROOT / "scripts" / "bench.py"), "--seconds", "0.05", "--repeats", "1",
+                          "--startup-repeats", "1"],
                          capture_output=True, text=True, check=True, cwd=ROOT).stdout
     tables, crane = {}, None
     for line in out.splitlines()[1:]:
@@ -23,3 +26,11 @@ def test_bench_prints_both_cranes_baselines_and_closed_loops():
     assert set(tables["realistic"]) == {"bare mj_step, moving", "closed loop lqr", "closed loop lqr-smc",
                                         "closed loop lqr+kalman", "closed loop lqr+sensorless"}
     assert tables["thesis"]["bare mj_step, moving"] == 1.0 and tables["realistic"]["bare mj_step, moving"] == 1.0
+
+    # The start-up figures of issue #18, each beside its floor and the ratio of the two.
+    start = {line[:30].strip(): line[30:].split() for line in out.splitlines()[2:7]}
+    assert list(start) == ["python -c pass", "crane-mj --help", "crane-mj run, memo warm", "crane-mj run, memo off", "loop"]
+    sec, floor = float(start["crane-mj --help"][0]), float(start["python -c pass"][0])
+    # The ratio is of the unrounded times; both are printed to 1 ms, and the floor is ~20 ms: 5 % covers the rounding.
+    assert float(start["crane-mj --help"][-1]) == pytest.approx(sec / floor, rel=0.05)
+    assert start["crane-mj run, memo warm"][1] == "loop"

@@ -13,6 +13,7 @@ from crane_mj.cli import main
 from crane_mj.errors import DivergenceError
 from crane_mj.plant import Plant, build_model, plant_from_scenario
 from crane_mj.sim import run_scenario
+from crane_mj.sim.loop import CHECK_EVERY
 
 
 def _run(layer):
@@ -182,7 +183,7 @@ def test_progress_is_reported_per_block_and_ends_at_the_last_sample():
     calls = []
     tr = run_scenario(scn.resolve(({"sim": {"duration": 1.0}}, "t")), progress=lambda done, total: calls.append((done, total)))
     assert calls[-1] == (len(tr), len(tr)) and [d for d, _ in calls] == sorted(d for d, _ in calls)
-    assert len(calls) == -(-len(tr) // 250)  # one per block of 250 steps
+    assert len(calls) == -(-len(tr) // CHECK_EVERY)  # one per block of steps
     out = io.StringIO()
     p = Progress("run", interval=0.0, quiet_below=0.0, stream=out)
     p(500, 1001)

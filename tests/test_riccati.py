@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from controllers import riccati
-from controllers.lqr import THESIS_Q, THESIS_R, lqr_gain
-from controllers.smc import sliding_surface
+from crane_mj.controllers import riccati
+from crane_mj.controllers.lqr import THESIS_Q, THESIS_R, lqr_gain
+from crane_mj.controllers.smc import sliding_surface
 from crane_mj.plant.analytic import axis_matrices
 from crane_mj.scenario import CraneParams
 

@@ -26,8 +26,10 @@ from ..scenario.fields import show
 from .inputs import Inputs, per_axis
 from .trajectory import Trajectory, derived_columns
 
-# Warnings, diverging states and the sway bound are checked once per this many steps.
-CHECK_EVERY = 250
+# Warnings, diverging states and the sway bound are checked once per this
+# many steps (the first bad sample is found exactly whatever the block; a
+# block costs ~30 us of numpy calls, 0.03 us a step at 1000).
+CHECK_EVERY = 1000
 #: Growth of the energy of a crane with no input that counts as divergence, as
 #: a fraction of m g l plus the initial kinetic energy: 1 %, far above the
 #: integrators' own drift (RK4 3e-14 over 60 s; semi-implicit Euler's bounded
@@ -136,7 +138,8 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
     observe = observer
     orow = observer.row if observer is not None else None
 
-    qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl
+    qpos, qvel = d.qpos, d.qvel
+    ctrl = memoryview(d.ctrl)  # MuJoCo's controls, written without numpy's per-item dispatch (half the cost)
     # The sensors as raw bytes: appending them costs a copy, no Python floats.
     sensors = memoryview(d.sensordata).cast("B")
     step = mujoco.mj_step
@@ -312,6 +315,18 @@ class _Limits:
         # The sliding variables (NaN for controllers without one) sit at 2:4.
         assert tuple(names[:4]) == LOOP_COLUMNS
 
+    def fine(self, block) -> bool:
+        """Whether every checked value of ``block`` is finite, both sways
+        within the bound and both slides within their rails: from the
+        columns' extremes alone (a NaN is carried through max and min)."""
+        hi, lo = block.max(axis=0), block.min(axis=0)
+        ends = np.concatenate((hi[self.checked], lo[self.checked]))
+        if not np.isfinite(ends).all():
+            return False
+        if max(-lo[self.sway].min(), hi[self.sway].max()) > self.max_sway:
+            return False
+        return all(low <= lo[col] and hi[col] <= high for _, col, low, high in self.travel)
+
     def bad_rows(self, block) -> np.ndarray:
         """Rows of ``block`` with a non-finite command or sensor value."""
         return np.nonzero(~np.isfinite(block[:, self.checked]).all(axis=1))[0]
@@ -324,6 +339,8 @@ def _check(d, block, samples, start, dt, warnings_before, limits) -> None:
     """Raise DivergenceError for a block of recorded rows (``samples``: their
     sample numbers; the block's steps began at ``start``), naming the first
     bad sample's time and the cause."""
+    if limits.fine(block) and int(d.warning.number.sum()) == warnings_before and limits.energy is None:
+        return  # the common case: two reductions and a comparison, no search
     candidates = []
     if int(d.warning.number.sum()) != warnings_before:
         # MuJoCo warns (and may reset the state, or zero a bad control) and
