@@ -382,3 +382,30 @@ def test_shaping_while_hoisting_spaces_the_impulses_half_a_swing_apart_in_phase(
     assert np.all(r[t > crossing + 2e-3] == 2.0)  # within two samples: the sum's rule and the shaper's differ there
     # A half swing of the shortening rope is shorter than the 10 m rope's, longer than the 5 m rope's.
     assert np.pi * np.sqrt(5.0 / 9.81) < crossing - 5.0 < np.pi * np.sqrt(10.0 / 9.81)
+
+
+def test_the_blocks_quick_look_passes_exactly_the_blocks_the_search_passes():
+    """_Limits.fine (a block's column extremes) must send every block with a
+    fault to the full search: a NaN, an infinity, a sway beyond the bound,
+    a slide beyond its rail, each in any row; and pass the clean one."""
+    import math as m
+
+    from crane_mj.plant import Plant, build_model
+    from crane_mj.plant.model import travel_limits
+    from crane_mj.sim.loop import LOOP_COLUMNS, _Limits, sensor_columns
+
+    model = build_model(Plant())
+    names = [*LOOP_COLUMNS, *sensor_columns(model)]
+    limits = _Limits(names, m.radians(60.0), travel_limits(model))
+    rng = np.random.default_rng(0)
+    clean = rng.uniform(-0.5, 0.5, (CHECK_EVERY, len(names)))
+    clean[:, 2:4] = np.nan  # no sliding variable: not checked
+    assert limits.fine(clean) and not len(limits.bad_rows(clean))
+    ix, itx = names.index("x"), names.index("theta_y")
+    low, high = travel_limits(model)["x"]
+    for col, value in ((0, np.nan), (5, np.inf), (6, -np.inf), (itx, m.radians(61.0)), (itx, -m.radians(61.0)),
+                       (ix, high + 1e-9), (ix, low - 1e-9)):
+        for row in (0, 517, CHECK_EVERY - 1):
+            bad = clean.copy()
+            bad[row, col] = value
+            assert not limits.fine(bad), (names[col], value, row)
