@@ -115,10 +115,11 @@ def test_the_default_folder_follows_xdg(monkeypatch, tmp_path):
 @pytest.mark.parametrize("preset", ["lqr/x/none", "lqr-smc/y/sine"])
 def test_a_warm_run_imports_neither_scipy_nor_python_control(tmp_path, preset):
     """The start-up promise of `crane-mj run` (issue #18): the second run of a
-    design reads its memo and never loads scipy (0.2 s) or python-control."""
+    design reads its memo and never loads scipy (0.2 s), python-control
+    (0.8 s), nor matplotlib, rerun or imageio, which no output asked for."""
     env = dict(os.environ, CRANE_MJ_CACHE=str(tmp_path))
     code = ("import sys; from crane_mj.cli import main; rc = main(['run', '--quiet', '--preset', %r]);"
-            "print(rc, sorted({m.split('.')[0] for m in sys.modules} & {'scipy', 'control', 'matplotlib'}))") % preset
+            "print(rc, sorted({m.split('.')[0] for m in sys.modules} & {'scipy', 'control', 'matplotlib', 'rerun', 'imageio'}))") % preset
     first = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     second = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     assert first.stdout.split()[0] == "0" and "scipy" in first.stdout  # cold: solved by scipy
