@@ -119,8 +119,8 @@ def test_a_warm_run_imports_neither_scipy_nor_python_control(tmp_path, preset):
     (0.8 s), nor matplotlib, rerun or imageio, which no output asked for."""
     env = dict(os.environ, CRANE_MJ_CACHE=str(tmp_path))
     code = ("import sys; from crane_mj.cli import main; rc = main(['run', '--quiet', '--preset', %r]);"
-            "print(rc, sorted({m.split('.')[0] for m in sys.modules} & {'scipy', 'control', 'matplotlib', 'rerun', 'imageio'}))") % preset
+            "print(rc, sorted({m.split('.')[0] for m in sys.modules} & {'scipy', 'control', 'matplotlib', 'rerun', 'imageio'}), 'numpy.ma' in sys.modules)") % preset
     first = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     second = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     assert first.stdout.split()[0] == "0" and "scipy" in first.stdout  # cold: solved by scipy
-    assert second.stdout.strip() == "0 []"
+    assert second.stdout.strip() == "0 [] False"  # numpy.ma: 20 ms, once pulled in by np.unique

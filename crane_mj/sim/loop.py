@@ -107,7 +107,9 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
     rx, ry = (per_axis(inputs.reference, a, zeros) for a in ("x", "y"))
     wx, wy = (per_axis(inputs.matched, a, zeros) for a in ("x", "y"))
     every = inputs.record_every
-    kept = np.unique(np.append(np.arange(0, samples, every), n))  # the recorded samples (the last always)
+    kept = np.arange(0, samples, every)  # the recorded samples, the last always (np.unique would import numpy.ma: 20 ms)
+    if kept[-1] != n:
+        kept = np.append(kept, n)
 
     d = data if data is not None else mujoco.MjData(model)
     mujoco.mj_resetData(model, d)
