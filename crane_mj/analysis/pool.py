@@ -1,7 +1,11 @@
 """Worker processes for the commands that run many simulations.
 
 ``WorkerPool`` runs calls in a ``concurrent.futures.ProcessPoolExecutor`` and
-yields their results as they complete. At the first exception, interrupt or
+yields their results as they complete. Calls wait in the pool's own queues
+and reach the executor only a worker's worth ahead (``jobs`` + AHEAD in
+flight), so that a call submitted with priority while others wait (a case's
+figure once its runs are done) starts within AHEAD + 1 calls: the executor's
+queue is first in, first out. At the first exception, interrupt or
 early exit from its ``with`` block it ends the workers: SIGTERM, then SIGKILL
 for any still there a second later, then the executor's shutdown with its
 pending calls cancelled. The workers are the ``multiprocessing.active_children()``
@@ -29,6 +33,7 @@ Two details keep the end prompt and the parent's exit certain:
 
 from __future__ import annotations
 
+import collections
 import concurrent.futures as cf
 import contextlib
 import ctypes
@@ -48,6 +53,7 @@ from ..io import signals_deferred
 _PR_SET_PDEATHSIG = 1
 GRACE_S = 1.0  # between SIGTERM and SIGKILL for a worker that lingers
 POLL_S = 0.05  # how often a wait looks for a held signal
+AHEAD = 1  # calls waiting in the executor beyond one per worker: a worker never waits for the parent
 
 
 def cpu_count() -> int:
@@ -151,13 +157,22 @@ class WorkerPool:
     the ``with`` block by an exception, or before every call is done, ends
     every worker first. SIGINT and SIGTERM inside the block raise
     KeyboardInterrupt from ``run`` (or at the block's end).
+
+    Calls can also come while others run: ``submit(fn, *args, priority=...)``
+    returns the call's index, and ``results()`` yields ``(index, result)``
+    until no call is left, those submitted from its loop's body included.
+    Priority calls run before every call waiting without it, in the order
+    they came.
     """
 
     def __init__(self, jobs: int, mp_context=None):
         self.jobs = max(1, int(jobs))
         self._ctx = mp_context or mp.get_context()
         self._executor = None
-        self._futures: list = []
+        self._waiting = collections.deque()  # (index, fn, args) not yet with the executor
+        self._urgent = collections.deque()  # the same, submitted with priority
+        self._flight: dict = {}  # future -> index: with the executor, running or about to
+        self._count = 0
         self._before: set[int] = set()
         self._held = None
         self._box = None
@@ -188,19 +203,47 @@ class WorkerPool:
         if self._held.take():
             raise KeyboardInterrupt
 
-    def run(self, calls):
-        index = {}
-        for i, (fn, *args) in enumerate(calls):
-            fut = self._executor.submit(_run_call, self._box, fn, args)
-            self._futures.append(fut)
-            index[fut] = i
-        pending = set(index)
-        while pending:
+    def submit(self, fn, *args, priority: bool = False) -> int:
+        """Queue ``fn(*args)``; its index in ``results()``. With ``priority``
+        it goes ahead of every call waiting without."""
+        index = self._count
+        self._count += 1
+        (self._urgent if priority else self._waiting).append((index, fn, args))
+        self._feed()
+        return index
+
+    def _feed(self) -> None:
+        while (self._urgent or self._waiting) and len(self._flight) < self.jobs + AHEAD:
+            index, fn, args = (self._urgent or self._waiting).popleft()
+            self._flight[self._executor.submit(_run_call, self._box, fn, args)] = index
+
+    def pending(self) -> int:
+        """Calls submitted whose results ``results()`` has not yielded yet."""
+        return len(self._flight) + len(self._urgent) + len(self._waiting)
+
+    def results(self):
+        """``(index, result)`` of every submitted call, in completion order,
+        until none is left; the first exception raised as ``run`` does."""
+        while self._flight:
             self._check()
-            done, pending = cf.wait(pending, timeout=POLL_S, return_when=cf.FIRST_COMPLETED)
-            for fut in sorted(done, key=index.get):
+            done, _ = cf.wait(list(self._flight), timeout=POLL_S, return_when=cf.FIRST_COMPLETED)
+            for fut in sorted(done, key=self._flight.get):
                 self._check()
-                yield index[fut], self._result(fut)
+                index = self._flight.pop(fut)
+                value = self._result(fut)
+                self._feed()  # before the loop's body: the workers stay busy while it runs
+                yield index, value
+
+    def run(self, calls):
+        """Submit ``calls`` (a list of ``(function, *args)``) and yield ``(i,
+        result)``, ``i`` the call's position in ``calls``, as they complete."""
+        if self.pending():
+            raise RuntimeError("WorkerPool.run needs an idle pool; use submit() and results() to mix calls")
+        base = self._count
+        for fn, *args in calls:
+            self.submit(fn, *args)
+        for index, value in self.results():
+            yield index - base, value
 
     def _result(self, fut):
         path = fut.result()
@@ -223,6 +266,8 @@ class WorkerPool:
 
     def stop(self) -> None:
         """Cancel what has not started and end the workers now."""
+        self._urgent.clear()
+        self._waiting.clear()
         if self._executor is None:
             return
         workers = self._workers()
@@ -240,7 +285,8 @@ class WorkerPool:
 
     def __exit__(self, exc_type, exc, tb):
         try:
-            if exc_type is None and all(f.done() for f in self._futures):
+            idle = not (self._urgent or self._waiting) and all(f.done() for f in self._flight)
+            if exc_type is None and idle:
                 self._executor.shutdown(wait=True)  # idle workers: they exit at once
                 self._executor = None
             else:

@@ -3,6 +3,7 @@ the chattering-free SMC variants as extra rows; tables, plots, metrics."""
 
 from __future__ import annotations
 
+import collections
 import sys
 import time
 from pathlib import Path
@@ -112,6 +113,54 @@ def _figure(args):
     return path
 
 
+def _run_all(pool, tasks, noise_tasks, names, stage, duration, results, noise, show, ran):
+    """Every run, each case's figure and the kinematic check on ``pool``;
+    the check's figures of merit. Fills ``results`` {(controller, axis, case):
+    (key, metrics, signals, trajectory, s)} and ``noise`` {(controller, axis,
+    seed): {"mse", "peak"}}; calls ``ran()`` once the last run is in.
+
+    A case's figure (about a second: its 1 kHz force lines) is submitted with
+    priority as soon as the case's runs are in, so that it runs ahead of the
+    runs still waiting instead of after all of them. The check (a 10 s run
+    and two figures, the longest task) goes in before the last case's runs:
+    those, short, even out the workers' ends, where last it left one worker
+    idle for a second; the cases before it still find a diverging run first.
+    """
+    last_case = tasks[-1][2]
+    calls = {}
+    for t in tasks:
+        if t[2] == last_case and "check" not in calls.values():
+            calls[pool.submit(kinematic_check, stage, min(KINEMATIC_SECONDS, duration))] = "check"
+        calls[pool.submit(run_matrix_entry, t)] = "matrix"
+    calls.update({pool.submit(run_noise_entry, t): "noise" for t in noise_tasks})
+    total = len(tasks) + len(noise_tasks)
+    missing = collections.Counter((t[2], t[1]) for t in tasks)  # runs still out, per (case, axis)
+    done, kinematic = 0, None
+    for i, res in pool.results():
+        kind = calls.get(i, "figure")
+        if kind == "check":
+            kinematic = res
+        elif kind == "noise":
+            done += 1
+            key, m, sec = res
+            noise[key] = m
+            show(f"[{done:3d}/{total}] {'/'.join(key[:2])}/white seed {key[2]:<8d} {sec:5.2f} s")
+        elif kind == "matrix":
+            done += 1
+            key, m, sig, traj, sec = res
+            results[key] = res
+            show(f"[{done:3d}/{total}] {'/'.join(key):28s} {sec:5.2f} s")
+            controller, axis, case = key
+            missing[(case, axis)] -= 1
+            if not missing[(case, axis)]:
+                runs = {c: results[(c, axis, case)][2] for c in names}
+                title = f"{CASE_TITLES[case]}: {axis} axis (controllers designed on the x-axis model)"
+                pool.submit(_figure, (stage / f"{case}_{axis}.png", runs, axis, title), priority=True)
+        if kind in ("matrix", "noise") and done == total:
+            ran(pool.pending())
+    return kinematic
+
+
 def output_names() -> list[str]:
     """The files a reproduce run writes into its folder."""
     return ["report.md", "metrics.json", "kinematic_theta_x.png", "kinematic_theta_y.png",
@@ -163,41 +212,22 @@ def reproduce(out_dir, *, jobs=None, white_model="bandlimited", white_power=pres
     # The distribution's seeds, less the matrix's own (its white runs are reused).
     spread = [c for c in names if c in scn.THESIS_CONTROLLERS]
     noise_tasks = [(c, a, s, opts) for s in range(noise_seeds) if s != seed for a in ("x", "y") for c in spread]
+    noise = {}
     jobs, note = capped_jobs(jobs, len(tasks) + len(noise_tasks))
     show = _Progress(progress)
     if note:
         show(f"crane-mj: {note}", final=True)
     results = {}
     t0 = time.perf_counter()
+
+    def ran(left):
+        show(f"ran {len(tasks) + len(noise_tasks)} runs in {time.perf_counter() - t0:.1f} s with {jobs} "
+             f"process{'es' * (jobs != 1)}" + ("; plotting" if left else ""), final=True)
+
     with sigterm_as_interrupt(), staged_folder(out_dir, names=output_names()) as stage:
         try:
             with WorkerPool(jobs) as pool:
-                # The kinematic check last: a run that diverges is found before it.
-                calls = ([(run_matrix_entry, t) for t in tasks] + [(run_noise_entry, t) for t in noise_tasks]
-                         + [(kinematic_check, stage, min(KINEMATIC_SECONDS, duration))])
-                done, total, noise = 0, len(tasks) + len(noise_tasks), {}
-                for i, res in pool.run(calls):
-                    if i == total:
-                        kinematic = res
-                        continue
-                    done += 1
-                    if i >= len(tasks):
-                        key, m, sec = res
-                        noise[key] = m
-                        show(f"[{done:3d}/{total}] {'/'.join(key[:2])}/white seed {key[2]:<8d} {sec:5.2f} s")
-                        continue
-                    key, m, sig, traj, sec = res
-                    results[key] = res
-                    show(f"[{done:3d}/{total}] {'/'.join(key):28s} {sec:5.2f} s")
-                show(f"ran {total} runs in {time.perf_counter() - t0:.1f} s with {jobs} process{'es' * (jobs != 1)}; "
-                     "plotting", final=True)
-                figs = []
-                for case in scn.THESIS_CASES:
-                    for axis in ("x", "y"):
-                        runs = {c: results[(c, axis, case)][2] for c in names}
-                        title = f"{CASE_TITLES[case]}: {axis} axis (controllers designed on the x-axis model)"
-                        figs.append((_figure, (stage / f"{case}_{axis}.png", runs, axis, title)))
-                pool.map(figs)
+                kinematic = _run_all(pool, tasks, noise_tasks, names, stage, duration, results, noise, show, ran)
         finally:
             show.close()
         # Task order, not completion order: the same settings give the same bytes.
@@ -216,6 +246,6 @@ def reproduce(out_dir, *, jobs=None, white_model="bandlimited", white_power=pres
         write_text(stage / "report.md", render_report(metrics, names, kinematic, opts, spread_stats))
     trajectories = {key: results[key][3] for key in keys if results[key][3] is not None}
     if progress:
-        print(f"wrote {out_dir}/report.md, metrics.json and {len(figs) + 2} plots in {time.perf_counter() - t0:.1f} s",
+        print(f"wrote {out_dir}/report.md, metrics.json and {len(output_names()) - 2} plots in {time.perf_counter() - t0:.1f} s",
               file=sys.stderr)
     return {"metrics": flat, "kinematic": kinematic, "trajectories": trajectories, "white_noise_distribution": spread_stats}

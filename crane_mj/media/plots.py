@@ -33,16 +33,59 @@ def _runs(runs, axis: str) -> dict[str, dict]:
     return {name: dict(run) if isinstance(run, Mapping) else axis_signals(run, axis) for name, run in items}
 
 
-def case_figure(path, runs, axis: str, title: str, window=(15.0, 15.05)) -> None:
+def m4_indices(column: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """The samples a line chart shows, by M4 aggregation (Jugel et al., VLDB
+    2014): for each run of equal ``column`` (non-decreasing ints, one per
+    sample), its first and last sample and the first of its minima and of its
+    maxima; indices in increasing (time) order. A polyline through them
+    covers, column by column, the same vertical extent as through every sample."""
+    n = len(y)
+    if n == 0:
+        return np.arange(0)
+    starts = np.flatnonzero(np.r_[True, column[1:] != column[:-1]])
+    lengths = np.diff(np.r_[starts, n])
+    run = np.repeat(np.arange(len(starts)), lengths)
+    keep = [starts, starts + lengths - 1]
+    for extreme in (np.minimum.reduceat(y, starts), np.maximum.reduceat(y, starts)):
+        hits = np.flatnonzero(y == extreme[run])
+        keep.append(hits[np.r_[True, run[hits][1:] != run[hits][:-1]]])  # the first hit of each run
+    return np.unique(np.concatenate(keep))
+
+
+def _decimate(ax, line, bins_per_pixel: int) -> None:
+    """Replace ``line``'s samples with their M4 aggregate on ``ax``'s pixel
+    columns (each split in ``bins_per_pixel``), at the figure's current layout
+    and dpi. Keeps the endpoints and extremes, so the data limits stay put."""
+    x, y = (np.asarray(v, dtype=float) for v in line.get_data())
+    if len(x) < 2 or not (np.isfinite(x).all() and np.isfinite(y).all()) or np.any(np.diff(x) < 0):
+        return  # a break (NaN) or a line that turns back is drawn as it is
+    device_x = ax.transData.transform(np.column_stack([x, np.zeros_like(x)]))[:, 0]
+    keep = m4_indices(np.floor(device_x * bins_per_pixel).astype(np.int64), y)
+    line.set_data(x[keep], y[keep])
+
+
+DPI = 90
+# Quarter-pixel bins: on whole pixel columns M4 keeps each column's extent but
+# moves the antialiased corners of the 1.25 px stroke where the envelope steps
+# (a few hundred pixels by up to 200/255); a quarter pixel leaves tens, at a
+# third of the undecimated drawing time (tests/test_reproduce_speed.py).
+BINS_PER_PIXEL = 4
+
+
+def case_figure(path, runs, axis: str, title: str, window=(15.0, 15.05), *, decimate: bool = True) -> None:
     """Position, velocity, angle, angular velocity and force of ``axis``, all
     controllers overlaid, plus a magnified force window (``window``, s).
 
     ``runs``: (controller name, Trajectory) pairs or a mapping name ->
     Trajectory; a value may also be the dict :func:`axis_signals` returns.
-    Names pick the legend label and colour (crane_mj.labels).
+    Names pick the legend label and colour (crane_mj.labels). ``decimate``:
+    draw each force line (every sample, 1 kHz) through its M4 aggregate on
+    the panel's pixel columns (:func:`m4_indices`), the same picture at a
+    fraction of the drawing time; False draws every sample.
     """
     runs = _runs(runs, axis)
     fig, axes = plt.subplots(3, 2, figsize=(13, 10), constrained_layout=True)
+    dense = []
     panels = [("position", "position [m]"), ("velocity", "velocity [m/s]"), ("angle", f"theta_{axis} [deg]"),
               ("rate", f"theta_{axis} rate [deg/s]"), ("force_command", "control force [N]")]
     for ax, (key, label) in zip(axes.flat, panels):
@@ -50,8 +93,10 @@ def case_figure(path, runs, axis: str, title: str, window=(15.0, 15.05)) -> None
             y = np.degrees(s[key]) if key in ("angle", "rate") else s[key]
             step = 10 if key != "force_command" else 1
             # Classic SMC's chattering force would hide the others: draw it underneath.
-            ax.plot(s["t"][::step], y[::step], color=COLORS.get(name), label=LABELS.get(name, name), lw=1.0,
-                    zorder=1 if name == "lqr-smc" else 2)
+            (line,) = ax.plot(s["t"][::step], y[::step], color=COLORS.get(name), label=LABELS.get(name, name), lw=1.0,
+                              zorder=1 if name == "lqr-smc" else 2)
+            if key == "force_command":
+                dense.append((ax, line))
         if key == "position":
             any_run = next(iter(runs.values()))
             ax.plot(any_run["t"], any_run["reference"], "k--", lw=0.8, label="reference")
@@ -68,8 +113,18 @@ def case_figure(path, runs, axis: str, title: str, window=(15.0, 15.05)) -> None
     ax.set_ylabel("force [N]")
     ax.grid(alpha=0.3)
     fig.suptitle(title)
+    if decimate:
+        # The layout once, at the saving dpi (what savefig would do), for the
+        # pixel columns; then fixed, so that savefig draws on the same columns.
+        # Decimation keeps every line's extremes: the limits, ticks and so the
+        # layout are the ones of the undecimated figure.
+        fig.set_dpi(DPI)
+        fig.get_layout_engine().execute(fig)
+        fig.set_layout_engine("none")
+        for ax, line in dense:
+            _decimate(ax, line, BINS_PER_PIXEL)
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=90)
+        fig.savefig(tmp, dpi=DPI)
     plt.close(fig)
 
 
@@ -85,5 +140,5 @@ def kinematic_figure(path, t, linear, nonlinear, label: str) -> None:
     ax.grid(alpha=0.3)
     ax.legend()
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=90)
+        fig.savefig(tmp, dpi=DPI)
     plt.close(fig)
