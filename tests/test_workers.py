@@ -242,3 +242,52 @@ def test_a_single_run_stops_at_sigterm_and_leaves_no_files(tmp_path):
     rest = proc.communicate(timeout=10)[1]
     assert proc.returncode == 130 and time.perf_counter() - t0 < 3.0 and "interrupted" in rest
     assert list(tmp_path.iterdir()) == []
+
+
+# -- 5. calls submitted while others run: priority, and errors from them ----------
+
+def _named(name):
+    time.sleep(0.02)
+    return name
+
+
+def test_a_priority_call_runs_before_the_calls_waiting():
+    # One worker: completion order is run order. When n0's result is in, n1 runs and n2
+    # waits in the executor (AHEAD = 1); p, submitted then with priority, comes next,
+    # before n3..n5, which wait in the pool's queue. Without priority it would be last.
+    order = []
+    with WorkerPool(1) as pool:
+        for k in range(6):
+            pool.submit(_named, f"n{k}")
+        for _, name in pool.results():
+            order.append(name)
+            if name == "n0":
+                pool.submit(_named, "p", priority=True)
+                pool.submit(_named, "q")  # without priority: behind every earlier one
+                pool.submit(_named, "p2", priority=True)  # behind p, ahead of n3
+    assert workers.AHEAD == 1
+    assert order == ["n0", "n1", "n2", "p", "p2", "n3", "n4", "n5", "q"]
+    assert mp.active_children() == []
+
+
+def test_run_refuses_a_busy_pool_and_a_failing_priority_call_ends_the_pool():
+    with WorkerPool(2) as pool:
+        pool.submit(time.sleep, 0.01)
+        with pytest.raises(RuntimeError, match="idle pool"):
+            list(pool.run([(pow, 2, 3)]))
+        assert [r for _, r in pool.results()] == [None]
+    left = []
+    with pytest.raises(ValueError, match="failed after 0.01 s") as err:
+        with WorkerPool(1) as pool:
+            for k in range(8):
+                pool.submit(_named, f"n{k}")
+            try:
+                for _, name in pool.results():
+                    if name == "n0":
+                        pool.submit(_fail_after, 0.01, priority=True)  # runs third, after n1 and n2
+            except ValueError:
+                left.append(pool.pending())
+                raise
+    assert isinstance(err.value.__cause__, workers.WorkerTraceback) and "_fail_after" in str(err.value.__cause__)
+    assert left == [5]  # n3..n7 never ran: the pool stopped at the error
+    assert mp.active_children() == []
