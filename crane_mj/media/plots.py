@@ -115,12 +115,14 @@ def case_figure(path, runs, axis: str, title: str, window=(15.0, 15.05), *, deci
     fig.suptitle(title)
     if decimate:
         # The layout once, at the saving dpi (what savefig would do), for the
-        # pixel columns; then fixed, so that savefig draws on the same columns.
-        # Decimation keeps every line's extremes: the limits, ticks and so the
-        # layout are the ones of the undecimated figure.
+        # pixel columns; then fixed, so that savefig draws on the same columns
+        # (and skips the extra draw pass it makes for a layout engine, a
+        # quarter of its time). Decimation keeps every line's extremes: the
+        # limits, ticks and so the layout are the undecimated figure's.
         fig.set_dpi(DPI)
         fig.get_layout_engine().execute(fig)
-        fig.set_layout_engine("none")
+        with matplotlib.rc_context({"figure.autolayout": False, "figure.constrained_layout.use": False}):
+            fig.set_layout_engine(None)  # None: no engine at all ("none" leaves a placeholder)
         for ax, line in dense:
             _decimate(ax, line, BINS_PER_PIXEL)
     with atomic_path(path) as tmp:
