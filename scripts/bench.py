@@ -20,7 +20,8 @@ Python doing nothing (the floor of `crane-mj --help`), `crane-mj --help`,
 and `crane-mj run --quiet` (the thesis's x-axis LQR run, 30 s) with the
 designs' Riccati memo warm and off (controllers/riccati.py), beside the
 floor of `run`: the closed loop of that run alone, timed in this process.
-Run: python scripts/bench.py [--seconds 10] [--repeats 5] [--mpc-seconds 30] [--startup-repeats 7]
+With --reproduce, last, `crane-mj reproduce` against its floor (scripts/bench_reproduce.py).
+Run: python scripts/bench.py [--seconds 10] [--repeats 5] [--mpc-seconds 30] [--startup-repeats 7] [--reproduce]
 """
 
 from __future__ import annotations
@@ -88,6 +89,8 @@ def main(argv=None):
     ap.add_argument("--mpc-seconds", type=float, default=30.0,
                     help="simulated seconds of the MPC run (default 30: the whole move and the hoisting)")
     ap.add_argument("--startup-repeats", type=int, default=7, help="interleaved trials of each process (0: skip)")
+    ap.add_argument("--reproduce", action="store_true",
+                    help="last, crane-mj reproduce against its floor (scripts/bench_reproduce.py, about a minute)")
     args = ap.parse_args(argv)
     if args.startup_repeats > 0:
         _startup(args.startup_repeats)
@@ -126,6 +129,10 @@ def main(argv=None):
             setup = "" if name == bare_name else f"{_setup_ms(scenarios[c][name.split()[-1]]):18.1f}"
             print(f"  {name:28s} {sec / n * 1e6:8.2f}  {sec / base:20.3f}  {setup}")
     _mpc_solve_times(args.mpc_seconds)
+    if args.reproduce:
+        import bench_reproduce  # beside this script
+
+        bench_reproduce.main([])
 
 
 def _startup(repeats):
