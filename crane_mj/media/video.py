@@ -81,7 +81,9 @@ def parse_size(text: str) -> tuple[int, int]:
     return w, h
 
 
-def _grid(n: int, width: int, height: int) -> tuple[int, int, int, int]:
+def tile_grid(n: int, width: int, height: int) -> tuple[int, int, int, int]:
+    """Columns, rows and tile width and height (px, multiples of 16) of ``n``
+    runs side by side in a ``width`` x ``height`` video."""
     cols = math.ceil(math.sqrt(n))
     rows = math.ceil(n / cols)
     return cols, rows, (width // cols) // 16 * 16, (height // rows) // 16 * 16
@@ -216,7 +218,7 @@ def _render(path: str, runs: list, size, fps: float, camera: str, charts: bool =
     """
     _import_mujoco()
     width, height = size
-    cols, rows, tw, th = _grid(len(runs), width, height)
+    cols, rows, tw, th = tile_grid(len(runs), width, height)
     scenes = _scenes(runs, tw, th, camera, charts=charts, trace=trace)
     # The grid's first empty tile holds the shared legend.
     legend = None
@@ -225,15 +227,8 @@ def _render(path: str, runs: list, size, fps: float, camera: str, charts: bool =
     try:
         indices = [frame_indices(scene.traj.t, fps) for scene in scenes]
         n_frames = min(len(idx) for idx in indices)
-        import imageio.v2 as iio
-
         with atomic_path(path) as tmp:
-            if Path(path).suffix.lower() == ".gif":
-                writer = iio.get_writer(tmp, mode="I", duration=1000.0 / fps, loop=0)
-            else:
-                # "ultrafast": the encoder shares the two cores with llvmpipe's rasteriser.
-                writer = iio.get_writer(tmp, format="FFMPEG", fps=fps, codec="libx264", quality=7, macro_block_size=16,
-                                        ffmpeg_params=["-preset", "ultrafast"])
+            writer = open_writer(tmp, fps)
             try:
                 for i in range(n_frames):
                     if progress is not None:
@@ -258,6 +253,18 @@ def _render(path: str, runs: list, size, fps: float, camera: str, charts: bool =
         for scene in scenes:
             scene.close()
     return n_frames
+
+
+def open_writer(path, fps: float):
+    """imageio's writer of the video at ``path``: H.264 in an MP4, or a GIF
+    for a .gif path (frames given to ``append_data``, (h, w, 3) uint8)."""
+    import imageio.v2 as iio
+
+    if Path(path).suffix.lower() == ".gif":
+        return iio.get_writer(path, mode="I", duration=1000.0 / fps, loop=0)
+    # "ultrafast": the encoder shares the two cores with llvmpipe's rasteriser.
+    return iio.get_writer(path, format="FFMPEG", fps=fps, codec="libx264", quality=7, macro_block_size=16,
+                          ffmpeg_params=["-preset", "ultrafast"])
 
 
 def render_frames(traj, times, *, size=(320, 240), camera: str = "follow", caption: bool = False) -> np.ndarray:
