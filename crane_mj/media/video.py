@@ -12,7 +12,10 @@ Each run is drawn with the model compiled for its own plant
 (``traj.plant``); frames are rendered only at video times (not every
 physics step). On software GL the expensive parts are switched off: shadows,
 reflections, multisampling (``offsamples = 0``) and the planes' lighting
-subdivision.
+subdivision. The thread that drives the rasteriser only poses the model and
+renders into a preallocated frame; captions, charts, the grid and the
+encoder's pipe are on a worker thread (crane_mj.media.encode), so the
+rasteriser does not wait for them.
 
 Each tile carries a strip chart under its 3D view (crane_mj.media.charts:
 the payload's offset from the trolley in mm and the trolley's position, on
@@ -34,6 +37,7 @@ import numpy as np
 from ..errors import UsageError
 from ..io import atomic_path
 from . import charts as strip
+from .encode import SLOTS, EncodeError, FrameEncoder  # noqa: F401 - EncodeError: raised from here too
 
 #: Share of a tile's height the strip chart takes.
 CHART_SHARE = 0.3
@@ -143,8 +147,12 @@ class _Scene:
         self.tile = np.empty((tile_height, width, 3), dtype=np.uint8)
         self.buffer = self.tile[:height]  # the leading rows: contiguous, the renderer writes there
 
-    def frame(self, k: int, caption: bool = True) -> np.ndarray:
-        """The image of sample ``k`` (the scene's buffer: copy it to keep it)."""
+    def new_tile(self) -> np.ndarray:
+        """A buffer for one frame of this tile, (tile height, width, 3) uint8."""
+        return np.empty_like(self.tile)
+
+    def render(self, k: int, tile: np.ndarray) -> None:
+        """The 3D view of sample ``k`` into the leading rows of ``tile``."""
         import mujoco
 
         m, d = self.model, self.data
@@ -161,13 +169,23 @@ class _Scene:
         self.renderer.update_scene(d, camera=self.camera)
         self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
         self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
-        image = self.renderer.render(out=self.buffer)
+        self.renderer.render(out=tile[:self.buffer.shape[0]])  # the leading rows: contiguous
+
+    def finish(self, k: int, tile: np.ndarray, caption: bool = True) -> np.ndarray:
+        """Caption and strip chart of sample ``k`` into ``tile``, rendered; returns ``tile``
+        (its 3D view only, without a chart). Needs no GL context."""
+        view = tile[:self.buffer.shape[0]]
         if caption:
-            _caption(image, f"{self.label}  t = {self.traj.t[k]:5.2f} s")
+            _caption(view, f"{self.label}  t = {self.traj.t[k]:5.2f} s")
         if self.chart is None:
-            return image
-        self.chart.draw(k, self.tile[image.shape[0]:])
-        return self.tile
+            return view
+        self.chart.draw(k, tile[view.shape[0]:])
+        return tile
+
+    def frame(self, k: int, caption: bool = True) -> np.ndarray:
+        """The image of sample ``k`` (the scene's buffer: copy it to keep it)."""
+        self.render(k, self.tile)
+        return self.finish(k, self.tile, caption)
 
     def close(self) -> None:
         self.renderer.close()
@@ -227,28 +245,43 @@ def _render(path: str, runs: list, size, fps: float, camera: str, charts: bool =
     try:
         indices = [frame_indices(scene.traj.t, fps) for scene in scenes]
         n_frames = min(len(idx) for idx in indices)
+        grid = len(scenes) > 1
+
+        def slot():
+            # One frame's buffers: a tile per run and, for a grid, the canvas
+            # they are copied into, with the legend drawn once.
+            tiles = [scene.new_tile() for scene in scenes]
+            if not grid:
+                return tiles, None
+            canvas = np.zeros((height, width, 3), dtype=np.uint8)
+            if legend is not None:
+                r, c = divmod(len(scenes), cols)
+                canvas[r * th:(r + 1) * th, c * tw:(c + 1) * tw] = legend
+            return tiles, canvas
+
+        def finish(buffers, i):  # on the encoder's thread
+            tiles, canvas = buffers
+            if not grid:
+                return scenes[0].finish(indices[0][i], tiles[0])
+            for j, (scene, idx) in enumerate(zip(scenes, indices)):
+                r, c = divmod(j, cols)
+                canvas[r * th:(r + 1) * th, c * tw:(c + 1) * tw] = scene.finish(idx[i], tiles[j])
+            return canvas
+
+        slots = [slot() for _ in range(SLOTS)]
         with atomic_path(path) as tmp:
-            writer = open_writer(tmp, fps)
-            try:
+            # The slots are reused: the writers must not keep the arrays. imageio's
+            # GIF writer keeps PIL images, copies (PIL stores RGB in 4 bytes a pixel).
+            with FrameEncoder(open_writer(tmp, fps), slots, finish) as enc:
                 for i in range(n_frames):
                     if progress is not None:
                         progress(i, n_frames)
-                    if len(scenes) == 1:
-                        # A copy: the GIF writer may keep the frames it is given, and the buffer is reused.
-                        writer.append_data(scenes[0].frame(indices[0][i]).copy())
-                        continue
-                    canvas = np.zeros((height, width, 3), dtype=np.uint8)
-                    if legend is not None:
-                        r, c = divmod(len(scenes), cols)
-                        canvas[r * th:(r + 1) * th, c * tw:(c + 1) * tw] = legend
-                    for j, (scene, idx) in enumerate(zip(scenes, indices)):
-                        r, c = divmod(j, cols)
-                        canvas[r * th:(r + 1) * th, c * tw:(c + 1) * tw] = scene.frame(idx[i])
-                    writer.append_data(canvas)
-                if progress is not None:
-                    progress(n_frames, n_frames)
-            finally:
-                writer.close()
+                    buffers = enc.slot()
+                    for scene, idx, tile in zip(scenes, indices, buffers[0]):
+                        scene.render(idx[i], tile)
+                    enc.submit(buffers, i)
+            if progress is not None:
+                progress(n_frames, n_frames)
     finally:
         for scene in scenes:
             scene.close()
