@@ -9,7 +9,8 @@ noisy machine slows every figure of a round alike:
   ``offsamples = 0``, ``numquads = 1``), the same tile size and camera:
   ``update_scene``, ``render`` and the pixels read back, nothing else (the
   frame's kinematics are done outside its clock; no captions, charts or
-  encoding);
+  encoding); "bare cold" is the same loop on a fresh renderer, timed from
+  its construction (what every render_video call pays once);
 - encode: the encoder alone, as many frames of one fixed image (a rendered
   frame) through render_video's encoder settings;
 - plain, charts, charts+trace: crane_mj's render_video, encoding included.
@@ -122,24 +123,30 @@ def main(argv=None):
     size = parse_size(args.size)
     base = load_scenario(None, [f"sim.duration={args.seconds}", "reference.x=10", "reference.y=4"])
     runs = [(name, run_scenario(base.with_controller(name))) for name in CONTROLLERS[:args.runs]]
-    bare = _Bare(runs, size, args.fps, args.camera)
-    bare.run()  # warm up: the first frames compile llvmpipe's shaders
     load0 = os.getloadavg()
     rounds = []
-    try:
-        with tempfile.TemporaryDirectory() as tmp:
-            for _ in range(args.repeats):
-                sec = {"bare": bare.run()}
-                sec["encode"] = _encode(Path(tmp) / "encode.mp4", bare.image(), bare.frames, size, args.fps)
-                for mode, options in MODES.items():
-                    t0 = time.perf_counter()
-                    frames = render_video(Path(tmp) / "bench.mp4", runs, size=size, fps=args.fps,
-                                          camera=args.camera, **options)
-                    sec[mode] = time.perf_counter() - t0
-                assert frames == bare.frames
-                rounds.append(sec)
-    finally:
-        bare.close()
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(args.repeats):
+            # A fresh renderer each round: "bare cold" is its end-to-end cost (the
+            # GL context, the model's textures and llvmpipe's shaders compiled in
+            # the first frames), as each render_video call pays it; "bare" its
+            # second pass, the floor.
+            t0 = time.perf_counter()
+            bare = _Bare(runs, size, args.fps, args.camera)
+            try:
+                bare.run()
+                sec = {"bare cold": time.perf_counter() - t0, "bare": bare.run()}
+                image = bare.image().copy()
+            finally:
+                bare.close()
+            sec["encode"] = _encode(Path(tmp) / "encode.mp4", image, bare.frames, size, args.fps)
+            for mode, options in MODES.items():
+                t0 = time.perf_counter()
+                frames = render_video(Path(tmp) / "bench.mp4", runs, size=size, fps=args.fps,
+                                      camera=args.camera, **options)
+                sec[mode] = time.perf_counter() - t0
+            assert frames == bare.frames
+            rounds.append(sec)
     load1 = os.getloadavg()
     best = {name: min(r[name] for r in rounds) for name in rounds[0]}
     ratios = {name: sorted(r["bare"] / r[name] for r in rounds) for name in rounds[0]}

@@ -144,8 +144,8 @@ class _Scene:
             self.renderer = mujoco.Renderer(model, height, width)
         except Exception as exc:  # noqa: BLE001 - any backend's failure to make a context (ImportError, GLFW, EGL, FatalError)
             raise _NoContext(_one_line(exc)) from exc
-        self.tile = np.empty((tile_height, width, 3), dtype=np.uint8)
-        self.buffer = self.tile[:height]  # the leading rows: contiguous, the renderer writes there
+        self.tile = np.empty((tile_height, width, 3), dtype=np.uint8)  # for frame(); a video brings its own
+        self.view_height = height  # the tile's leading rows: contiguous, the renderer writes there
 
     def new_tile(self) -> np.ndarray:
         """A buffer for one frame of this tile, (tile height, width, 3) uint8."""
@@ -169,17 +169,15 @@ class _Scene:
         self.renderer.update_scene(d, camera=self.camera)
         self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
         self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
-        self.renderer.render(out=tile[:self.buffer.shape[0]])  # the leading rows: contiguous
+        self.renderer.render(out=tile[:self.view_height])
 
     def finish(self, k: int, tile: np.ndarray, caption: bool = True) -> np.ndarray:
-        """Caption and strip chart of sample ``k`` into ``tile``, rendered; returns ``tile``
-        (its 3D view only, without a chart). Needs no GL context."""
-        view = tile[:self.buffer.shape[0]]
+        """Caption and strip chart of sample ``k`` drawn into ``tile``, whose 3D
+        view is rendered; returns ``tile``. Needs no GL context."""
         if caption:
-            _caption(view, f"{self.label}  t = {self.traj.t[k]:5.2f} s")
-        if self.chart is None:
-            return view
-        self.chart.draw(k, tile[view.shape[0]:])
+            _caption(tile[:self.view_height], f"{self.label}  t = {self.traj.t[k]:5.2f} s")
+        if self.chart is not None:
+            self.chart.draw(k, tile[self.view_height:])
         return tile
 
     def frame(self, k: int, caption: bool = True) -> np.ndarray:
