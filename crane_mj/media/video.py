@@ -12,7 +12,10 @@ Each run is drawn with the model compiled for its own plant
 (``traj.plant``); frames are rendered only at video times (not every
 physics step). On software GL the expensive parts are switched off: shadows,
 reflections, multisampling (``offsamples = 0``) and the planes' lighting
-subdivision.
+subdivision. The thread that drives the rasteriser only poses the model and
+renders into a preallocated frame; captions, charts, the grid and the
+encoder's pipe are on a worker thread (crane_mj.media.encode), so the
+rasteriser does not wait for them.
 
 Each tile carries a strip chart under its 3D view (crane_mj.media.charts:
 the payload's offset from the trolley in mm and the trolley's position, on
@@ -34,6 +37,7 @@ import numpy as np
 from ..errors import UsageError
 from ..io import atomic_path
 from . import charts as strip
+from .encode import SLOTS, EncodeError, FrameEncoder  # noqa: F401 - EncodeError: raised from here too
 
 #: Share of a tile's height the strip chart takes.
 CHART_SHARE = 0.3
@@ -81,7 +85,9 @@ def parse_size(text: str) -> tuple[int, int]:
     return w, h
 
 
-def _grid(n: int, width: int, height: int) -> tuple[int, int, int, int]:
+def tile_grid(n: int, width: int, height: int) -> tuple[int, int, int, int]:
+    """Columns, rows and tile width and height (px, multiples of 16) of ``n``
+    runs side by side in a ``width`` x ``height`` video."""
     cols = math.ceil(math.sqrt(n))
     rows = math.ceil(n / cols)
     return cols, rows, (width // cols) // 16 * 16, (height // rows) // 16 * 16
@@ -138,11 +144,15 @@ class _Scene:
             self.renderer = mujoco.Renderer(model, height, width)
         except Exception as exc:  # noqa: BLE001 - any backend's failure to make a context (ImportError, GLFW, EGL, FatalError)
             raise _NoContext(_one_line(exc)) from exc
-        self.tile = np.empty((tile_height, width, 3), dtype=np.uint8)
-        self.buffer = self.tile[:height]  # the leading rows: contiguous, the renderer writes there
+        self.tile = np.empty((tile_height, width, 3), dtype=np.uint8)  # for frame(); a video brings its own
+        self.view_height = height  # the tile's leading rows: contiguous, the renderer writes there
 
-    def frame(self, k: int, caption: bool = True) -> np.ndarray:
-        """The image of sample ``k`` (the scene's buffer: copy it to keep it)."""
+    def new_tile(self) -> np.ndarray:
+        """A buffer for one frame of this tile, (tile height, width, 3) uint8."""
+        return np.empty_like(self.tile)
+
+    def render(self, k: int, tile: np.ndarray) -> None:
+        """The 3D view of sample ``k`` into the leading rows of ``tile``."""
         import mujoco
 
         m, d = self.model, self.data
@@ -159,13 +169,21 @@ class _Scene:
         self.renderer.update_scene(d, camera=self.camera)
         self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
         self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
-        image = self.renderer.render(out=self.buffer)
+        self.renderer.render(out=tile[:self.view_height])
+
+    def finish(self, k: int, tile: np.ndarray, caption: bool = True) -> np.ndarray:
+        """Caption and strip chart of sample ``k`` drawn into ``tile``, whose 3D
+        view is rendered; returns ``tile``. Needs no GL context."""
         if caption:
-            _caption(image, f"{self.label}  t = {self.traj.t[k]:5.2f} s")
-        if self.chart is None:
-            return image
-        self.chart.draw(k, self.tile[image.shape[0]:])
-        return self.tile
+            _caption(tile[:self.view_height], f"{self.label}  t = {self.traj.t[k]:5.2f} s")
+        if self.chart is not None:
+            self.chart.draw(k, tile[self.view_height:])
+        return tile
+
+    def frame(self, k: int, caption: bool = True) -> np.ndarray:
+        """The image of sample ``k`` (the scene's buffer: copy it to keep it)."""
+        self.render(k, self.tile)
+        return self.finish(k, self.tile, caption)
 
     def close(self) -> None:
         self.renderer.close()
@@ -216,7 +234,7 @@ def _render(path: str, runs: list, size, fps: float, camera: str, charts: bool =
     """
     _import_mujoco()
     width, height = size
-    cols, rows, tw, th = _grid(len(runs), width, height)
+    cols, rows, tw, th = tile_grid(len(runs), width, height)
     scenes = _scenes(runs, tw, th, camera, charts=charts, trace=trace)
     # The grid's first empty tile holds the shared legend.
     legend = None
@@ -225,39 +243,59 @@ def _render(path: str, runs: list, size, fps: float, camera: str, charts: bool =
     try:
         indices = [frame_indices(scene.traj.t, fps) for scene in scenes]
         n_frames = min(len(idx) for idx in indices)
-        import imageio.v2 as iio
+        grid = len(scenes) > 1
 
+        def slot():
+            # One frame's buffers: a tile per run and, for a grid, the canvas
+            # they are copied into, with the legend drawn once.
+            tiles = [scene.new_tile() for scene in scenes]
+            if not grid:
+                return tiles, None
+            canvas = np.zeros((height, width, 3), dtype=np.uint8)
+            if legend is not None:
+                r, c = divmod(len(scenes), cols)
+                canvas[r * th:(r + 1) * th, c * tw:(c + 1) * tw] = legend
+            return tiles, canvas
+
+        def finish(buffers, i):  # on the encoder's thread
+            tiles, canvas = buffers
+            if not grid:
+                return scenes[0].finish(indices[0][i], tiles[0])
+            for j, (scene, idx) in enumerate(zip(scenes, indices)):
+                r, c = divmod(j, cols)
+                canvas[r * th:(r + 1) * th, c * tw:(c + 1) * tw] = scene.finish(idx[i], tiles[j])
+            return canvas
+
+        slots = [slot() for _ in range(SLOTS)]
         with atomic_path(path) as tmp:
-            if Path(path).suffix.lower() == ".gif":
-                writer = iio.get_writer(tmp, mode="I", duration=1000.0 / fps, loop=0)
-            else:
-                # "ultrafast": the encoder shares the two cores with llvmpipe's rasteriser.
-                writer = iio.get_writer(tmp, format="FFMPEG", fps=fps, codec="libx264", quality=7, macro_block_size=16,
-                                        ffmpeg_params=["-preset", "ultrafast"])
-            try:
+            # The slots are reused: the writers must not keep the arrays. imageio's
+            # GIF writer keeps PIL images, copies (PIL stores RGB in 4 bytes a pixel).
+            with FrameEncoder(open_writer(tmp, fps), slots, finish) as enc:
                 for i in range(n_frames):
                     if progress is not None:
                         progress(i, n_frames)
-                    if len(scenes) == 1:
-                        # A copy: the GIF writer may keep the frames it is given, and the buffer is reused.
-                        writer.append_data(scenes[0].frame(indices[0][i]).copy())
-                        continue
-                    canvas = np.zeros((height, width, 3), dtype=np.uint8)
-                    if legend is not None:
-                        r, c = divmod(len(scenes), cols)
-                        canvas[r * th:(r + 1) * th, c * tw:(c + 1) * tw] = legend
-                    for j, (scene, idx) in enumerate(zip(scenes, indices)):
-                        r, c = divmod(j, cols)
-                        canvas[r * th:(r + 1) * th, c * tw:(c + 1) * tw] = scene.frame(idx[i])
-                    writer.append_data(canvas)
-                if progress is not None:
-                    progress(n_frames, n_frames)
-            finally:
-                writer.close()
+                    buffers = enc.slot()
+                    for scene, idx, tile in zip(scenes, indices, buffers[0]):
+                        scene.render(idx[i], tile)
+                    enc.submit(buffers, i)
+            if progress is not None:
+                progress(n_frames, n_frames)
     finally:
         for scene in scenes:
             scene.close()
     return n_frames
+
+
+def open_writer(path, fps: float):
+    """imageio's writer of the video at ``path``: H.264 in an MP4, or a GIF
+    for a .gif path (frames given to ``append_data``, (h, w, 3) uint8)."""
+    import imageio.v2 as iio
+
+    if Path(path).suffix.lower() == ".gif":
+        return iio.get_writer(path, mode="I", duration=1000.0 / fps, loop=0)
+    # "ultrafast": the encoder shares the two cores with llvmpipe's rasteriser.
+    return iio.get_writer(path, format="FFMPEG", fps=fps, codec="libx264", quality=7, macro_block_size=16,
+                          ffmpeg_params=["-preset", "ultrafast"])
 
 
 def render_frames(traj, times, *, size=(320, 240), camera: str = "follow", caption: bool = False) -> np.ndarray:
