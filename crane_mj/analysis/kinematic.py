@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from ..plant import CraneState, Plant, build_model
 from ..scenario import CraneParams
@@ -30,6 +29,8 @@ def path(t):
 def linear_angles(params: CraneParams, t):
     """theta_x, theta_y of the small-angle pendulum under the prescribed support
     motion: theta'' = -(g/l) theta - a/l."""
+    from scipy.integrate import solve_ivp  # here: 0.35 s of import, paid by the worker that runs the check
+
     g, l = params.gravity, params.rope_length
 
     def rhs(tt, s):

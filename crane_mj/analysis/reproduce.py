@@ -15,10 +15,11 @@ from .. import thesis
 from ..scenario import presets
 from ..errors import DivergenceError
 from ..io import staged_folder, write_json, write_text
-from ..plant import Plant
+from ..plant import Plant, plant_from_scenario
 from .kinematic import linear_angles, mujoco_angles
 from .pool import WorkerPool, capped_jobs, sigterm_as_interrupt
 from .simulate import simulate
+from .sweep_engines import cached_model
 
 CASE_TITLES = {"none": "No disturbance", "white": "White noise in the input path", "sine": "Sinusoid 1e4 N, 0.05 Hz in the input path"}
 KINEMATIC_SECONDS = 10.0
@@ -33,12 +34,19 @@ def _layer(controller, axis, case, opts, seed):
                              white_bandwidth=opts["white_bandwidth"], seed=seed, duration=opts["duration"])
 
 
+def _simulate(sc):
+    """A run on the worker's compiled model of its plant (the thesis's crane
+    for all of them: compiling it is 20 ms, 6 % of a run; the sweep's cache,
+    whose reuse gives the same figures as a fresh model, tests/test_sweep.py)."""
+    return simulate(sc, model=cached_model(plant_from_scenario(sc)))
+
+
 def run_matrix_entry(args):
     controller, axis, case, opts, keep = args
     t0 = time.perf_counter()
     layer = _layer(controller, axis, case, opts, opts["seed"])
     try:
-        result = simulate(scn.resolve((layer, f"preset {controller}/{axis}/{case}")))
+        result = _simulate(scn.resolve((layer, f"preset {controller}/{axis}/{case}")))
     except DivergenceError as exc:
         raise DivergenceError(f"{controller}/{axis}/{case} {exc}", exc.time) from None
     tr = result.trajectory
@@ -55,7 +63,7 @@ def run_noise_entry(args):
     t0 = time.perf_counter()
     layer = _layer(controller, axis, "white", opts, seed)
     try:
-        m = simulate(scn.resolve((layer, f"preset {controller}/{axis}/white seed {seed}"))).metrics[axis]
+        m = _simulate(scn.resolve((layer, f"preset {controller}/{axis}/white seed {seed}"))).metrics[axis]
     except DivergenceError as exc:
         raise DivergenceError(f"{controller}/{axis}/white seed {seed} {exc}", exc.time) from None
     return (controller, axis, seed), {"mse": m["mse"], "peak": m["peak"]}, time.perf_counter() - t0
