@@ -45,7 +45,12 @@ def cache_dir() -> Path | None:
         return None
     if where:
         return Path(where).expanduser()
-    base = os.environ.get("XDG_CACHE_HOME", "").strip() or Path.home() / ".cache"
+    base = os.environ.get("XDG_CACHE_HOME", "").strip()
+    if not base:
+        try:
+            base = Path.home() / ".cache"
+        except RuntimeError:  # no home directory to be found: keep nothing
+            return None
     return Path(base) / "crane-mj"
 
 

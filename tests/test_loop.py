@@ -13,7 +13,8 @@ from crane_mj.cli import main
 from crane_mj.errors import DivergenceError
 from crane_mj.plant import Plant, build_model, plant_from_scenario
 from crane_mj.sim import run_scenario
-from crane_mj.sim.loop import CHECK_EVERY
+from crane_mj.sim.inputs import inputs_from_scenario
+from crane_mj.sim.loop import CHECK_EVERY, run_closed_loop
 
 
 def _run(layer):
@@ -409,3 +410,24 @@ def test_the_blocks_quick_look_passes_exactly_the_blocks_the_search_passes():
             bad = clean.copy()
             bad[row, col] = value
             assert not limits.fine(bad), (names[col], value, row)
+
+
+def test_a_per_axis_controller_that_returns_no_number_is_named_in_one_line():
+    """The controls are written through a memoryview (numbers only): an
+    array from a per-axis law, e.g. -K @ x with K of shape (1, 4), is a
+    one-line UsageError naming the controller, the axis and the time."""
+    from crane_mj.controllers.base import Controller
+    from crane_mj.errors import UsageError
+    from crane_mj.plant import build_model, plant_from_scenario
+
+    class ArrayLaw(Controller):
+        name = "array-law"
+
+        def __call__(self, t, s, r, l=None):
+            return np.array([0.0])
+
+    sc = scn.resolve(({"sim": {"duration": 0.1}}, "t"))
+    plant = plant_from_scenario(sc)
+    with pytest.raises(UsageError, match=r"controller 'array-law' on axis y returned .* at t = 0\.000 s; a per-axis "
+                                         r"controller returns the force, one number"):
+        run_closed_loop(build_model(plant), plant, {"y": ArrayLaw()}, inputs_from_scenario(sc, plant))

@@ -226,11 +226,14 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
                         sx = gx.sigma
                     if gy is not None:
                         sy = gy.sigma
-                if hook is None:
-                    ctrl[iux] = ux + bwx[j]
-                    ctrl[iuy] = uy + bwy[j]
-                else:  # the hook's drive dynamics see the disturbance too: it is in the drive's input
-                    ctrl[iux], ctrl[iuy] = hook(k, ux, uy, bwx[j], bwy[j])
+                try:  # (free in CPython 3.11 unless it raises)
+                    if hook is None:
+                        ctrl[iux] = ux + bwx[j]
+                        ctrl[iuy] = uy + bwy[j]
+                    else:  # the hook's drive dynamics see the disturbance too: it is in the drive's input
+                        ctrl[iux], ctrl[iuy] = hook(k, ux, uy, bwx[j], bwy[j])
+                except TypeError:  # the memoryview takes numbers only
+                    raise UsageError(_not_numbers(k * dt, ux, uy, cx, cy)) from None
                 if orow is None:
                     put([ux, uy, sx, sy])
                 else:  # a sensor sample is recorded at its tick's step only
@@ -276,6 +279,16 @@ def _commands(whole, u, hoist):
         pass
     raise UsageError(f"controller {getattr(whole, 'name', type(whole).__name__)!r} returned {show(u)}; "
                      "a whole-crane controller returns (u_x, u_y) or (u_x, u_y, hoist), numbers")
+
+
+def _not_numbers(t: float, ux, uy, cx, cy) -> str:
+    """One line: which per-axis controller's command is not a number, when, and what it was."""
+    for axis, u, c in (("x", ux, cx), ("y", uy, cy)):
+        if not isinstance(u, (int, float)):
+            name = getattr(c, "name", type(c).__name__)
+            return (f"controller {name!r} on axis {axis} returned {show(u)} at t = {t:.3f} s; "
+                    "a per-axis controller returns the force, one number (N)")
+    return f"the drive commands at t = {t:.3f} s are not numbers: {show(ux)}, {show(uy)}"
 
 
 def _failed(whole, t: float, exc: BaseException) -> str:
