@@ -105,10 +105,11 @@ class LQRPID(Controller):
     """LQR-PID (see the module docstring for the structure; ``structure`` and
     ``eni`` choose another of controllers/pid_structures.py).
 
-    The per-tick law is one closure made once per design (:func:`_one_pass`),
-    the four loops written out in it: constants and states sit in closure
-    cells (cheaper to reach than attributes), the integrator is skipped where
-    Ki = 0 and the filter where Kd = 0. It does the per-loop form's arithmetic operation for operation
+    The per-tick law is a closure made once per design (:func:`_one_pass`),
+    the velocity and sway loops closures of their own (:func:`_pid_loop`):
+    constants and states sit in closure cells (cheaper to reach than
+    attributes), the integrator is skipped where Ki = 0 and the filter where
+    Kd = 0. It does the per-loop form's arithmetic operation for operation
     (tests/test_pid_speed.py keeps that form as the reference), so its output
     is the same to the bit.
     """
@@ -150,40 +151,52 @@ class LQRPID(Controller):
         self.reset()
 
 
-def _one_pass(K, loops, eni="force"):
-    """The cascade law with its state, as one closure (see LQRPID), under
-    the EnI rule ``eni``: "force" or "position" (controllers/pid_structures.py).
+def _pid_loop(K, gains, by_position=False):
+    """One loop's PID through its LQR gain K, as a closure keeping its
+    integral and derivative filter: ``term(e, dt, band, first, ref)`` returns
+    K (Kp e_P + Ki int(w e dt) + Kd N s/(s + N) e_D), with the EnI weight w
+    of the force K e asks for (of the position error's force ``g0`` with
+    ``by_position``, the "position" rule), e = ref - y and the set-point weighted e_P = e + (b - 1) ref,
+    e_D = e + (c - 1) ref (eq. 2.11-2.12: b ref - y, c ref - y)."""
+    kp, ki, kd, n, eni = gains.Kp, gains.Ki, gains.Kd, gains.N, gains.EnI
+    b1, c1 = gains.b - 1.0, gains.c - 1.0
+    adapts = eni < 1.0  # EnI = 100 % switches the adaptation off (see the module docstring)
+    integral = f = 0.0
 
-    The four loops are written out in one function, not called as closures
-    of their own: a call per loop per tick was a third of the law's cost.
-    Each loop i is PID_i(e) = Kp e_P + Ki int(w e dt) + Kd N s/(s + N) e_D
-    through its LQR gain, with the EnI weight w of the force K_i e its own
-    error asks for ("force") or of the position error's force K_0 e_0
-    ("position"), e = ref - y and the set-point weighted e_P = e + (b - 1)
-    ref, e_D = e + (c - 1) ref (eq. 2.11-2.12: b ref - y, c ref - y); the
-    sway loops' reference is zero. The derivative is Kd N s/(s + N) by
-    backward Euler, its filter started at rest (no kick). The integrator is
-    skipped where Ki = 0 and the filter where Kd = 0; every other operation
-    is the per-loop form's, in its order (tests/test_pid_speed.py keeps that
-    form as the reference): the output is the same to the bit."""
+    def term(e, dt, band, first, ref=0.0, g0=0.0):
+        nonlocal integral, f
+        if ki:
+            w = 1.0 - abs(g0 if by_position else K * e) / (eni * band) if adapts else 1.0
+            if w > 0.0:
+                integral += w * e * dt
+        d = 0.0
+        if kd:
+            ed = e + c1 * ref if c1 else e
+            # Kd N s/(s + N) by backward Euler, the filter started at rest (no kick).
+            f = (ed if first else f) + n * dt * ed
+            f = f / (1.0 + n * dt)
+            d = kd * n * (ed - f)
+        return K * (kp * (e + b1 * ref if b1 else e) + ki * integral + d)
+    return term
+
+
+def _one_pass(K, loops, eni="force"):
+    """The cascade law with its state, as a closure (see LQRPID), under the
+    EnI rule ``eni``: "force" or "position" (controllers/pid_structures.py)."""
     K0, K1, K2, K3 = K
     ratio = K0 / K1
-    p0, p1, p2, p3 = loops
+    p0 = loops[0]
     kp0, ki0, kd0, n0, en0, ad0 = p0.Kp, p0.Ki, p0.Kd, p0.N, p0.EnI, p0.EnI < 1.0
     b0, c0 = p0.b - 1.0, p0.c - 1.0
-    # Loops 1-3: gains, EnI (adapts below 100 %), set-point weights less one.
-    kp1, ki1, kd1, n1, en1, ad1, b1, c1 = p1.Kp, p1.Ki, p1.Kd, p1.N, p1.EnI, p1.EnI < 1.0, p1.b - 1.0, p1.c - 1.0
-    kp2, ki2, kd2, n2, en2, ad2, b2, c2 = p2.Kp, p2.Ki, p2.Kd, p2.N, p2.EnI, p2.EnI < 1.0, p2.b - 1.0, p2.c - 1.0
-    kp3, ki3, kd3, n3, en3, ad3, b3, c3 = p3.Kp, p3.Ki, p3.Kd, p3.N, p3.EnI, p3.EnI < 1.0, p3.b - 1.0, p3.c - 1.0
     pos = eni == "position"
+    velocity, angle, rate = (_pid_loop(k, g, pos) for k, g in zip(K[1:], loops[1:]))
     kb = abs(K0)
     t_prev = band = r_last = x_start = None
     size, held = 0.0, False  # the move's size, m; whether the set point held still on the last tick
     i0 = f0 = 0.0  # the position loop's integral and derivative filter
-    i1 = f1 = i2 = f2 = i3 = f3 = 0.0  # the others'
 
     def law(t, s, r, l=None):
-        nonlocal t_prev, band, r_last, x_start, size, held, i0, f0, i1, f1, i2, f2, i3, f3
+        nonlocal t_prev, band, r_last, x_start, size, held, i0, f0
         first = t_prev is None
         if first:
             band = kb * (abs(r - s[0]) or 1.0)
@@ -216,44 +229,9 @@ def _one_pass(K, loops, eni="force"):
                 i0 += w * e0 * dt
         u = K0 * ki0 * i0
         g0 = K0 * e0  # the position error's force: what the "position" rule gates on
-        # Velocity loop, reference v_ref.
-        if ki1:
-            w = 1.0 - abs(g0 if pos else K1 * e1) / (en1 * band) if ad1 else 1.0
-            if w > 0.0:
-                i1 += w * e1 * dt
-        d = 0.0
-        if kd1:
-            ed = e1 + c1 * v_ref if c1 else e1
-            f1 = (ed if first else f1) + n1 * dt * ed
-            f1 = f1 / (1.0 + n1 * dt)
-            d = kd1 * n1 * (ed - f1)
-        u = u + K1 * (kp1 * (e1 + b1 * v_ref if b1 else e1) + ki1 * i1 + d)
-        # Angle loop, reference zero.
-        e = -s[2]
-        if ki2:
-            w = 1.0 - abs(g0 if pos else K2 * e) / (en2 * band) if ad2 else 1.0
-            if w > 0.0:
-                i2 += w * e * dt
-        d = 0.0
-        if kd2:
-            ed = e + c2 * 0.0 if c2 else e
-            f2 = (ed if first else f2) + n2 * dt * ed
-            f2 = f2 / (1.0 + n2 * dt)
-            d = kd2 * n2 * (ed - f2)
-        u = u + K2 * (kp2 * (e + b2 * 0.0 if b2 else e) + ki2 * i2 + d)
-        # Angular-velocity loop, reference zero.
-        e = -s[3]
-        if ki3:
-            w = 1.0 - abs(g0 if pos else K3 * e) / (en3 * band) if ad3 else 1.0
-            if w > 0.0:
-                i3 += w * e * dt
-        d = 0.0
-        if kd3:
-            ed = e + c3 * 0.0 if c3 else e
-            f3 = (ed if first else f3) + n3 * dt * ed
-            f3 = f3 / (1.0 + n3 * dt)
-            d = kd3 * n3 * (ed - f3)
-        return u + K3 * (kp3 * (e + b3 * 0.0 if b3 else e) + ki3 * i3 + d)
+        u = u + velocity(e1, dt, band, first, v_ref, g0)
+        u = u + angle(-s[2], dt, band, first, 0.0, g0)
+        return u + rate(-s[3], dt, band, first, 0.0, g0)
 
     return law
 
