@@ -17,7 +17,10 @@ solution) is ignored and solved for again.
 
 Where: ``$CRANE_MJ_CACHE`` (a folder; ``off`` to keep nothing), else
 ``$XDG_CACHE_HOME/crane-mj``, else ``~/.cache/crane-mj``. A folder that
-cannot be written only costs the solve: nothing fails for it.
+cannot be written only costs the solve: nothing fails for it. Nothing is
+ever pruned: a file is ~0.2 kB, one per distinct design (a sweep over
+parameters leaves one per case, an upgrade of scipy a new set); delete the
+folder at will.
 """
 
 from __future__ import annotations
@@ -101,16 +104,24 @@ def care(A, B, Q, R) -> np.ndarray:
     folder = cache_dir()
     path = folder / f"care-{_key(A, B, Q, R)}.npy" if folder is not None else None
     if path is not None:
-        with contextlib.suppress(OSError, ValueError):
+        try:
             P = np.load(path, allow_pickle=False)
-            if is_stabilising_solution(A, B, Q, R, P):
+            if isinstance(P, np.ndarray) and P.dtype == np.float64 and is_stabilising_solution(A, B, Q, R, P):
                 return P
+        except Exception:  # noqa: BLE001 - missing, empty, torn, foreign: any file that is not the answer is a miss
+            pass
     import scipy.linalg
 
     P = scipy.linalg.solve_continuous_are(A, B, Q, R)
     if path is not None:
         _store(path, P)
     return P
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def _store(path: Path, P: np.ndarray) -> None:
@@ -121,6 +132,9 @@ def _store(path: Path, P: np.ndarray) -> None:
         fd, tmp = tempfile.mkstemp(prefix=".care.", suffix=".npy", dir=path.parent)
         with os.fdopen(fd, "wb") as f:
             np.save(f, P, allow_pickle=False)
+            f.flush()
+            os.fsync(f.fileno())  # the bytes on disk before the name: a crash leaves no empty file behind it
+        os.chmod(tmp, 0o644 & ~_umask())  # mkstemp's 0600 would make a shared folder's files misses for the others
         os.replace(tmp, path)
         tmp = None
     except OSError:

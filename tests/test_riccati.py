@@ -74,7 +74,7 @@ def test_the_check_knows_the_stabilising_solution_from_the_others():
     assert not riccati.is_stabilising_solution(A, B, Q, R, np.full_like(P, np.nan))
 
 
-@pytest.mark.parametrize("content", ["anti", "wrong", "torn", "text"])
+@pytest.mark.parametrize("content", ["anti", "wrong", "torn", "text", "empty", "npz", "ints", "object"])
 def test_a_file_that_is_not_the_answer_is_solved_again(cache, content):
     direct = scipy.linalg.solve_continuous_are(A, B, Q, R)
     riccati.care(A, B, Q, R)
@@ -85,8 +85,17 @@ def test_a_file_that_is_not_the_answer_is_solved_again(cache, content):
         np.save(path, direct * 1.001)
     elif content == "torn":
         path.write_bytes(path.read_bytes()[:90])
-    else:
+    elif content == "text":
         path.write_text("not an array")
+    elif content == "empty":  # a crash between the rename and the data reaching the disk
+        path.write_bytes(b"")
+    elif content == "npz":
+        with open(path, "wb") as f:
+            np.savez(f, P=direct)
+    elif content == "ints":
+        np.save(path, direct.astype(np.int64))
+    else:
+        np.save(path, np.array([direct], dtype=object), allow_pickle=True)
     assert riccati.care(A, B, Q, R).tobytes() == direct.tobytes()
     assert np.load(path).tobytes() == direct.tobytes()  # and the file mended
 
@@ -124,3 +133,15 @@ def test_a_warm_run_imports_neither_scipy_nor_python_control(tmp_path, preset):
     second = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     assert first.stdout.split()[0] == "0" and "scipy" in first.stdout  # cold: solved by scipy
     assert second.stdout.strip() == "0 [] False"  # numpy.ma: 20 ms, once pulled in by np.unique
+
+
+def test_a_remembered_solution_is_readable_as_the_umask_allows(cache):
+    """mkstemp makes 0600 files: in a folder shared by a group (CRANE_MJ_CACHE)
+    every other user would miss. The file gets 0644 less the umask."""
+    old = os.umask(0o022)
+    try:
+        riccati.care(A, B, Q, R)
+    finally:
+        os.umask(old)
+    (path,) = cache.glob("care-*.npy")
+    assert path.stat().st_mode & 0o777 == 0o644
