@@ -325,8 +325,12 @@ def test_energy_growing_with_no_input_stops_the_run(monkeypatch):
         d.qvel[:] *= 1.001
 
     monkeypatch.setattr(mujoco, "mj_step", pumping)
-    with pytest.raises(DivergenceError, match="the energy grew by .* J with no input"):
+    with pytest.raises(DivergenceError, match="the energy grew by .* J with no input") as grew:
         _run(free)
+    # Dated at the end of its block, whose length stays FREE_CHECK_EVERY (not CHECK_EVERY) on such a run.
+    from crane_mj.sim.loop import FREE_CHECK_EVERY
+
+    assert (round(grew.value.time / 0.001) + 1) % FREE_CHECK_EVERY == 0
     with_input = {**free, "controller": {"name": "lqr"}}  # with a controller, energy may rise: no energy check
     _run({**with_input, "sim": {"duration": 1.0}})
 
@@ -431,3 +435,20 @@ def test_a_per_axis_controller_that_returns_no_number_is_named_in_one_line():
     with pytest.raises(UsageError, match=r"controller 'array-law' on axis y returned .* at t = 0\.000 s; a per-axis "
                                          r"controller returns the force, one number"):
         run_closed_loop(build_model(plant), plant, {"y": ArrayLaw()}, inputs_from_scenario(sc, plant))
+
+
+def test_a_type_error_of_a_step_hook_is_not_blamed_on_the_controllers():
+    """Only the writes of the commands are guarded: a hook's own TypeError
+    (or numbers from both laws that still fail to write) is raised as it is."""
+    from crane_mj.plant import build_model, plant_from_scenario
+
+    sc = scn.resolve(({"sim": {"duration": 0.1}, "controller": {"name": "lqr"}}, "t"))
+    plant = plant_from_scenario(sc)
+
+    def broken_hook(k, ux, uy, wx, wy):
+        return None  # cannot be unpacked: TypeError inside the hook's caller
+
+    from crane_mj.sim import controllers_for
+
+    with pytest.raises(TypeError, match="cannot unpack"):
+        run_closed_loop(build_model(plant), plant, controllers_for(sc), inputs_from_scenario(sc, plant), hook=broken_hook)

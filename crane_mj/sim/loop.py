@@ -15,6 +15,7 @@ from __future__ import annotations
 import array
 import collections
 import math
+import numbers
 
 import mujoco
 import numpy as np
@@ -28,8 +29,11 @@ from .trajectory import Trajectory, derived_columns
 
 # Warnings, diverging states and the sway bound are checked once per this
 # many steps (the first bad sample is found exactly whatever the block; a
-# block costs ~30 us of numpy calls, 0.03 us a step at 1000).
+# block costs ~30 us of numpy calls, 0.03 us a step at 1000). A run with no
+# input at all is also checked for energy growth, which is dated at its
+# block's end: its blocks stay at FREE_CHECK_EVERY steps.
 CHECK_EVERY = 1000
+FREE_CHECK_EVERY = 250
 #: Growth of the energy of a crane with no input that counts as divergence, as
 #: a fraction of m g l plus the initial kinetic energy: 1 %, far above the
 #: integrators' own drift (RK4 3e-14 over 60 s; semi-implicit Euler's bounded
@@ -176,6 +180,7 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
         c = plant.crane
         limits.energy = (float(d.energy.sum()), ENERGY_GROWTH * (c.payload_mass * c.gravity * c.rope_length
                                                                  + abs(float(d.energy[1]))))
+    block_steps = FREE_CHECK_EVERY if free else CHECK_EVERY
     _warnings.clear()
     _stepping[0] = d
 
@@ -187,7 +192,7 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
     try:
         start = row = 0
         while start < samples:
-            stop = min(start + CHECK_EVERY, samples)
+            stop = min(start + block_steps, samples)
             buf = array.array("d")
             put, append = buf.fromlist, buf.frombytes
             brx, bry, bwx, bwy = (a[start:stop].tolist() for a in (rx, ry, wx, wy))
@@ -226,14 +231,16 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
                         sx = gx.sigma
                     if gy is not None:
                         sy = gy.sigma
+                if hook is None:
+                    cmd_x, cmd_y = ux + bwx[j], uy + bwy[j]
+                else:  # the hook's drive dynamics see the disturbance too: it is in the drive's input
+                    cmd_x, cmd_y = hook(k, ux, uy, bwx[j], bwy[j])
                 try:  # (free in CPython 3.11 unless it raises)
-                    if hook is None:
-                        ctrl[iux] = ux + bwx[j]
-                        ctrl[iuy] = uy + bwy[j]
-                    else:  # the hook's drive dynamics see the disturbance too: it is in the drive's input
-                        ctrl[iux], ctrl[iuy] = hook(k, ux, uy, bwx[j], bwy[j])
+                    ctrl[iux] = cmd_x
+                    ctrl[iuy] = cmd_y
                 except TypeError:  # the memoryview takes numbers only
-                    raise UsageError(_not_numbers(k * dt, ux, uy, cx, cy)) from None
+                    _not_numbers(k * dt, ux, uy, cx, cy)
+                    raise
                 if orow is None:
                     put([ux, uy, sx, sy])
                 else:  # a sensor sample is recorded at its tick's step only
@@ -281,14 +288,14 @@ def _commands(whole, u, hoist):
                      "a whole-crane controller returns (u_x, u_y) or (u_x, u_y, hoist), numbers")
 
 
-def _not_numbers(t: float, ux, uy, cx, cy) -> str:
-    """One line: which per-axis controller's command is not a number, when, and what it was."""
+def _not_numbers(t: float, ux, uy, cx, cy) -> None:
+    """Raise a one-line UsageError naming the per-axis controller whose
+    command is not a number, when, and what it was (nothing if both are)."""
     for axis, u, c in (("x", ux, cx), ("y", uy, cy)):
-        if not isinstance(u, (int, float)):
+        if not isinstance(u, numbers.Real):
             name = getattr(c, "name", type(c).__name__)
-            return (f"controller {name!r} on axis {axis} returned {show(u)} at t = {t:.3f} s; "
-                    "a per-axis controller returns the force, one number (N)")
-    return f"the drive commands at t = {t:.3f} s are not numbers: {show(ux)}, {show(uy)}"
+            raise UsageError(f"controller {name!r} on axis {axis} returned {show(u)} at t = {t:.3f} s; "
+                             "a per-axis controller returns the force, one number (N)") from None
 
 
 def _failed(whole, t: float, exc: BaseException) -> str:
