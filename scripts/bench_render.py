@@ -20,7 +20,7 @@ simulated duration (real time or better: <= 1) and each figure's ratio to
 the bare renderer's frames per second in the same round (goal for plain:
 >= 0.9); with --repeats N, the best time of N rounds, and the median and
 range of the per-round ratios.
-Run: python scripts/bench_render.py [--seconds 10] [--size 1280x720] [--runs 1] [--repeats 3]
+Run: python scripts/bench_render.py [--seconds 10] [--size 1280x720] [--runs 1] [--repeats N]
 """
 
 from __future__ import annotations

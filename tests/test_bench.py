@@ -34,3 +34,17 @@ def test_bench_prints_both_cranes_baselines_and_closed_loops():
     # The ratio is of the unrounded times; both are printed to 1 ms, and the floor is ~20 ms: 5 % covers the rounding.
     assert float(start["crane-mj --help"][-1]) == pytest.approx(sec / floor, rel=0.05)
     assert start["crane-mj run, memo warm"][1] == "loop"
+
+
+def test_bench_reproduce_counts_the_runs_reproduce_makes():
+    """The floor's run count: 5 controllers x 3 cases x 2 axes in the matrix,
+    and per extra seed of the white-noise distribution (the matrix's own seed
+    is reused) 2 axes x the thesis's 3 controllers."""
+    sys.path.insert(0, str(ROOT / "scripts"))
+    try:
+        import bench_reproduce
+    finally:
+        sys.path.pop(0)
+    assert bench_reproduce.MATRIX_RUNS == 30
+    assert bench_reproduce.noise_runs(0) == 0 and bench_reproduce.noise_runs(1) == 0
+    assert bench_reproduce.MATRIX_RUNS + bench_reproduce.noise_runs(8) == 72

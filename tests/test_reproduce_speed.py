@@ -5,10 +5,9 @@ priority calls that let a case's figure run while the other runs wait."""
 import matplotlib.image as mimg
 import numpy as np
 import pytest
-from scipy import ndimage
 
 from crane_mj.media import plots
-from crane_mj.media.plots import case_figure, m4_indices
+from crane_mj.media.plots import case_figure, m4_indices, pixel_differences
 
 CONTROLLERS = ("lqr", "lqr-pid", "lqr-smc", "smc-boundary", "smc-twisting")
 
@@ -46,12 +45,9 @@ def _pixels(tmp_path, name, **kw):
 
 
 def _compare(every, decimated):
-    diff = np.abs(every - decimated).max(axis=2)
-    ink = (1 - every).max(axis=2) > 0.5  # more than half covered by some line or text
-    edge = ndimage.binary_dilation(ink) & ~ndimage.binary_erosion(ink)  # the ink's boundary, a pixel wide each side
-    near = ndimage.binary_dilation(edge)
+    diff, ink_changed, near = pixel_differences(every, decimated)
     rows, cols = np.nonzero(diff)
-    return diff, ink ^ ((1 - decimated).max(axis=2) > 0.5), near, rows, cols
+    return diff, ink_changed, near, rows, cols
 
 
 def test_decimated_case_figure_is_the_undecimated_one_up_to_antialiasing(tmp_path):

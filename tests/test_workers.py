@@ -289,5 +289,5 @@ def test_run_refuses_a_busy_pool_and_a_failing_priority_call_ends_the_pool():
                 left.append(pool.pending())
                 raise
     assert isinstance(err.value.__cause__, workers.WorkerTraceback) and "_fail_after" in str(err.value.__cause__)
-    assert left == [5]  # n3..n7 never ran: the pool stopped at the error
+    assert left == [5]  # n3..n7 not run to completion (n3 may have been handed to the executor): the pool stopped at the error
     assert mp.active_children() == []

@@ -38,7 +38,9 @@ def m4_indices(column: np.ndarray, y: np.ndarray) -> np.ndarray:
     2014): for each run of equal ``column`` (non-decreasing ints, one per
     sample), its first and last sample and the first of its minima and of its
     maxima; indices in increasing (time) order. A polyline through them
-    covers, column by column, the same vertical extent as through every sample."""
+    covers, column by column, the same vertical extent as through every
+    sample. ``y`` must be finite (a NaN is nobody's extreme: :func:`_decimate`
+    draws a line with a break as it is)."""
     n = len(y)
     if n == 0:
         return np.arange(0)
@@ -50,6 +52,21 @@ def m4_indices(column: np.ndarray, y: np.ndarray) -> np.ndarray:
         hits = np.flatnonzero(y == extreme[run])
         keep.append(hits[np.r_[True, run[hits][1:] != run[hits][:-1]]])  # the first hit of each run
     return np.unique(np.concatenate(keep))
+
+
+def pixel_differences(every: np.ndarray, decimated: np.ndarray):
+    """How a decimated figure differs from the one drawn from every sample
+    (RGB images in [0, 1], the same shape): the largest channel difference
+    per pixel, the pixels that change side of half coverage (ink: more than
+    half covered by some line or text), and the pixels within one of an ink
+    edge of the undecimated figure (where antialiasing may move them)."""
+    from scipy import ndimage
+
+    diff = np.abs(every - decimated).max(axis=2)
+    ink = (1 - every).max(axis=2) > 0.5
+    edge = ndimage.binary_dilation(ink) & ~ndimage.binary_erosion(ink)  # the ink's boundary, a pixel wide each side
+    near = ndimage.binary_dilation(edge)
+    return diff, ink ^ ((1 - decimated).max(axis=2) > 0.5), near
 
 
 def _decimate(ax, line, bins_per_pixel: int) -> None:
@@ -67,8 +84,9 @@ def _decimate(ax, line, bins_per_pixel: int) -> None:
 DPI = 90
 # Quarter-pixel bins: on whole pixel columns M4 keeps each column's extent but
 # moves the antialiased corners of the 1.25 px stroke where the envelope steps
-# (a few hundred pixels by up to 200/255); a quarter pixel leaves tens, at a
-# third of the undecimated drawing time (tests/test_reproduce_speed.py).
+# (a few hundred pixels across half coverage, by up to 200/255); a quarter
+# pixel leaves 36 on the test's signal (tests/test_reproduce_speed.py) and
+# 24-174 on the thesis's six case figures (scripts/check_decimation.py).
 BINS_PER_PIXEL = 4
 
 
