@@ -217,6 +217,7 @@ def test_the_encoder_finishes_frames_in_order_on_its_thread():
 
 def test_a_finish_that_fails_reaches_a_waiting_caller():
     # The caller waits for a free slot while the worker dies: it must be woken, not hang.
+    # A frame that fails to draw (captions, charts) is a bug: its own exception, not an encoder's one line.
     rec = _Recorder()
     gate = threading.Event()
 
@@ -231,13 +232,13 @@ def test_a_finish_that_fails_reaches_a_waiting_caller():
     def wait_for_a_slot():  # the only slot is with the worker
         try:
             enc.slot()
-        except EncodeError as exc:
-            raised.append(str(exc))
+        except ValueError as exc:
+            raised.append((type(exc), str(exc)))
 
     caller = threading.Thread(target=wait_for_a_slot, daemon=True)
     caller.start()
     gate.set()
     caller.join(10)  # a hang fails the test instead of stalling it
-    assert not caller.is_alive() and raised == ["encoding the video failed: bad frame"]
+    assert not caller.is_alive() and raised == [(ValueError, "bad frame\nsecond line")]
     enc.abort()
     assert rec.closed and not _encoder_threads()

@@ -10,9 +10,10 @@ hands it to the writer and frees the slot. MuJoCo's ``mjr_render`` and
 ``mjr_readPixels`` and the pipe's write release the GIL, so the two
 threads run at once; no frame is copied on the renderer's side.
 
-An error on the worker (the encoder died, the disk is full) is raised in
-the caller, at its next :meth:`FrameEncoder.slot` or at
-:meth:`FrameEncoder.close`, as one line; an error in the caller ends the
+An error of the encoder on the worker (it died, the disk is full) is
+raised in the caller, at its next :meth:`FrameEncoder.slot` or at
+:meth:`FrameEncoder.close`, as one line (an error in drawing a frame's
+captions or charts, a bug, as it is, with its traceback); an error in the caller ends the
 worker (:meth:`FrameEncoder.abort`, which the context manager calls).
 """
 
@@ -57,6 +58,7 @@ class FrameEncoder:
             self._free.put(slot)
         self._work: queue.Queue = queue.Queue()
         self._error: BaseException | None = None
+        self._encoding = False  # whether the worker is in the writer (else in ``finish``)
         self._aborted = False
         self._closed = False
         self._thread = threading.Thread(target=self._run, name="crane-mj video encoder", daemon=True)
@@ -69,7 +71,9 @@ class FrameEncoder:
                 if item is _END or self._aborted:
                     return
                 slot, index = item
+                self._encoding = False
                 frame = self._finish(slot, index)
+                self._encoding = True
                 self._writer.append_data(frame)
                 self._free.put(slot)
         except BaseException as exc:  # noqa: BLE001 - whatever stopped the worker is the caller's error
@@ -78,6 +82,8 @@ class FrameEncoder:
 
     def _raise(self):
         exc = self._error
+        if not self._encoding:  # the frame's own drawing (captions, charts) failed: a bug, raised as it is
+            raise exc
         raise EncodeError(f"encoding the video failed: {_one_line(exc)}") from exc
 
     def slot(self):
