@@ -29,7 +29,7 @@ import contextlib
 import functools
 import hashlib
 import os
-import tempfile
+import secrets
 from pathlib import Path
 
 import numpy as np
@@ -118,28 +118,23 @@ def care(A, B, Q, R) -> np.ndarray:
     return P
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
 def _store(path: Path, P: np.ndarray) -> None:
-    """Write ``P`` to ``path`` through a temporary name (a reader sees all of it or none)."""
-    tmp = None
+    """Write ``P`` to ``path`` through a temporary name of this process's
+    own (a reader sees all of it or none), created 0644 less the umask as
+    any file is (mkstemp's 0600 would make a shared folder's files misses
+    for the other users)."""
+    tmp = path.with_name(f".care.{os.getpid()}.{secrets.token_hex(6)}.npy")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=".care.", suffix=".npy", dir=path.parent)
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+    except OSError:
+        return  # a cache that cannot be written costs the solve next time, nothing else
+    try:
         with os.fdopen(fd, "wb") as f:
             np.save(f, P, allow_pickle=False)
             f.flush()
             os.fsync(f.fileno())  # the bytes on disk before the name: a crash leaves no empty file behind it
-        os.chmod(tmp, 0o644 & ~_umask())  # mkstemp's 0600 would make a shared folder's files misses for the others
         os.replace(tmp, path)
-        tmp = None
     except OSError:
-        pass  # a cache that cannot be written costs the solve next time, nothing else
-    finally:
-        if tmp is not None:
-            with contextlib.suppress(OSError):
-                os.unlink(tmp)
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)

@@ -327,10 +327,16 @@ def test_energy_growing_with_no_input_stops_the_run(monkeypatch):
     monkeypatch.setattr(mujoco, "mj_step", pumping)
     with pytest.raises(DivergenceError, match="the energy grew by .* J with no input") as grew:
         _run(free)
-    # Dated at the end of its block, whose length stays FREE_CHECK_EVERY (not CHECK_EVERY) on such a run.
+    # Dated at the end of its block, whose length stays FREE_CHECK_EVERY on such a run, whatever
+    # CHECK_EVERY is: with blocks as long as the run the date would be the run's end instead.
+    from crane_mj.sim import loop
     from crane_mj.sim.loop import FREE_CHECK_EVERY
 
     assert (round(grew.value.time / 0.001) + 1) % FREE_CHECK_EVERY == 0
+    monkeypatch.setattr(loop, "CHECK_EVERY", 10**6)
+    with pytest.raises(DivergenceError, match="the energy grew") as again:
+        _run(free)
+    assert again.value.time == grew.value.time < 19.0
     with_input = {**free, "controller": {"name": "lqr"}}  # with a controller, energy may rise: no energy check
     _run({**with_input, "sim": {"duration": 1.0}})
 

@@ -145,3 +145,22 @@ def test_a_remembered_solution_is_readable_as_the_umask_allows(cache):
         os.umask(old)
     (path,) = cache.glob("care-*.npy")
     assert path.stat().st_mode & 0o777 == 0o644
+
+
+def _solve_in_a_worker(folder):
+    os.environ["CRANE_MJ_CACHE"] = folder
+    return riccati.care(A, B, Q, R).tobytes()
+
+
+def test_workers_solving_the_same_design_at_once_leave_one_whole_file(cache):
+    """reproduce's and the sweep's workers meet in the memo: four processes
+    writing the same key at the same moment all get scipy's bytes, and the
+    folder holds that one file and no temporary ones."""
+    import multiprocessing as mp
+
+    with mp.get_context("fork").Pool(4) as pool:
+        got = pool.map(_solve_in_a_worker, [str(cache)] * 8)
+    direct = scipy.linalg.solve_continuous_are(A, B, Q, R).tobytes()
+    assert set(got) == {direct}
+    assert [p.name for p in cache.iterdir()] == [p.name for p in cache.glob("care-*.npy")]
+    assert len(list(cache.iterdir())) == 1 and np.load(next(cache.iterdir())).tobytes() == direct

@@ -134,10 +134,10 @@ def _run_all(pool, tasks, noise_tasks, names, stage, duration, results, noise, s
     those, short, even out the workers' ends, where last it left one worker
     idle for a second; the cases before it still find a diverging run first.
     """
-    last_case = tasks[-1][2]
+    last = next(i for i, t in enumerate(tasks) if t[2] == tasks[-1][2])  # the last case's first run
     calls = {}
-    for t in tasks:
-        if t[2] == last_case and "check" not in calls.values():
+    for i, t in enumerate(tasks):
+        if i == last:
             calls[pool.submit(kinematic_check, stage, min(KINEMATIC_SECONDS, duration))] = "check"
         calls[pool.submit(run_matrix_entry, t)] = "matrix"
     calls.update({pool.submit(run_noise_entry, t): "noise" for t in noise_tasks})
