@@ -37,14 +37,30 @@ class AxisPlan:
         Feed-forward drive force per sample, N.
     arrival : float
         When the planned move ends, s (the state is held after the grid).
+    optimum : float, optional
+        The planner's optimal time T_opt of its objective, s: the arrival at
+        rest ("rest"), or when the payload enters the band for good ("band");
+        for an axis planned to arrive with a slower one, its own minimum time.
+        Default: ``arrival``.
+    objective : str, optional
+        What the plan minimised: "rest", "band" or "effort" (a fixed arrival
+        at the least squared force). Default "rest".
+
+    Attributes
+    ----------
+    solve_seconds : float
+        Wall time the planner took for this plan, s (0 where not planned).
     """
 
-    def __init__(self, dt, position, velocity, angle, rate, force, arrival):
+    def __init__(self, dt, position, velocity, angle, rate, force, arrival, optimum=None, objective="rest"):
         self.dt = float(dt)
         self.columns = np.array([position, velocity, angle, rate, force], dtype=float)
         if self.columns.ndim != 2 or self.columns.shape[1] < 2:
             raise ValueError("a plan needs at least two samples of each of position, velocity, angle, rate, force")
         self.arrival = float(arrival)
+        self.optimum = self.arrival if optimum is None else float(optimum)
+        self.objective = str(objective)
+        self.solve_seconds = 0.0
         self._rows = [tuple(row) for row in self.columns.T.tolist()]
 
     @property
@@ -143,7 +159,8 @@ def integral_lqr(A, B, *, Q, R, weight=INTEGRAL_WEIGHT) -> tuple[np.ndarray, flo
     return K[:4], float(K[4])
 
 
-def planned(A, B, planner=None, *, Q=None, R=None, plan_force_fraction=None, plan_speed_fraction=None):
+def planned(A, B, planner=None, *, Q=None, R=None, plan_force_fraction=None, plan_speed_fraction=None,
+            plan_objective=None, plan_band=None):
     """Design the planned-trajectory tracker with an LQR on (A, B).
 
     Parameters
@@ -161,6 +178,10 @@ def planned(A, B, planner=None, *, Q=None, R=None, plan_force_fraction=None, pla
     plan_force_fraction, plan_speed_fraction : float, keyword-only
         Share of the force and speed limits the plan may use (PLAN_FORCE_FRACTION, PLAN_SPEED_FRACTION):
         the rest is the feedback's headroom.
+    plan_objective : {"rest", "band"}, keyword-only
+        What the plan minimises: the time to rest at the goal (default), or
+        the time after which the payload stays within ``plan_band`` m of it.
+        Passed to the planner as ``objective=`` and ``band=`` only when set.
     """
     from .base import check_model, check_positive, check_weight
     from .lqr import THESIS_R
@@ -170,6 +191,7 @@ def planned(A, B, planner=None, *, Q=None, R=None, plan_force_fraction=None, pla
     A, B = check_model(A, B)
     Q = check_weight(TRACKING_Q if Q is None else Q, "Q")
     R = check_positive(THESIS_R if R is None else R, "R")
+    extra = {k: v for k, v in (("objective", plan_objective), ("band", plan_band)) if v is not None}
     plan = planner(PLAN_FORCE_FRACTION if plan_force_fraction is None else plan_force_fraction,
-                   PLAN_SPEED_FRACTION if plan_speed_fraction is None else plan_speed_fraction)
+                   PLAN_SPEED_FRACTION if plan_speed_fraction is None else plan_speed_fraction, **extra)
     return PlannedTracker(plan, IntegralLQR(*integral_lqr(A, B, Q=Q, R=R)))

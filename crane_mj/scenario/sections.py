@@ -24,7 +24,7 @@ CONTROLLER_OPTIONS = {
     "smc-boundary": ("Qs", "eta0", "eta1", "phi"),
     "smc-twisting": ("Qs", "k1", "k2", "discretization", "horizon"),
     "servo": ("bandwidth", "damping"),
-    "planned": ("Q", "R", "plan_force_fraction", "plan_speed_fraction"),
+    "planned": ("Q", "R", "plan_force_fraction", "plan_speed_fraction", "plan_objective", "plan_band"),
     "mpc": ("Q", "R", "plan_force_fraction", "plan_speed_fraction", "mpc_rate", "mpc_horizon", "mpc_max_sway",
             "mpc_realtime"),
 }
@@ -224,6 +224,11 @@ class Controller(Section):
                                               "the plan uses (0.85; the rest is the feedback's)", limit=1.0)
     plan_speed_fraction: float | None = field(None, rule="pos", doc="planned, mpc: share of the drive's speed limit "
                                               "the plan uses (0.97)", limit=1.0)
+    plan_objective: str | None = field(None, "str", choices=("rest", "band"),
+                                       doc='planned: what the plan minimises: "rest" the time to rest at the goal, '
+                                           '"band" the time after which the payload stays within plan_band of it (rest)')
+    plan_band: float | None = field(None, unit="m", rule="pos", doc='planned: the band of plan_objective = "band" (0.05)',
+                                    limit=1e3)
     mpc_rate: float | None = field(None, unit="Hz", rule="pos", doc="mpc: solves per second (20)", minimum=1.0,
                                    limit=1000.0)
     mpc_horizon: float | None = field(None, unit="s", rule="pos", doc="mpc: prediction horizon (3)", minimum=0.01,

@@ -13,7 +13,7 @@ from ..errors import UsageError
 from ..plant import Plant
 from ..scenario import AXES, Scenario
 from .disturbance import matched_disturbance, payload_force, wind_velocity
-from .profiles import trapezoid
+from .profiles import pieces_at, trapezoid_pieces
 from .reference import references
 
 
@@ -44,14 +44,26 @@ class Inputs:
         return len(self.t) - 1
 
 
-def rope_length_plan(sc: Scenario, t: np.ndarray):
-    """Planned rope length, speed and acceleration per sample (m, m/s, m/s^2)."""
+def hoist_plan(sc: Scenario) -> list[tuple]:
+    """The hoist's planned rope length as pieces of constant l'' (the one
+    hoist plan: the run's servo and the planner both read it):
+    [(t0 s, l m, l' m/s, l'' m/s^2), ...] (crane_mj.sim.profiles.trapezoid_pieces),
+    a trapezoid from ``hoist.start`` at the hoist's speed and acceleration limits."""
     l0 = sc.crane.rope_length
     h = sc.hoist
     if h.target_length is None:
-        return np.full_like(t, l0), np.zeros_like(t), np.zeros_like(t)
-    pos, vel = trapezoid(t, h.start, h.target_length - l0, h.speed_limit, h.accel_limit)
-    return l0 + pos, vel, np.gradient(vel, t)
+        return [(0.0, l0, 0.0, 0.0)]
+    return trapezoid_pieces(h.start, l0, h.target_length - l0, h.speed_limit, h.accel_limit)
+
+
+def rope_length_plan(sc: Scenario, t: np.ndarray):
+    """Planned rope length, speed and acceleration per sample (m, m/s, m/s^2):
+    :func:`hoist_plan` sampled, the acceleration as the samples' central
+    difference (what the servo's feed-forward has always used)."""
+    length, speed, _ = pieces_at(hoist_plan(sc), np.asarray(t, dtype=float))
+    if sc.hoist.target_length is None:
+        return length, speed, np.zeros_like(length)
+    return length, speed, np.gradient(speed, t)
 
 
 def hoist_control(plant: Plant, length, speed, accel) -> np.ndarray:
@@ -185,4 +197,4 @@ def per_axis(values: dict, axis: str, zeros: np.ndarray) -> np.ndarray:
 
 
 __all__ = ["AXES", "Inputs", "available_memory", "check_memory", "hoist_control", "inputs_from_scenario", "per_axis",
-           "rope_length_plan", "run_memory"]
+           "hoist_plan", "rope_length_plan", "run_memory"]

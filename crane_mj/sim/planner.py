@@ -41,45 +41,12 @@ import numpy as np
 from ..controllers.planned import AxisPlan
 from ..errors import UsageError
 from ..scenario import Scenario, check_axis
+from . import ocp
+from .inputs import hoist_plan
 
 #: Grid of the sampled plan, s: 100 samples per second, interpolated linearly
 #: (the planned force's corners are the only non-smooth points).
 PLAN_STEP = 0.01
-#: Residual sway accepted from the shooting, as payload offset l * |theta|
-#: plus l * |theta'| / omega, m: far below the 20 mm the crane must reach.
-SWAY_TOLERANCE = 1e-5
-
-
-def hoist_pieces(sc: Scenario) -> list[tuple[float, float, float, float]]:
-    """The planned rope length as pieces (t_start s, l m, l' m/s, l'' m/s^2)
-    of constant l'', the same trapezoid as crane_mj.sim.inputs.rope_length_plan."""
-    l0 = sc.crane.rope_length
-    h = sc.hoist
-    if h.target_length is None or h.target_length == l0:
-        return [(0.0, l0, 0.0, 0.0)]
-    d = h.target_length - l0
-    sign = 1.0 if d > 0 else -1.0
-    ta = h.speed_limit / h.accel_limit
-    if h.accel_limit * ta * ta >= abs(d):
-        ta = math.sqrt(abs(d) / h.accel_limit)
-        tc = 0.0
-    else:
-        tc = (abs(d) - h.accel_limit * ta * ta) / h.speed_limit
-    a, v = sign * h.accel_limit, sign * h.accel_limit * ta
-    t1, t2, t3 = h.start + ta, h.start + ta + tc, h.start + 2 * ta + tc
-    l1 = l0 + 0.5 * a * ta**2
-    l2 = l1 + v * tc
-    pieces = [(0.0, l0, 0.0, 0.0), (h.start, l0, 0.0, a), (t1, l1, v, 0.0), (t2, l2, v, -a), (t3, h.target_length, 0.0, 0.0)]
-    return [p for k, p in enumerate(pieces) if k == len(pieces) - 1 or pieces[k + 1][0] > p[0]]
-
-
-def _rope(pieces, t):
-    """(l, l', l'') at t s."""
-    for t0, l, v, a in reversed(pieces):
-        if t >= t0:
-            s = t - t0
-            return l + v * s + 0.5 * a * s * s, v + a * s, a
-    return pieces[0][1], 0.0, 0.0
 
 
 def _trapezoid_time(distance, speed, accel) -> float:
@@ -91,21 +58,22 @@ def _trapezoid_time(distance, speed, accel) -> float:
     return d / speed + speed / accel
 
 
-def minimum_travel_time(sc: Scenario) -> float:
+def minimum_travel_time(sc: Scenario, axis: str | None = None) -> float:
     """The drive-limited minimum travel time, s: the longest of each moving
     axis's trapezoid at its drive's speed and acceleration limits (what the
-    drive alone needs, sway ignored) and the end of the hoist's move."""
-    times = []
-    for axis in ("x", "y"):
-        distance = getattr(sc.reference, axis) - getattr(sc.initial, axis)
+    drive alone needs, sway ignored), or that of ``axis`` alone. The hoist's
+    move is not counted: the payload may arrive while the rope still moves
+    (hanging still it stays still whatever the rope does)."""
+    times = [0.0]
+    for name in ("x", "y") if axis is None else (axis,):
+        check_axis(name)
+        distance = getattr(sc.reference, name) - getattr(sc.initial, name)
         if distance == 0:
             continue
-        drive = sc.drive(axis)
+        drive = sc.drive(name)
         if drive.speed_limit is None or drive.accel_limit is None:
-            raise UsageError(f"the minimum travel time needs drive_{axis}.speed_limit and drive_{axis}.accel_limit")
+            raise UsageError(f"the minimum travel time needs drive_{name}.speed_limit and drive_{name}.accel_limit")
         times.append(_trapezoid_time(distance, drive.speed_limit, drive.accel_limit))
-    pieces = hoist_pieces(sc)
-    times.append(pieces[-1][0] if len(pieces) > 1 else 0.0)
     return max(times)
 
 
@@ -164,127 +132,55 @@ class Move:
         return pos, vel
 
 
-class _Axis:
-    """The exact planar pendulum of one axis under a planned drive."""
-
-    def __init__(self, pieces, g, M, m):
-        self.pieces, self.g, self.M, self.m = pieces, g, M, m
-
-    def shoot(self, move: Move, grid=None):
-        """Sway (theta, theta') from rest at the end of the move, integrated
-        segment by segment (each ends where the drive's or the hoist's
-        acceleration jumps, so no step straddles a jump); with ``grid`` (s,
-        within the move) also (theta, theta') there, shape (2, len(grid))."""
-        from scipy.integrate import solve_ivp
-
-        g, pieces = self.g, self.pieces
-        y = np.zeros(2)
-        times = sorted({0.0, *(float(e) for e in move.ends), *(p[0] for p in pieces if 0 < p[0] < move.end)})
-        times = [t for t in times if t <= move.end]
-        sampled = None if grid is None else np.zeros((2, len(grid)))
-        for a, b in zip(times, times[1:]):
-            if b - a <= 0:
-                continue
-            acc = float(move.accel(np.array([0.5 * (a + b)]))[0])
-
-            def rhs(t, s, acc=acc):
-                l, dl, _ = _rope(pieces, t)
-                return (s[1], -(acc * math.cos(s[0]) + g * math.sin(s[0]) + 2.0 * dl * s[1]) / l)
-
-            sol = solve_ivp(rhs, (a, b), y, method="DOP853", rtol=1e-10, atol=1e-12, dense_output=grid is not None)
-            if grid is not None:
-                inside = (grid >= a) & (grid < b)
-                if inside.any():
-                    sampled[:, inside] = sol.sol(grid[inside])
-            y = sol.y[:, -1]
-        return y, sampled
-
-    def residual(self, move: Move):
-        """The end sway as payload offsets (m): l theta and l theta' / omega."""
-        (th, dth), _ = self.shoot(move)
-        l = _rope(self.pieces, move.end)[0]
-        return np.array([l * th, l * dth / math.sqrt(self.g / l)])
-
-
-def _period(pieces, g, t) -> float:
-    return 2.0 * math.pi * math.sqrt(_rope(pieces, t)[0] / g)
-
-
-def plan_axis(sc: Scenario, axis: str, limits, force_fraction: float, speed_fraction: float, *,
-              step: float = PLAN_STEP, kinds=None) -> AxisPlan:
-    """The planned move of ``axis`` from ``initial`` to ``reference``.
-
-    Parameters
-    ----------
-    sc : the scenario (its start, goal, drive limits, hoist plan; the
-        crane the controller is designed for: ``sc.design_params()``).
-    limits : {axis: (low m, high m)}, the rails (crane_mj.plant.model.travel_limits).
-    force_fraction, speed_fraction : shares (0, 1] of the drive's force and
-        speed limits the plan may use.
-    step : grid step of the sampled plan, s.
-    kinds : the phase shapes allowed (default :data:`KINDS`, the shortest taken).
-
-    Raises
-    ------
-    UsageError : the goal is beyond the rails, the drive has no speed or
-        acceleration limit, the fractions are out of (0, 1], or no zero-sway
-        move fits the limits.
-    """
-    check_axis(axis)
-    for name, f in (("plan_force_fraction", force_fraction), ("plan_speed_fraction", speed_fraction)):
-        if not 0.0 < f <= 1.0:
-            raise UsageError(f"controller.{name} = {f:g} must be in (0, 1]: the share of the drive's limit the plan uses")
-    start, goal = getattr(sc.initial, axis), getattr(sc.reference, axis)
-    low, high = limits[axis]
-    where = "the runway" if axis == "x" else "the bridge's girders"
-    if not (low <= goal <= high and low <= start <= high):
-        far = goal if not low <= goal <= high else start
-        raise UsageError(f"the planner cannot reach {axis} = {far:g} m: it is beyond {where}, [{low:g}, {high:g}] m")
-    if sc.reference.waypoints:
-        raise UsageError("the planner plans one move from initial to reference; reference.waypoints cannot be planned")
-    params = sc.design_params()
-    g, m, M = params.gravity, params.payload_mass, params.driven_mass(axis)
-    pieces = hoist_pieces(sc)
-    n = int(math.ceil(sc.sim.duration / step)) + 1
-    distance = goal - start
-    if distance == 0:
-        z = np.zeros(n)
-        return AxisPlan(step, z + start, z, z, z, z, 0.0)
-    drive = sc.drive(axis)
-    if drive.mode != "force":
-        raise UsageError(f"the planner's feed-forward is a force: drive_{axis}.mode must be 'force', got {drive.mode!r}")
-    if drive.speed_limit is None or drive.accel_limit is None:
-        raise UsageError(f"the planner needs drive_{axis}.speed_limit and drive_{axis}.accel_limit (it plans within them)")
-    c = sc.crane
-    f_max = force_fraction * drive.effective_force_limit(c.driven_mass(axis) + c.payload_mass)
-    v_max = speed_fraction * drive.speed_limit
-    body = _Axis(pieces, g, M, m)
-    move = _solve(body, abs(distance), v_max, f_max, kinds)
-    # The grid covers the run and the move (a short run ends mid-move: an MPC
-    # looking past it must see the rest of the move, not a frozen moving state).
-    n = max(n, int(math.ceil(move.end / step)) + 2)
-    return _sample(body, move, start, 1.0 if distance > 0 else -1.0, step, n)
-
-
 #: How each phase may change the speed, the shortest taken: a constant
 #: acceleration over whole periods, or a ZV-shaped rectangle (half a period
 #: longer than the rectangle, but the payload's acceleration does not
 #: overshoot the drive's, so the rectangle may be higher).
 KINDS = ("bang", "zv")
+#: The plan objectives (controller.plan_objective): at rest at the goal, or
+#: the payload within controller.plan_band of it for good.
+OBJECTIVES = ("rest", "band")
+#: The default of controller.plan_band, m: the +/- 50 mm a crane's arrival is measured by.
+PLAN_BAND = 0.05
 
 
-def _candidates(kinds, v, P, f_max, M, m):
+def _candidates(kinds, v, P, f_max, M, m, a_max=math.inf):
     """(estimated duration s, kind, first guess of the free parameter, accel) per allowed phase shape, shortest first."""
     out = []
     if "bang" in kinds:
         # Constant a over k periods: the payload's acceleration a (1 - cos w t)
         # peaks at 2 a, so the force at (M + 2 m) a.
-        k = max(1, math.ceil(v * (M + 2 * m) / (f_max * P) - 1e-9))
+        k = max(1, math.ceil(v * (M + 2 * m) / (f_max * P) - 1e-9), math.ceil(v / (a_max * P) - 1e-9))
         out.append((k * P, "bang", k * P, v / (k * P)))
     if "zv" in kinds:
-        a = f_max / (M + m)  # shaped, the payload's acceleration stays at or below the drive's
+        a = min(a_max, f_max / (M + m))  # shaped, the payload's acceleration stays at or below the drive's
         out.append((v / a + 0.5 * P, "zv", 0.5 * P, a))
     return sorted(out)
+
+
+def closed_form_move(distance: float, speed: float, force: float, driven_mass: float, payload_mass: float,
+                     period: float, kinds=KINDS, accel: float = math.inf) -> Move:
+    """The closed-form zero-sway move on a rope of constant length (small angles).
+
+    Parameters
+    ----------
+    distance : m (> 0).
+    speed, force, accel : the speed (m/s), force (N) and trolley acceleration
+        (m/s^2) the move may use.
+    driven_mass, payload_mass : kg.
+    period : the pendulum's period 2 pi sqrt(l / g), s.
+    kinds : the phase shapes allowed (:data:`KINDS`), the shortest taken.
+
+    Both speed changes take the same shape; with no room to coast the
+    speed is lowered until they fit.
+    """
+    v = speed
+    for _ in range(2000):
+        spec = _candidates(tuple(kinds), v, period, force, driven_mass, payload_mass, accel)[0]
+        if distance / v >= spec[0]:
+            return _build(spec, spec, (spec[2], spec[2]), v, distance)
+        v = 0.99 * distance / spec[0]
+    raise UsageError(f"no closed-form move of {distance:g} m fits a {period:g} s pendulum")
 
 
 def _build(spec1, spec2, p, v, D):
@@ -294,72 +190,190 @@ def _build(spec1, spec2, p, v, D):
     return Move(up, D / v - 0.5 * dur, down)
 
 
-def _solve(body, D, v_max, f_max, kinds=None) -> Move:
-    """The shortest move of D m (among the candidate shapes) whose shot sway
-    is zero at the end and whose planned force stays within f_max."""
-    from scipy.optimize import least_squares
+class _MoveGuess:
+    """A closed-form move as the solver's initial guess: (states, commands N) at t s."""
 
-    kinds = KINDS if kinds is None else tuple(kinds)
-    g, M, m, pieces = body.g, body.M, body.m, body.pieces
-    v, scale = v_max, [1.0, 1.0]
-    for _ in range(24):
-        P1 = _period(pieces, g, 0.0)
-        spec1 = _candidates(kinds, v, P1, scale[0] * f_max, M, m)[0]
-        P2 = _period(pieces, g, D / v + 0.5 * spec1[0])
-        spec2 = _candidates(kinds, v, P2, scale[1] * f_max, M, m)[0]
-        if D / v < 0.5 * (spec1[0] + spec2[0]):  # no room to coast: slower, until the phases fit
-            v = 0.99 * 2.0 * D / (spec1[0] + spec2[0])
-            continue
-        guess = np.array([spec1[2], spec2[2]])
-        fit = least_squares(lambda p: body.residual(_build(spec1, spec2, p, v, D)), guess, x_scale=guess,
-                            bounds=(0.5 * guess, 1.5 * guess), xtol=1e-12, ftol=1e-12, gtol=1e-12)
-        move = _build(spec1, spec2, fit.x, v, D)
-        if np.abs(fit.fun).sum() > SWAY_TOLERANCE:
-            raise UsageError(f"the planner found no zero-sway move for a {D:g} m travel within the drive's limits "
-                             f"(end sway {1e3 * np.abs(fit.fun).sum():.3g} mm)")
-        if move.down_start < move.up_end:  # the solved phases overlap: slower
-            v *= 0.97
-            continue
-        peak = _peak_forces(body, move)
-        if all(f <= f_max * (1 + 1e-9) for f in peak):
-            return move
-        for k in (0, 1):  # over the limit: a lower rectangle, or (constant) a period more, next round
-            if peak[k] > f_max:
-                scale[k] *= 0.995 * f_max / peak[k]
-    raise UsageError(f"the planner cannot meet the drive's limits for a {D:g} m travel: no zero-sway move found within "
-                     f"{f_max:.4g} N (controller.plan_force_fraction of the force limit) and the speed limit")
+    def __init__(self, problem: ocp.AxisOCP, move: Move):
+        self.problem, self.move, self.duration = problem, move, move.end
+
+    def __call__(self, t):
+        p = self.problem
+        x, v = self.move.kinematics(t)
+        command = ((p.driven_mass + p.payload_mass) * self.move.accel(t) + p.viscous * v
+                   + p.coulomb * np.tanh(v / ocp.FRICTION_SMOOTHING))
+        states = np.zeros((4 + p.lag_states, len(t)))
+        states[0], states[1] = x, v
+        if p.lag_states:
+            states[4] = command
+        return states, command
 
 
-def _peak_forces(body, move: Move):
-    """The largest planned force during the speed-up and the slow-down, N."""
-    grid = np.linspace(0.0, move.end, 4001)[:-1]
-    f = _kinematics(body, move, 0.0, 1.0, grid)[4]
-    return np.abs(f[grid < move.up_end]).max(), np.abs(f[grid >= move.down_start]).max()
+def _guesses(p: ocp.AxisOCP) -> list:
+    """Initial guesses, tried in turn: the ZV closed form, bang-coast-bang,
+    and a trapezoid at half the speed and force (far from every bound)."""
+    period = 2.0 * math.pi * math.sqrt(p.rope[0][1] / p.gravity)
+    spare = p.force_limit - p.coulomb
+    speed = p.speed_limit if p.viscous == 0 else min(p.speed_limit, 0.8 * spare / p.viscous)
+    spare -= p.viscous * speed
+    out = []
+    for kinds, share in ((("zv",), 0.9), (("bang",), 0.9), (("zv",), 0.5)):
+        move = closed_form_move(p.distance, share * speed, share * spare, p.driven_mass, p.payload_mass, period,
+                                kinds, share * p.accel_limit)
+        out.append(_MoveGuess(p, move))
+    return out
 
 
-def _kinematics(body, move: Move, start, sign, grid):
-    """Trolley position, velocity, sway, rate and the planned force on ``grid``."""
-    pos, vel = move.kinematics(grid)
-    acc = move.accel(grid)
-    inside = grid < move.end
-    th, dth = np.zeros(len(grid)), np.zeros(len(grid))
-    if inside.any():
-        _, sway = body.shoot(move, grid[inside])
-        th[inside], dth[inside] = sway
-    l, dl, ddl = (np.array(col) for col in zip(*(_rope(body.pieces, tk) for tk in grid)))
-    g = body.g
-    # theta'' from the pendulum's equation; the payload's horizontal acceleration
-    # p'' = x'' + d^2/dt^2 (l sin theta); the drive force M x'' + m p''.
-    ddth = -(acc * np.cos(th) + g * np.sin(th) + 2.0 * dl * dth) / l
-    p_acc = acc + ddl * np.sin(th) + 2.0 * dl * np.cos(th) * dth - l * np.sin(th) * dth**2 + l * np.cos(th) * ddth
-    force = body.M * acc + body.m * p_acc
-    return start + sign * pos, sign * vel, sign * th, sign * dth, sign * force
+def axis_problem(sc: Scenario, axis: str, force_fraction: float, speed_fraction: float, *,
+                 objective: str = "rest", band: float = PLAN_BAND, duration: float | None = None) -> ocp.AxisOCP:
+    """The move of ``axis`` (its length as a positive distance) as an
+    optimal-control problem: the designed-for crane (``sc.design_params()``),
+    the hoist plan, the drive's lag and limits, the scenario's friction.
+    ``duration`` (s): arrive then at the least squared force (objective "effort")."""
+    params, c, drive, fr = sc.design_params(), sc.crane, sc.drive(axis), sc.friction
+    M, m = params.driven_mass(axis), params.payload_mass
+    distance = abs(getattr(sc.reference, axis) - getattr(sc.initial, axis))
+    return ocp.AxisOCP(
+        distance=distance, driven_mass=M, payload_mass=m, gravity=params.gravity, rope=tuple(hoist_plan(sc)),
+        force_limit=force_fraction * drive.effective_force_limit(c.driven_mass(axis) + c.payload_mass),
+        speed_limit=speed_fraction * drive.speed_limit, accel_limit=drive.accel_limit, lag=drive.lag,
+        time_constant=drive.time_constant, natural_frequency=drive.natural_frequency,
+        damping_ratio=drive.damping_ratio, viscous=getattr(fr, f"viscous_{axis}"),
+        coulomb=getattr(fr, f"coulomb_{axis}"), objective="effort" if duration is not None else objective,
+        band=band, duration=duration)
 
 
-def _sample(body, move, start, sign, step, n) -> AxisPlan:
+def _check_request(sc: Scenario, axis: str, limits, force_fraction: float, speed_fraction: float, objective: str):
+    check_axis(axis)
+    for name, f in (("plan_force_fraction", force_fraction), ("plan_speed_fraction", speed_fraction)):
+        if not 0.0 < f <= 1.0:
+            raise UsageError(f"controller.{name} = {f:g} must be in (0, 1]: the share of the drive's limit the plan uses")
+    if objective not in OBJECTIVES:
+        raise UsageError(f"controller.plan_objective = {objective!r}; allowed: {', '.join(OBJECTIVES)}")
+    start, goal = getattr(sc.initial, axis), getattr(sc.reference, axis)
+    low, high = limits[axis]
+    where = "the runway" if axis == "x" else "the bridge's girders"
+    if not (low <= goal <= high and low <= start <= high):
+        far = goal if not low <= goal <= high else start
+        raise UsageError(f"the planner cannot reach {axis} = {far:g} m: it is beyond {where}, [{low:g}, {high:g}] m")
+    if sc.reference.waypoints:
+        raise UsageError("the planner plans one move from initial to reference; reference.waypoints cannot be planned")
+    if goal == start:
+        return
+    drive = sc.drive(axis)
+    if drive.mode != "force":
+        raise UsageError(f"the planner's feed-forward is a force: drive_{axis}.mode must be 'force', got {drive.mode!r}")
+    if drive.speed_limit is None or drive.accel_limit is None:
+        raise UsageError(f"the planner needs drive_{axis}.speed_limit and drive_{axis}.accel_limit (it plans within them)")
+    c = sc.crane
+    force = force_fraction * drive.effective_force_limit(c.driven_mass(axis) + c.payload_mass)
+    coulomb = getattr(sc.friction, f"coulomb_{axis}")
+    if force <= coulomb:
+        raise UsageError(f"the planner cannot move {axis}: the plan's force, {force:.4g} N (controller.plan_force_fraction "
+                         f"of drive_{axis}'s limit), does not overcome the slide friction friction.coulomb_{axis} = {coulomb:g} N")
+
+
+def plan_axis(sc: Scenario, axis: str, limits, force_fraction: float, speed_fraction: float, *,
+              step: float = PLAN_STEP, objective: str = "rest", band: float = PLAN_BAND,
+              arrive_at: float | None = None) -> AxisPlan:
+    """The planned move of ``axis`` from ``initial`` to ``reference``.
+
+    Parameters
+    ----------
+    sc : the scenario (its start, goal, drive limits, hoist plan, friction;
+        the crane the controller is designed for: ``sc.design_params()``).
+    limits : {axis: (low m, high m)}, the rails (crane_mj.plant.model.travel_limits).
+    force_fraction, speed_fraction : shares (0, 1] of the drive's force and
+        speed limits the plan may use.
+    step : grid step of the sampled plan, s.
+    objective : "rest" (at rest at the goal, soonest) or "band" (the payload
+        within ``band`` m of the goal for good, soonest).
+    arrive_at : s; arrive at rest then with the least squared force (an axis
+        that is not binding), in place of the objective.
+
+    Returns
+    -------
+    AxisPlan whose ``optimum`` is the objective's optimal time T_opt, s.
+
+    Raises
+    ------
+    UsageError : the goal is beyond the rails, the drive has no speed or
+        acceleration limit or its force cannot overcome the friction, the
+        fractions are out of (0, 1], or IPOPT found no move from any guess.
+    """
+    _check_request(sc, axis, limits, force_fraction, speed_fraction, objective)
+    start, goal = getattr(sc.initial, axis), getattr(sc.reference, axis)
+    n = int(math.ceil(sc.sim.duration / step)) + 1
+    if goal == start:
+        z = np.zeros(n)
+        return AxisPlan(step, z + start, z, z, z, z, 0.0, optimum=0.0, objective=objective)
+    p = axis_problem(sc, axis, force_fraction, speed_fraction, objective=objective, band=band, duration=arrive_at)
+    guesses = _guesses(p)
+    if arrive_at is not None:
+        guesses = [_Stretched(g, arrive_at) for g in guesses]
+    try:
+        sol = ocp.solve(p, guesses)
+    except ocp.SolveFailed as exc:
+        raise UsageError(f"the planner found no move of {p.distance:g} m on {axis} within its limits (force "
+                         f"{p.force_limit:.4g} N, speed {p.speed_limit:g} m/s, acceleration {p.accel_limit:g} m/s^2"
+                         + (f", arriving at {arrive_at:g} s" if arrive_at else "") + f"): {exc}") from None
+    if sol.end_sway > ocp.END_SWAY_TOLERANCE:
+        raise UsageError(f"the planner's move of {p.distance:g} m on {axis} ends with {1e3 * sol.end_sway:.3g} mm of sway "
+                         f"on its finest grid (tolerance {1e3 * ocp.END_SWAY_TOLERANCE:g} mm)")
+    n = max(n, int(math.ceil(sol.end / step)) + 2)
+    return _sample(sol, start, 1.0 if goal > start else -1.0, p.distance, step, n, objective if arrive_at is None else "effort")
+
+
+class _Stretched:
+    """A guess stretched in time to ``duration`` s (a fixed-time problem)."""
+
+    def __init__(self, guess, duration: float):
+        self.guess, self.duration = guess, duration
+
+    def __call__(self, t):
+        k = self.guess.duration / self.duration
+        states, command = self.guess(t * k)
+        states[1] *= k
+        return states, command
+
+
+def _sample(sol: ocp.Solution, start, sign, distance, step, n, objective) -> AxisPlan:
+    """The solution on a uniform grid of ``step`` s: states interpolated from
+    the fine re-integration, the held command; at rest at the goal after the end."""
     grid = np.arange(n) * step
-    pos, vel, th, dth, force = _kinematics(body, move, start, sign, grid)
-    return AxisPlan(step, pos, vel, th, dth, force, move.end)
+    inside = grid < sol.end
+    cols = np.zeros((5, n))
+    for row in range(4):
+        cols[row] = np.interp(grid, sol.t_fine, sol.states[row])
+    cols[0, ~inside], cols[1:4, ~inside] = distance, 0.0
+    k = np.clip(np.searchsorted(sol.t_nodes, grid, side="right") - 1, 0, len(sol.command) - 1)
+    cols[4] = np.where(inside, sol.command[k], 0.0)
+    plan = AxisPlan(step, start + sign * cols[0], sign * cols[1], sign * cols[2], sign * cols[3], sign * cols[4],
+                    sol.end, optimum=sol.optimum, objective=objective)
+    plan.solve_seconds = sol.solve_seconds
+    return plan
 
 
-__all__ = ["KINDS", "Move", "PLAN_STEP", "hoist_pieces", "minimum_travel_time", "phase_segments", "plan_axis"]
+def plan_axes(sc: Scenario, limits, force_fraction: float, speed_fraction: float, *, objective: str = "rest",
+              band: float = PLAN_BAND, step: float = PLAN_STEP) -> dict:
+    """{axis: AxisPlan} of both axes: each moving axis at its optimum, then
+    every axis that is not binding (its optimum 1 % or more below the
+    slowest's) planned again to arrive at rest with the binding axis's T_opt
+    at the least squared force (less sway, less energy). Its ``optimum``
+    stays its own minimum time."""
+    plans = {axis: plan_axis(sc, axis, limits, force_fraction, speed_fraction, step=step, objective=objective,
+                             band=band) for axis in ("x", "y")}
+    binding = max(plan.optimum for plan in plans.values())
+    for axis, plan in plans.items():
+        if 0.0 < plan.optimum < 0.99 * binding:
+            try:
+                slow = plan_axis(sc, axis, limits, force_fraction, speed_fraction, step=step, arrive_at=binding)
+            except UsageError:
+                continue  # the fastest plan still arrives in time
+            slow.optimum = plan.optimum
+            slow.solve_seconds += plan.solve_seconds
+            plans[axis] = slow
+    return plans
+
+
+__all__ = ["KINDS", "Move", "OBJECTIVES", "PLAN_BAND", "PLAN_STEP", "axis_problem", "closed_form_move",
+           "minimum_travel_time", "phase_segments", "plan_axes", "plan_axis"]

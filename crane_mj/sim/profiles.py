@@ -26,6 +26,49 @@ def trapezoid(t, start: float, distance: float, speed: float, accel: float):
     return sign * pos, sign * vel
 
 
+def trapezoid_pieces(start: float, origin: float, distance: float, speed: float, accel: float) -> list[tuple]:
+    """The rest-to-rest trapezoid of :func:`trapezoid` as pieces of constant
+    acceleration: [(t0 s, position m, velocity m/s, acceleration m/s^2), ...],
+    each holding from its t0 to the next one's, the last one for ever.
+
+    ``origin`` is the position before ``start`` s; the move covers ``distance``
+    m within the speed and acceleration limits (m/s, m/s^2).
+    """
+    if distance == 0:
+        return [(0.0, origin, 0.0, 0.0)]
+    sign = 1.0 if distance > 0 else -1.0
+    d = abs(distance)
+    ta = speed / accel
+    if accel * ta * ta >= d:
+        ta, tc = math.sqrt(d / accel), 0.0
+    else:
+        tc = (d - accel * ta * ta) / speed
+    a, v = sign * accel, sign * accel * ta
+    p1 = origin + 0.5 * a * ta * ta
+    p2 = p1 + v * tc
+    pieces = [(0.0, origin, 0.0, 0.0), (start, origin, 0.0, a), (start + ta, p1, v, 0.0), (start + ta + tc, p2, v, -a),
+              (start + 2 * ta + tc, origin + distance, 0.0, 0.0)]
+    return [p for k, p in enumerate(pieces) if k == len(pieces) - 1 or pieces[k + 1][0] > p[0]]
+
+
+def pieces_at(pieces, t, where=np.where):
+    """(position, velocity, acceleration) of :func:`trapezoid_pieces` at ``t``.
+
+    ``where(condition, a, b)`` picks per element: numpy's (the default, ``t``
+    an array or a float) or CasADi's ``if_else`` (``t`` symbolic: the
+    planner's time grid moves with its free final time).
+    """
+    t0, p, v, a = pieces[0]
+    pos, vel, acc = p + 0.0 * t, v + 0.0 * t, a + 0.0 * t
+    for t0, p, v, a in pieces[1:]:
+        s = t - t0
+        later = t >= t0
+        pos = where(later, p + v * s + 0.5 * a * s * s, pos)
+        vel = where(later, v + a * s, vel)
+        acc = where(later, a + 0.0 * s, acc)
+    return pos, vel, acc
+
+
 def minimum_jerk(t, start: float, duration: float):
     """0 -> 1 over ``duration`` s from ``start``: s^3 (10 - 15 s + 6 s^2), s = (t - start) / duration."""
     s = np.clip((np.asarray(t, dtype=float) - start) / duration, 0.0, 1.0)

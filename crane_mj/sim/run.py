@@ -18,7 +18,7 @@ from .design import design_controllers, is_factory_name, user_controller
 from .hooks import build_hook
 from .inputs import inputs_from_scenario
 from .loop import run_closed_loop
-from .planner import plan_axis
+from .planner import PLAN_BAND, plan_axes
 from .sensing import build_observer
 from .trajectory import Trajectory
 
@@ -65,8 +65,18 @@ def _planning(sc: Scenario, limits):
         if force is None or speed is None:  # an axis that stays: nothing to constrain but its own state
             drive_limits[axis] = (force or 1e6, speed or 1.0)
 
+    plans = {}
+
     def planner(axis):
-        return lambda force_fraction, speed_fraction: plan_axis(sc, axis, limits, force_fraction, speed_fraction)
+        # Both axes are planned together (the one that is not binding arrives
+        # with the other), once per set of fractions and objective.
+        def plan(force_fraction, speed_fraction, objective="rest", band=PLAN_BAND):
+            key = (force_fraction, speed_fraction, objective, band)
+            if key not in plans:
+                plans[key] = plan_axes(sc, limits, force_fraction, speed_fraction, objective=objective, band=band)
+            return plans[key][axis]
+
+        return plan
 
     return {axis: planner(axis) for axis in ("x", "y")}, drive_limits
 
