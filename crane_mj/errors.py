@@ -5,6 +5,13 @@ class UsageError(ValueError):
     """Bad user input (scenario, option, value): exit status 2, one line."""
 
 
+class DesignError(UsageError):
+    """A controller could not be designed for the scenario (its planner found
+    no move, a design's equations have no solution): exit status 2 from
+    ``run``; ``compare`` and ``sweep`` record it for that controller and run
+    the others. The message starts "controller design failed: "."""
+
+
 class DivergenceError(RuntimeError):
     """The simulation stopped producing a meaningful state: exit status 3.
 

@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from ..errors import DivergenceError, UsageError
+from ..errors import DesignError, DivergenceError, UsageError
 from ..io import staged_folder, write_json, write_text
 from ..labels import COLORS, LABELS
 from .pool import WorkerPool, capped_jobs, sigterm_as_interrupt
@@ -112,8 +112,12 @@ def _run(args):
     if estimator is not None:
         one = one.replace(sensing=one.sensing.replace(estimator=estimator))
     t0 = time.perf_counter()
+    key = (name, shaper) if estimator is None else (name, shaper, estimator)
     try:
         result = simulate(one)
+    except DesignError as exc:  # a row of its own; the other controllers run
+        why = str(exc).removeprefix("controller design failed: ")
+        return key, {"design_failed": why}, None, time.perf_counter() - t0
     except DivergenceError as exc:
         on = "" if estimator is None else f" on the {estimator} estimate"
         raise DivergenceError(f"{name} with shaper {shaper}{on} {exc}", exc.time) from None
@@ -133,8 +137,22 @@ def _run(args):
             signals.update({f"theta_{axis}": c[f"theta_{axis}"][keep], f"est_theta_{axis}": c[f"est_theta_{axis}"][keep],
                             f"sample_t_{axis}": tr.t[taken], f"sample_{axis}": c[f"meas_theta_{axis}"][taken]})
     signals["solve_ms"] = stats
-    key = (name, shaper) if estimator is None else (name, shaper, estimator)
     return key, metrics, signals, time.perf_counter() - t0
+
+
+def _optimum(sc):
+    """The planner's own optimum T_opt (s) of the planned and MPC rows (their
+    plan at the default fractions, objective "rest"): {"x": s, "y": s,
+    "move": the slower}, or {"design_failed": why}."""
+    from ..sim.run import controllers_for
+
+    t0 = time.perf_counter()
+    try:
+        laws = controllers_for(sc.with_controller("planned"))
+    except DesignError as exc:
+        return ("T_opt",), {"design_failed": str(exc).removeprefix("controller design failed: ")}, None, 0.0
+    per_axis = {axis: law.plan.optimum for axis, law in laws.items()}
+    return ("T_opt",), {**per_axis, "move": max(per_axis.values())}, None, time.perf_counter() - t0
 
 
 OUTPUTS = ("report.md", "metrics.json", "compare.png", "sensing.png")
@@ -153,25 +171,34 @@ def compare(sc, out_dir, *, jobs=None, shaper=None, progress=True, sensing=()) -
     estimators = _estimators(sc, sensing)
     tasks += [(sc, name, "none", e) for e in estimators for name in FEEDBACK]
     keys = [(name, s) if e is None else (name, s, e) for _, name, s, e in tasks]
-    jobs, note = capped_jobs(jobs, len(tasks))
+    calls = [(_run, t) for t in tasks]
+    if _plannable(sc):
+        calls.append((_optimum, sc))
+    jobs, note = capped_jobs(jobs, len(calls))
     if progress and note:
         print(f"crane-mj: {note}", file=sys.stderr)
     metrics, signals = {}, {}
     t0 = time.perf_counter()
     with sigterm_as_interrupt(), staged_folder(out_dir, names=OUTPUTS) as stage:
         with WorkerPool(jobs) as pool:
-            for done, (_, (key, m, sig, sec)) in enumerate(pool.run([(_run, t) for t in tasks]), 1):
-                metrics[key], signals[key] = m, sig
+            for done, (_, (key, m, sig, sec)) in enumerate(pool.run(calls), 1):
+                metrics[key] = m
+                if sig is not None:
+                    signals[key] = sig
                 if progress:
                     on = f" on {key[2]}" if len(key) > 2 else ""
-                    print(f"[{done:2d}/{len(tasks)}] {key[0]} shaper {key[1]}{on}: {sec:.1f} s", file=sys.stderr, flush=True)
+                    what = "the planner's optimum" if len(key) == 1 else f"{key[0]} shaper {key[1]}{on}"
+                    failed = " (design failed)" if "design_failed" in m else ""
+                    print(f"[{done:2d}/{len(calls)}] {what}: {sec:.1f} s{failed}", file=sys.stderr, flush=True)
+        optimum = metrics.pop(("T_opt",), None)
         metrics = {key: metrics[key] for key in keys}  # task order: the same scenario gives the same bytes
         _plot(stage / "compare.png", signals, shaped)
         if estimators:
             _plot_sensing(stage / "sensing.png", signals, sc.sensing.estimator, estimators)
         flat = {"/".join(key): m for key, m in metrics.items()}
-        write_json(stage / "metrics.json", {"scenario": sc.to_json(), "runs": flat})
-        text = _report(sc, metrics, shaped, signals.get(("mpc", "none"), {}).get("solve_ms"))
+        extra = {} if optimum is None else {"plan_optimum_s": optimum}
+        write_json(stage / "metrics.json", {"scenario": sc.to_json(), "runs": flat, **extra})
+        text = _report(sc, metrics, shaped, signals.get(("mpc", "none"), {}).get("solve_ms"), optimum)
         if estimators:
             text = text.replace("Scenario (resolved):", _sensing_report(sc, metrics, estimators)
                                 + "\n\n![sensing](sensing.png)\n\nScenario (resolved):")
@@ -181,7 +208,7 @@ def compare(sc, out_dir, *, jobs=None, shaper=None, progress=True, sensing=()) -
     return flat
 
 
-def _report(sc, metrics, shaped, solve_ms=None) -> str:
+def _report(sc, metrics, shaped, solve_ms=None, optimum=None) -> str:
     lines = ["# Controller comparison", "",
              "Every controller on the same scenario, without and with input shaping "
              f"(`{shaped}`, tuned on the pendulum frequency of the planned rope length). "
@@ -189,33 +216,58 @@ def _report(sc, metrics, shaped, solve_ms=None) -> str:
              "+/- 50 mm of the final set point; **residual sway** is the payload's largest offset from the trolley "
              "after the travel stops (bridge and trolley below 2 cm/s). Forces are what the drives deliver. "
              "The chattering index is the total variation of the force per second.", "",
-             "| controller | shaper | time to 50 mm s | vs minimum | stop s | residual sway mm | max sway mm | "
+             "| controller | shaper | time to 50 mm s | vs minimum | vs T_opt | stop s | residual sway mm | max sway mm | "
              "peak force x / y N | energy x + y J | chattering x / y N/s |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     t_min = _minimum_time(sc)
+    t_opt = None if optimum is None else optimum.get("move")
     for name, s in _runs(sc, shaped):
-        m = metrics[(name, s)]
-        p = m["payload"]
-        ratio = "-" if t_min is None or not t_min or p["time_to_50mm"] is None else f"{p['time_to_50mm'] / t_min:.3f}"
-        lines.append(
-            f"| {LABELS.get(name, name)} | {s} | {fmt(p['time_to_50mm'])} | {ratio} | {fmt(p['stop_time'])} | "
+        lines.append(_row(name, s, metrics[(name, s)], t_min, t_opt))
+    failed = [f"{LABELS.get(k[0], k[0])}{'' if k[1] == 'none' else f' ({k[1]})'}" for k, m in metrics.items()
+              if len(k) == 2 and "design_failed" in m]
+    if failed:
+        lines += ["", f"Could not be designed (the other controllers ran): {', '.join(failed)}."]
+    lines += ["", _planning_note(sc, t_min, solve_ms, optimum)]
+    lines += _notes(metrics, shaped)
+    lines += ["", "Scenario (resolved):", "", "```", _toml_like(sc), "```", "", "![comparison](compare.png)", ""]
+    return "\n".join(lines)
+
+
+def _row(name, s, m, t_min, t_opt) -> str:
+    """One run's row of the main table ("design failed: why" for a design that failed)."""
+    label = LABELS.get(name, name)
+    if "design_failed" in m:
+        why = m["design_failed"].replace("|", "/")
+        return f"| {label} | {s} | design failed: {why} | - | - | - | - | - | - | - | - |"
+    p = m["payload"]
+    t = p["time_to_50mm"]
+    ratio = "-" if not t_min or t is None else f"{t / t_min:.3f}"
+    vs_opt = "-" if not t_opt or t is None or name not in PLANNING else f"{t / t_opt:.3f}"
+    return (f"| {label} | {s} | {fmt(t)} | {ratio} | {vs_opt} | {fmt(p['stop_time'])} | "
             f"{fmt(p['residual_sway_mm'])} | {fmt(p['max_sway_mm'])} | {fmt(m['x']['u_peak'])} / {fmt(m['y']['u_peak'])} | "
             f"{fmt(m['x']['energy'] + m['y']['energy'])} | {fmt(m['x']['u_total_variation'])} / {fmt(m['y']['u_total_variation'])} |")
-    lines += ["", _planning_note(sc, t_min, solve_ms)]
-    smc, bl = metrics[("lqr-smc", "none")], metrics[("smc-boundary", "none")]
-    sv, svs = metrics[("servo", "none")]["payload"], metrics[("servo", shaped)]["payload"]
-    fb = list(FEEDBACK)
-    lines += ["", f"Open loop (the servo, no sway feedback) the residual sway is {fmt(sv['residual_sway_mm'])} mm unshaped and "
-              f"{fmt(svs['residual_sway_mm'])} mm shaped: a shaper cancels the sway its own reference would excite, at the "
-              "frequency it was tuned for, and nothing else (a gust, the friction it does not know, a servo that lags). "
-              "With feedback, shaping lowers the largest sway during travel from "
-              f"{fmt(min(metrics[(n, 'none')]['payload']['max_sway_mm'] for n in fb))}-{fmt(max(metrics[(n, 'none')]['payload']['max_sway_mm'] for n in fb))} mm to "
-              f"{fmt(min(metrics[(n, shaped)]['payload']['max_sway_mm'] for n in fb))}-{fmt(max(metrics[(n, shaped)]['payload']['max_sway_mm'] for n in fb))} mm "
-              "at the cost of a later arrival.",
-              "", f"Classic SMC chatters on the saturated drive: {fmt(smc['x']['u_total_variation'])} N/s on x against "
-              f"{fmt(bl['x']['u_total_variation'])} N/s for the boundary-layer law on the same surface.", "",
-              "Scenario (resolved):", "", "```", _toml_like(sc), "```", "", "![comparison](compare.png)", ""]
-    return "\n".join(lines)
+
+
+def _notes(metrics, shaped) -> list[str]:
+    """The open-loop, shaping and chattering notes, from the runs that were designed."""
+    ok = {k: m for k, m in metrics.items() if "design_failed" not in m}
+    out = []
+    if ("servo", "none") in ok and ("servo", shaped) in ok:
+        sv, svs = ok[("servo", "none")]["payload"], ok[("servo", shaped)]["payload"]
+        out += ["", f"Open loop (the servo, no sway feedback) the residual sway is {fmt(sv['residual_sway_mm'])} mm unshaped "
+                f"and {fmt(svs['residual_sway_mm'])} mm shaped: a shaper cancels the sway its own reference would excite, at "
+                "the frequency it was tuned for, and nothing else (a gust, the friction it does not know, a servo that lags)."]
+    fb = [n for n in FEEDBACK if (n, "none") in ok and (n, shaped) in ok]
+    if fb:
+        plain = [ok[(n, "none")]["payload"]["max_sway_mm"] for n in fb]
+        with_shaper = [ok[(n, shaped)]["payload"]["max_sway_mm"] for n in fb]
+        out += ["", f"With feedback, shaping lowers the largest sway during travel from {fmt(min(plain))}-{fmt(max(plain))} mm "
+                f"to {fmt(min(with_shaper))}-{fmt(max(with_shaper))} mm at the cost of a later arrival."]
+    if ("lqr-smc", "none") in ok and ("smc-boundary", "none") in ok:
+        smc, bl = ok[("lqr-smc", "none")], ok[("smc-boundary", "none")]
+        out += ["", f"Classic SMC chatters on the saturated drive: {fmt(smc['x']['u_total_variation'])} N/s on x against "
+                f"{fmt(bl['x']['u_total_variation'])} N/s for the boundary-layer law on the same surface."]
+    return out
 
 
 def _minimum_time(sc) -> float | None:
@@ -229,15 +281,22 @@ def _minimum_time(sc) -> float | None:
         return None
 
 
-def _planning_note(sc, t_min, stats) -> str:
+def _planning_note(sc, t_min, stats, optimum=None) -> str:
     if t_min is None:
         return ("The drive-limited minimum travel time needs every moving axis's speed and acceleration limits; "
                 "**vs minimum** is left out.")
     text = (f"**vs minimum** is the time to 50 mm over the drive-limited minimum travel time, {t_min:.2f} s: the longest "
-            "of each moving axis's trapezoid at its drive's speed and acceleration limits (sway ignored) and the end of "
-            "the hoist's move.")
+            "of each moving axis's trapezoid at its drive's speed and acceleration limits (sway ignored; the hoist may "
+            "still move when the payload arrives).")
     if not _plannable(sc):
         return text + " The planner and the MPC need force-mode drives with speed and acceleration limits and one move: not run."
+    if optimum and "move" in optimum:
+        per_axis = ", ".join(f"{a} {optimum[a]:.2f} s" for a in ("x", "y") if optimum.get(a))
+        text += (f" **vs T_opt** is the planned and MPC rows' time over the planner's own optimum, T_opt = "
+                 f"{optimum['move']:.2f} s (per axis {per_axis}): the shortest rest-to-rest move of the optimal-control "
+                 "problem with the drive's lag, the friction and the plan's shares of the limits.")
+    elif optimum:
+        text += f" The planner found no move ({optimum['design_failed']}): **vs T_opt** is left out."
     if stats:
         text += (f" MPC solve time per tick (both axes, {stats['solves']} solves, this machine, wall clock): median "
                  f"{stats['median']:.2f} ms, 99th percentile {stats['p99']:.2f} ms, max {stats['max']:.2f} ms; "

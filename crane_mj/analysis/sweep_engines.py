@@ -22,7 +22,7 @@ import sys
 import threading
 import time
 
-from ..errors import DivergenceError, UsageError
+from ..errors import DesignError, DivergenceError, UsageError
 from ..plant import build_model, plant_from_scenario
 from .pool import WorkerPool, capped_jobs, cpu_count, sigterm_as_interrupt
 from .metrics import METRIC_NAMES, PAYLOAD_METRIC_NAMES
@@ -100,7 +100,7 @@ def _drive_demand(traj) -> dict:
 
 
 def run_case(sc) -> dict:
-    """One case's outcome: status ("ok", "diverged", "error"), divergence
+    """One case's outcome: status ("ok", "diverged", "design failed", "error"), divergence
     time (s) and cause, the flattened metrics, the drive demand, wall time (s)."""
     t0 = time.perf_counter()
     outcome = {"status": "ok", "diverged_time": None, "cause": None}
@@ -110,6 +110,8 @@ def run_case(sc) -> dict:
         outcome.update(_drive_demand(result.trajectory))
     except DivergenceError as exc:
         outcome.update(status="diverged", diverged_time=float(exc.time), cause=_one_line(exc))
+    except DesignError as exc:  # the case's answer (the same every time), not a crash: kept, the sweep goes on
+        outcome.update(status="design failed", cause=_one_line(exc).replace("controller design failed", "design failed", 1))
     except Exception as exc:  # noqa: BLE001 - recorded as the case's outcome; the sweep goes on
         outcome.update(status="error", cause=_one_line(exc))
     outcome["wall_s"] = time.perf_counter() - t0

@@ -32,7 +32,7 @@ HEATMAPS = (
 )
 OUTPUTS = ("results.parquet", "results.csv", "report.md", *(h[3] for h in HEATMAPS))
 #: Failure causes in the order they are judged, and their letter on a heat map.
-FAILURES = {"diverged": "D", "error": "E", "never within 50 mm": "N", "drive limit": "L"}
+FAILURES = {"design failed": "F", "diverged": "D", "error": "E", "never within 50 mm": "N", "drive limit": "L"}
 #: Columns that differ between two runs of the same sweep (leave them out of any comparison).
 UNREPEATABLE = ("wall_s",)
 _OUTCOME_FIELDS = ("status", "diverged_time", "cause", "wall_s")
@@ -180,7 +180,7 @@ def _distinct(rows, plan, get) -> str:
 
 def report(plan, rows, *, axes, drawn, ran: int, run_s: float) -> str:
     n = len(rows)
-    status = {s: sum(r["status"] == s for r in rows) for s in ("ok", "diverged", "error")}
+    status = {s: sum(r["status"] == s for r in rows) for s in ("ok", "design failed", "diverged", "error")}
     lines = ["# Sweep", "",
              f"Scenario: {f'`{plan.source}`' if plan.source else 'the defaults (the thesis x-axis run)'}"
              + (f", with {', '.join(f'`--set {s}`' for s in plan.sets)}" if plan.sets else "") + ".", "",
@@ -190,18 +190,19 @@ def report(plan, rows, *, axes, drawn, ran: int, run_s: float) -> str:
              f"Controllers: {', '.join(LABELS.get(c, c) for c in plan.controllers)}.",
              f"Integrator: {_distinct(rows, plan, lambda s: s.sim.integrator)} at "
              f"{_distinct(rows, plan, lambda s: s.sim.timestep)} s steps; duration {_distinct(rows, plan, lambda s: s.sim.duration)} s.",
-             f"{n} cases: {status['ok']} ran to the end, {status['diverged']} diverged, {status['error']} raised; "
+             f"{n} cases: {status['ok']} ran to the end, {status['diverged']} diverged, {status['error']} raised"
+             + (f", {status['design failed']} could not design their controller" if status["design failed"] else "") + "; "
              f"{ran} run now in {run_s:.1f} s, {n - ran} kept from an earlier run (crane-mj {plan.version}).", "",
              "## What a buyer reads", "",
              "The share of the envelope (the cases of each controller) in which the payload ends within +/- 50 mm of the "
              "set point and stays there (**meets +/- 50 mm**), and in which it also ran to the end without asking its "
              "drive for more than the drive's force limit (**no failure**). Times are of the cases that meet +/- 50 mm.", "",
-             "| controller | cases | meets +/- 50 mm | no failure | diverged | never within 50 mm | drive limit | raised | "
-             "time to 50 mm median / worst s |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| controller | cases | meets +/- 50 mm | no failure | design failed | diverged | never within 50 mm | drive limit | "
+             "raised | time to 50 mm median / worst s |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for s in summary(plan, rows):
         lines.append(f"| {LABELS.get(s['controller'], s['controller'])} | {s['cases']} | {_share(s['meets_50mm'], s['cases'])} | "
-                     f"{_share(s['no_failure'], s['cases'])} | {s['diverged']} | {s['never within 50 mm']} | "
+                     f"{_share(s['no_failure'], s['cases'])} | {s['design failed']} | {s['diverged']} | {s['never within 50 mm']} | "
                      f"{s['drive limit']} | {s['error']} | {fmt(s['median_time_to_50mm'])} / {fmt(s['worst_time_to_50mm'])} |")
     lines += ["", "## Heat maps", ""]
     if axes is None:
@@ -214,9 +215,9 @@ def report(plan, rows, *, axes, drawn, ran: int, run_s: float) -> str:
                      + "Hatched cells failed: " + ", ".join(f"{letter} {name}" for name, letter in FAILURES.items()) + ".")
         lines.append("")
         lines += [f"![{title}]({file})" for title, file in drawn]
-    failed = [r for r in rows if r["failure"] in ("diverged", "error")]
+    failed = [r for r in rows if r["failure"] in ("design failed", "diverged", "error")]
     if failed:
-        lines += ["", "## Cases that diverged or raised", "", "| case | values | controller | at s | cause |", "|---|---|---|---|---|"]
+        lines += ["", "## Cases that diverged, raised or could not be designed", "", "| case | values | controller | at s | cause |", "|---|---|---|---|---|"]
         for r in failed[:20]:
             values = ", ".join(f"{k} = {show(r[k], 20)}" for k in plan.varied_keys)
             cause = (r["cause"] or "").replace("|", "/")

@@ -8,7 +8,7 @@ import sys
 import mujoco
 import numpy as np
 
-from ..errors import UsageError
+from ..errors import DesignError, UsageError
 from ..plant import Plant, build_model, plant_from_scenario
 from ..controllers import PLANNED, speed_command
 from ..plant.analytic import axis_matrices
@@ -35,9 +35,9 @@ def controllers_for(sc: Scenario, limits=None):
     if is_factory_name(c.name):
         return user_controller(c.name, sc)
     planners = drive_limits = None
-    if c.name in PLANNED:
-        planners, drive_limits = _planning(sc, limits)
     try:
+        if c.name in PLANNED:
+            planners, drive_limits = _planning(sc, limits)
         out = design_controllers(c.name, sc.design_params(), design_axis=c.design_axis, options=c.options(),
                                  schedule_lengths=c.schedule_lengths if c.schedule == "rope" else None,
                                  planners=planners, drive_limits=drive_limits)
@@ -45,8 +45,8 @@ def controllers_for(sc: Scenario, limits=None):
             if sc.drive(axis).mode == "speed":
                 out[axis] = speed_command(c.name, law, *axis_matrices(sc.design_params(), axis))
         return out
-    except ValueError as exc:
-        raise UsageError(f"controller design failed: {exc}") from None
+    except ValueError as exc:  # UsageError included: the planner's "no move" is a design that failed
+        raise DesignError(f"controller design failed: {exc}") from None
 
 
 def _planning(sc: Scenario, limits):
