@@ -17,6 +17,11 @@ from .riccati import care
 
 #: Thesis surface weight (spec section 2, step 2).
 THESIS_QS = (2e3, 1e4, 2e6, 2e6)
+#: Default width phi of the boundary layer of :class:`BoundaryLayerSMC`, in
+#: units of sigma: the one place it is written (the class and
+#: :func:`smc_boundary` default to it; the scenario's ``controller.phi``, unset,
+#: leaves it to them).
+BOUNDARY_LAYER = 0.01
 
 
 def regular_form(B) -> np.ndarray:
@@ -129,7 +134,7 @@ class BoundaryLayerSMC(SlidingMode):
 
     Inside the layer |sigma| < phi the reaching term is linear, a first-order
     decay of sigma with time constant phi / eta0; outside it is the classic law.
-    Default phi = 0.01: ten times the sigma change one 1 ms step of the classic
+    Default phi = :data:`BOUNDARY_LAYER` (0.01): ten times the sigma change one 1 ms step of the classic
     law makes (eta0 dt = 1e-3), so the discrete loop no longer chatters, while
     the layer costs a steady sigma of only about phi * |SB w| / eta0 under a
     matched disturbance w.
@@ -137,7 +142,7 @@ class BoundaryLayerSMC(SlidingMode):
 
     name = "smc-boundary"
 
-    def __init__(self, A, B, S, *, eta0=1.0, eta1=0.0, phi=0.01):
+    def __init__(self, A, B, S, *, eta0=1.0, eta1=0.0, phi=BOUNDARY_LAYER):
         super().__init__(A, B, S, eta0=eta0, eta1=eta1)
         self.phi = check_positive(phi, "phi")
         self._law = (*self._law, 1.0 / self.phi)
@@ -238,7 +243,7 @@ def lqr_smc(A, B, *, Qs=THESIS_QS, eta0=1.0, eta1=0.0) -> SlidingMode:
     return SlidingMode(A, B, S, eta0=eta0, eta1=eta1)
 
 
-def smc_boundary(A, B, *, Qs=THESIS_QS, eta0=1.0, eta1=0.0, phi=0.01) -> BoundaryLayerSMC:
+def smc_boundary(A, B, *, Qs=THESIS_QS, eta0=1.0, eta1=0.0, phi=BOUNDARY_LAYER) -> BoundaryLayerSMC:
     """Boundary-layer SMC on the thesis's LQR surface."""
     _, _, S = sliding_surface(A, B, Qs=Qs)
     return BoundaryLayerSMC(A, B, S, eta0=eta0, eta1=eta1, phi=phi)

@@ -12,6 +12,7 @@ import numpy as np
 from ..errors import DivergenceError, UsageError
 from ..io import staged_folder, write_json, write_text
 from ..labels import COLORS, LABELS
+from .metrics import STOP_SPEED
 from .pool import WorkerPool, capped_jobs, sigterm_as_interrupt
 from .simulate import simulate
 from .tables import fmt
@@ -187,7 +188,7 @@ def _report(sc, metrics, shaped, solve_ms=None) -> str:
              f"(`{shaped}`, tuned on the pendulum frequency of the planned rope length). "
              "Figures at the payload: **time to 50 mm** is when the payload's horizontal position stays within "
              "+/- 50 mm of the final set point; **residual sway** is the payload's largest offset from the trolley "
-             "after the travel stops (bridge and trolley below 2 cm/s). Forces are what the drives deliver. "
+             f"after the travel stops (bridge and trolley below {100 * STOP_SPEED:g} cm/s). Forces are what the drives deliver. "
              "The chattering index is the total variation of the force per second.", "",
              "| controller | shaper | time to 50 mm s | vs minimum | stop s | residual sway mm | max sway mm | "
              "peak force x / y N | energy x + y J | chattering x / y N/s |",

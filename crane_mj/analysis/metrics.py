@@ -140,7 +140,9 @@ PAYLOAD_METRIC_NAMES = ("time_to_50mm", "stop_time", "residual_sway_mm", "max_sw
 
 #: The tolerance crane buyers specify for positioning the payload (m).
 PAYLOAD_BAND = 0.05
-#: Below this trolley/bridge speed (m/s) the travel counts as stopped.
+#: Below this trolley/bridge speed (m/s) the travel counts as stopped: the
+#: one "stopped" speed of the project (payload_metrics' stop_time, the
+#: Gymnasium environment's arrival).
 STOP_SPEED = 0.02
 
 
@@ -157,7 +159,7 @@ def payload_metrics(traj) -> dict:
 
     time_to_50mm: s after which the payload's horizontal position stays within
     50 mm of the final set point (both axes together); stop_time: s after which
-    the bridge and trolley stay slower than 2 cm/s; residual_sway_mm: largest
+    the bridge and trolley stay slower than :data:`STOP_SPEED` (2 cm/s); residual_sway_mm: largest
     horizontal offset of the payload from the trolley after stop_time (mm);
     max_sway_mm: over the whole run. None where it never happens.
     """

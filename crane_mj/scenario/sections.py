@@ -208,7 +208,7 @@ class Controller(Section):
                              limit=MAX_WEIGHT)
     eta0: float | None = field(None, unit="1/s", rule="pos", doc="SMC reaching rate (1)")
     eta1: float | None = field(None, unit="N", rule="nonneg", doc="SMC disturbance bound (0)")
-    phi: float | None = field(None, rule="pos", doc="boundary layer width (0.01)")
+    phi: float | None = field(None, rule="pos", doc="boundary layer width (unset: controllers.smc.BOUNDARY_LAYER)")
     k1: float | None = field(None, rule="pos", doc="super-twisting gain (1.5)")
     k2: float | None = field(None, rule="pos", doc="super-twisting gain (1.1)")
     discretization: str | None = field(None, "str", choices=("implicit", "explicit"), doc="super-twisting law")
