@@ -216,14 +216,16 @@ def test_a_disturbance_state_in_the_loop_takes_out_the_friction_bias():
 
 # ---- the observer in the loop: the first sample, its latency ----------------------------
 
-def test_the_first_sway_sample_arrives_exactly_its_latency_late_and_is_taken():
+@pytest.mark.parametrize("latency", [0.06, 0.0596, 0.0604])
+def test_the_first_sway_sample_arrives_exactly_its_latency_late_and_is_taken(latency):
     """A crane that starts swinging by 8 deg, seen by a noise-free camera
     60 ms late with encoders too coarse to see the sway: the estimate stays
     at zero for 60 ticks and then holds the true sway (the filter's initial
-    sway uncertainty lets the first sample in)."""
+    sway uncertainty lets the first sample in). A latency between ticks is
+    rounded to the nearest tick (Scenario.warnings says so)."""
     tr = simulate(scn.resolve(({"controller": {"name": "none"}, "initial": {"sway_x_deg": 8.0},
                                 "sensing": {"estimator": "kalman", "sway_noise_deg": 0.0, "dropout": 0.0,
-                                            "encoder_resolution": 0.5, "sway_latency": 0.06},
+                                            "encoder_resolution": 0.5, "sway_latency": latency},
                                 "sim": {"duration": 0.3}}, "t"))).trajectory
     est, true = np.degrees(tr["est_theta_x"]), np.degrees(tr["theta_x"])
     moved = np.nonzero(est != 0.0)[0]
