@@ -251,13 +251,37 @@ def test_a_reused_model_keeps_no_wind_from_the_last_run():
     windy = scn.resolve(({"wind": {"speed": 10.0}, "sim": {"duration": 2.0}}, "t"))
     plant = plant_from_scenario(windy)
     model = build_model(plant)
-    run_scenario(windy, model=model)
-    assert model.opt.wind[0] == 10.0
+    blown = run_scenario(windy, model=model)
+    assert model.opt.wind[0] == 0.0  # the caller's model as it was given (issue #24)
+    assert np.array_equal(blown["theta_x"], run_scenario(windy)["theta_x"])  # and the wind did blow
+    model.opt.wind[:] = [7.0, -3.0, 0.0]  # a caller's own setting: not this run's wind, and put back after it
     still = dataclasses.replace(inputs_from_scenario(windy, plant), wind=None)  # the same plant, no wind input
     reused = run_closed_loop(model, plant, controllers_for(windy), still)
     fresh = run_closed_loop(build_model(plant), plant, controllers_for(windy), still)
-    assert model.opt.wind[0] == 0.0
+    assert model.opt.wind.tolist() == [7.0, -3.0, 0.0]
     assert np.array_equal(reused["theta_y"], fresh["theta_y"]) and np.array_equal(reused["x"], fresh["x"])
+    assert not np.array_equal(reused["theta_x"], blown["theta_x"])
+
+
+def test_the_callers_model_and_warning_callback_are_left_as_given():
+    # Bug (#24): a run with no input switched MuJoCo's energy on in the
+    # caller's model, and the warning callback was MuJoCo's default after any
+    # run whatever was installed before it. Both are put back, also after a
+    # run that diverged.
+    free = scn.resolve(({"controller": {"name": "none"}, "initial": {"sway_x_deg": 5.0}, "sim": {"duration": 0.5}}, "t"))
+    model = build_model(plant_from_scenario(free))
+    flags = int(model.opt.enableflags)
+    seen = []
+    mine = seen.append
+    mujoco.set_mju_user_warning(mine)
+    try:
+        run_scenario(free, model=model)
+        assert int(model.opt.enableflags) == flags and mujoco.get_mju_user_warning() is mine
+        with pytest.raises(DivergenceError):
+            run_scenario(scn.resolve(({"controller": {"R": 1e-30}, "sim": {"timestep": 0.05}}, "t")))
+        assert mujoco.get_mju_user_warning() is mine and seen == []  # the run's warning was the run's
+    finally:
+        mujoco.set_mju_user_warning(None)
 
 
 def test_a_model_compiled_for_another_plant_is_refused():

@@ -1,0 +1,149 @@
+"""The loop's parts (crane_mj.sim.tick): a run stepped one control period at
+a time through the tick, as the Gymnasium env steps it, is the closed loop's
+run; the warning capture puts back what it found; no function in the
+packages is longer than a reader can hold."""
+
+import ast
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from crane_mj import scenario as scn
+from crane_mj.controllers.base import PerAxis
+from crane_mj.plant import CraneState, build_model, plant_from_scenario
+from crane_mj.sim.hooks import build_hook
+from crane_mj.sim.inputs import inputs_from_scenario
+from crane_mj.sim.loop import run_closed_loop
+from crane_mj.sim.run import controllers_for
+from crane_mj.sim.sensing import build_observer
+from crane_mj.sim.tick import capture_warnings, make_tick, prepare, start
+
+ROOT = Path(__file__).resolve().parents[1]
+#: The longest function the project's standard allows, lines (issue #24).
+MAX_LINES = 80
+
+# The envelope of what the tick chooses between: per-axis laws on the exact
+# state or an observer, a step hook or none, a control period of one step or
+# several, a whole-crane controller.
+CASES = {
+    "thesis": {},
+    "hook and period": {"drive_x": {"force_limit": 5e4, "lag": "first"}, "hoist": {"target_length": 8.0},
+                        "sim": {"control_period": 0.005}},
+    "kalman": {"sensing": {"estimator": "kalman"}, "drive_x": {"speed_limit": 1.0}},
+    "odd period, measured": {"sensing": {"estimator": "measured"}, "sim": {"control_period": 0.003}},
+}
+
+
+def _parts(sc):
+    plant = plant_from_scenario(sc)
+    model = build_model(plant)
+    data = mujoco.MjData(model)
+    inputs = inputs_from_scenario(sc, plant)
+    hook = build_hook(sc, plant, inputs, model, data)
+    observer = build_observer(sc, model, data, CraneState(model, data), has_hoist=plant.hoist is not None)
+    return plant, model, data, inputs, hook, observer
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+@pytest.mark.parametrize("whole", [False, True])
+def test_a_run_stepped_tick_by_tick_with_given_commands_is_the_closed_loops(case, whole):
+    sc = scn.resolve(({**CASES[case], "reference": {"x": 2.0, "y": 1.0}, "sim": {"duration": 1.5,
+                      **CASES[case].get("sim", {})}}, "t"))
+    plant, model, data, inputs, hook, observer = _parts(sc)
+    laws = controllers_for(sc)
+    ref = run_closed_loop(model, plant, PerAxis(laws) if whole else laws, inputs, hook=hook, data=data,
+                          observer=observer)
+    # The same run stepped as an env steps it: its own parts, the commands
+    # computed outside from what tick.sense gives, held over each tick.
+    plant, model, data, inputs, hook, observer = _parts(sc)
+    policy = PerAxis(controllers_for(sc))
+    prep = prepare(model, plant, None, inputs, hook=hook, data=data, observer=observer)
+    states = []
+    with prep.model_settings(), capture_warnings(data) as caught:
+        start(prep)
+        policy.reset()
+        tick = make_tick(prep)
+        k, dt, rx, ry = 0, model.opt.timestep, inputs.reference.get("x"), inputs.reference.get("y")
+        while k < inputs.steps:
+            sx, sy, l = tick.sense(k)
+            ux, uy = policy(k * dt, sx, sy, l, float(rx[k]), float(ry[k]))
+            k = tick(k, ux, uy)
+            assert tick.diverged() == ""
+            states.append((k, data.qpos.copy()))
+    assert not caught
+    step = np.array([k for k, _ in states])
+    assert step[-1] == inputs.steps and np.all(np.diff(step) <= inputs.control_ratio)
+    recorded = np.column_stack([ref[c] for c in ("x", "theta_x", "y", "theta_y")])
+    crane = CraneState(model, data)
+    cols = [crane.axis_indices(a)[i] for a in ("x", "y") for i in (0, 2)]
+    stepped = np.array([q[cols] for _, q in states])
+    # The same arithmetic in the same order: equal, not close.
+    np.testing.assert_array_equal(stepped, recorded[step])
+
+
+def test_a_tick_says_why_a_run_cannot_go_on():
+    sc = scn.resolve(({"controller": {"name": "none"}, "sim": {"duration": 5.0, "max_sway_deg": 89.0}}, "t"))
+    plant, model, data, inputs, hook, observer = _parts(sc)
+    prep = prepare(model, plant, None, inputs, data=data)
+    with prep.model_settings(), capture_warnings(data):
+        start(prep)
+        tick = make_tick(prep)
+        k = 0
+        while k < inputs.steps and not tick.diverged():
+            k = tick(k, 2e6, 0.0)  # 2 MN: the bridge is thrown off its runway
+    assert "the bridge left its rails" in tick.diverged() and k < inputs.steps
+
+
+def test_warning_capture_nests_and_puts_back_what_it_found():
+    model = build_model()
+    data = mujoco.MjData(model)
+    outer = []
+    mujoco.set_mju_user_warning(outer.append)
+    try:
+        with capture_warnings(data) as caught:
+            data.qacc_warmstart[:] = np.nan  # MuJoCo warns of a bad qacc and resets
+            data.qpos[0] = np.nan
+            mujoco.mj_step(model, data)
+        assert caught and all(isinstance(m, str) and t == 0.0 for m, t in caught)  # the step's time
+        assert mujoco.get_mju_user_warning().__self__ is outer and outer == []
+    finally:
+        mujoco.set_mju_user_warning(None)
+    assert mujoco.get_mju_user_warning() is None
+
+
+def _long_functions(package: str):
+    out = []
+    for path in sorted((ROOT / package).rglob("*.py")):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                lines = node.end_lineno - node.lineno + 1
+                if lines > MAX_LINES:
+                    out.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.name} ({lines} lines)")
+    return out
+
+
+#: Functions over the limit in other engineers' areas when the check came
+#: (issue #24): each must still be long (split it, then strike it here).
+ELSEWHERE = ("crane_mj/analysis/reproduce_report.py render_report",)
+
+
+def test_no_function_is_longer_than_80_lines():
+    # The standard of the project (issue #24): a function a reader can hold.
+    found = _long_functions("crane_mj") + _long_functions("controllers")
+    named = {f"{f.split(':')[0]} {f.split()[1]}" for f in found}
+    long = [f for f in found if f"{f.split(':')[0]} {f.split()[1]}" not in ELSEWHERE]
+    assert long == [], "functions over 80 lines:\n" + "\n".join(long)
+    assert named == set(ELSEWHERE), "split since: strike from ELSEWHERE"
+
+
+def test_the_length_check_sees_a_long_function(tmp_path, monkeypatch):
+    # The check itself: it would catch a function of 81 lines.
+    pkg = tmp_path / "pkg"
+    pkg.mkdir()
+    body = "\n".join(f"    x{i} = {i}" for i in range(80))
+    (pkg / "m.py").write_text(f"def short():\n    pass\n\n\ndef long():\n{body}\n", encoding="utf-8")
+    monkeypatch.setattr(__import__(__name__), "ROOT", tmp_path)
+    assert _long_functions("pkg") == ["pkg/m.py:5 long (81 lines)"]
