@@ -1,19 +1,26 @@
 """A Gymnasium environment of the crane: one control tick per step.
 
-``CraneEnv`` is built from any scenario. It steps the same pieces as
-:func:`crane_mj.sim.loop.run_closed_loop` in the same order (the scenario's
-inputs, step hook and observer on the model compiled for its plant), one
-control tick of ``sim.control_ratio`` physics steps per ``env.step``:
-driven by the scenario's LQR, its trajectory is the one ``crane-mj run``
-gives (tests/test_gym.py holds the two to 1e-9).
+``CraneEnv`` is built from any scenario. Each ``env.step`` is one control
+tick of ``sim.control_ratio`` physics steps (0.1 s by default, 100 steps of
+1 ms), the action held over them (zero-order hold), stepped by the same
+per-step code as ``crane-mj run`` (the scenario's inputs, step hook and
+observer on the model compiled for its plant): driven by the scenario's
+LQR, its trajectory is the one ``crane-mj run`` gives (tests/test_gym.py
+holds the two to 1e-9).
 
-Importing this module registers
+Importing this module defaults MUJOCO_GL to "egl" when it is unset and
+MuJoCo is not imported yet (as ``crane-mj render`` does), so that rendering,
+and ``check_env``, work on a headless machine. It registers (docs/gym.md)
 
-- ``CraneMJ-v0``: the realistic crane (force limits from its acceleration
-  limits, drive lag, friction) travelling 20 m on x and 8 m on y, rope 10 m,
-  no hoisting, no wind, 60 s;
-- ``CraneMJHoistWind-v0``: the same with the rope hoisted from 10 m to 5 m
-  during travel and a 10 m/s gust across the path (scripts/scenarios/realistic.toml).
+- ``CraneMJ-v0``: the shipped realistic crane (scripts/scenarios/realistic.toml:
+  force limits from its acceleration limits, drive lag, friction)
+  travelling 20 m on x and 8 m on y, rope 10 m, without its hoisting and
+  its gust; 60 s, 600 ticks;
+- ``CraneMJHoistWind-v0``: realistic.toml as shipped, the rope hoisted from
+  10 m to 5 m during travel and a 10 m/s gust across the path;
+- ``CraneMJRandom-v0``: realistic.toml with every episode drawn from
+  :data:`RANDOM_RANGES` (start, goal, rope, hoist, payload mass, friction,
+  gust, sensor noise): domain randomisation.
 
 Observation (float64, 11): the sensed state of both axes as the controllers
 see it, [x m, x_dot m/s, theta_x rad, theta_x_dot rad/s, y, y_dot, theta_y,
@@ -21,31 +28,45 @@ theta_y_dot, rope length m, final set point x m, y m] (the exact state with
 perfect sensing, the observer's estimate and the measured rope otherwise).
 
 Action (float32, 2) in [-1, 1]: each drive's command as a fraction of its
-limit (:attr:`CraneEnv.action_scale`: the force limit in N of a force
-drive, or its speed limit in m/s for ``drive_*.mode = "speed"``); beyond
-[-1, 1] it is clipped.
+limit (:attr:`CraneEnv.action_scale`); beyond [-1, 1] it is clipped.
 
-Reward per tick of length dt_c (s):
-``r = -dt_c (|e|^2 + |l theta|^2 + effort |a|^2)`` with ``e`` the payload's
-horizontal error from the final set point (m), ``l theta`` the payload's
-horizontal offset from under the trolley (m, small angles: the sway) and
-``a`` the normalised action; ``effort`` = 0.01 by default. It is 0 only for
-a payload at rest on its set point.
+Reward per tick of length dt (s), in m^2 s::
 
-``terminated`` on arrival: the payload within 50 mm of the set point and at
-rest (trolley speeds and the payload's swing speed below 10 mm/s), or on
-divergence (MuJoCo warned, a value became non-finite, a sway past
-``sim.max_sway_deg``, a slide past its rails; ``info["diverged"]`` names it).
-``truncated`` at ``sim.duration``.
+    r = -dt min(c, c_max) - failed * c_max (2 T - t),   c = |e|^2 + |d|^2 + w |a|^2
+
+with ``e`` the payload's horizontal error from the final set point (m),
+``d`` the payload's horizontal offset from under the trolley (m: the sway),
+``a`` the normalised action, ``w`` = 0.01, ``T`` the episode's length and
+``t`` the time it failed. ``c_max`` bounds ``c`` over every state within the
+rails (:func:`cost_bound`), so any episode that does not fail returns at
+least ``-T c_max`` and any that fails (off the rails, diverged) returns
+less: ending early never pays. Arrival ends the episode with nothing more
+to pay, as staying at rest on the set point would cost. ``info`` holds each
+term (``reward_error``, ``reward_sway``, ``reward_effort``,
+``reward_failure``; they add up to the reward).
+
+``terminated`` on arrival (``info["is_success"]``: the payload within 50 mm
+of the set point, the slides and the payload's swing slower than
+:data:`crane_mj.analysis.metrics.STOP_SPEED`), or on failure (MuJoCo
+warned, a value became non-finite, a sway past ``sim.max_sway_deg``, a
+slide past its rails; ``info["diverged"]`` says which). ``truncated`` at
+``sim.duration`` (and by the registration's ``max_episode_steps``).
 """
 
 from __future__ import annotations
 
-import dataclasses
-import math
+import os
+import sys
 
-import mujoco
-import numpy as np
+if "mujoco" not in sys.modules:  # as crane_mj.media.video.default_gl_backend: EGL serves headless machines
+    os.environ.setdefault("MUJOCO_GL", "egl")
+
+import dataclasses  # noqa: E402
+import math  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
 
 try:
     import gymnasium
@@ -53,37 +74,160 @@ try:
 except ImportError as exc:  # an optional dependency: say which install brings it
     raise ImportError("crane_mj.gym needs Gymnasium 1.x: pip install 'crane-mj[gym]'") from exc
 
-from .plant import CraneState, build_model, plant_from_scenario
-from .plant.model import AXIS_ACTUATORS, travel_limits
-from .scenario import Scenario, load_scenario
-from .sim.hooks import build_hook
-from .sim.inputs import inputs_from_scenario, per_axis
-from .sim.sensing import build_observer
+from .analysis.metrics import PAYLOAD_BAND, STOP_SPEED  # noqa: E402
+from .plant import CraneState, build_model, plant_from_scenario  # noqa: E402
+from .plant.analytic import payload_offset  # noqa: E402
+from .plant.model import AXIS_ACTUATORS, travel_limits  # noqa: E402
+from .scenario import Scenario, load_scenario  # noqa: E402
+from .sim.hooks import build_hook  # noqa: E402
+from .sim.inputs import inputs_from_scenario, per_axis  # noqa: E402
+from .sim.sensing import build_observer  # noqa: E402
 
-#: Arrival: the payload within this of the set point, m, ...
-ARRIVAL_DISTANCE = 0.05
-#: ... with every speed (trolley and bridge, the payload's swing) below this, m/s.
-REST_SPEED = 0.01
+#: Arrival: the payload within this of the final set point, m (the buyer's band of the metrics) ...
+ARRIVAL_DISTANCE = PAYLOAD_BAND
+#: ... with the slides' speeds and the payload's swing speed below this, m/s (the metrics' "stopped").
+REST_SPEED = STOP_SPEED
 #: Weight of the normalised action's square in the reward.
 EFFORT_WEIGHT = 0.01
-
-#: The registered environments' scenarios (scripts/scenarios/realistic.toml, less its controller).
-REALISTIC = {
-    "sim": {"duration": 60.0},
-    "reference": {"x": 20.0, "y": 8.0, "profile": "trapezoid"},
-    "drive_x": {"speed_limit": 1.5, "accel_limit": 0.3, "lag": "first", "time_constant": 0.05},
-    "drive_y": {"speed_limit": 1.0, "accel_limit": 0.5, "lag": "first", "time_constant": 0.05},
-    "friction": {"viscous_x": 2000.0, "viscous_y": 500.0, "coulomb_x": 3000.0, "coulomb_y": 800.0},
-}
-HOIST_WIND = {
-    **REALISTIC,
-    "hoist": {"target_length": 5.0, "start": 4.0, "speed_limit": 0.5, "accel_limit": 0.2},
-    "wind": {"gust_speed": 10.0, "direction_deg": 90.0, "gust_start": 10.0, "gust_duration": 8.0},
-}
+#: The environments' default control tick, s (10 Hz: what RL uses; the physics stays at sim.timestep).
+CONTROL_PERIOD = 0.1
 #: Command scale where a drive has no limit: a force of this acceleration times
 #: the moved mass (N), or this speed (m/s) for a speed drive.
 UNLIMITED_ACCEL = 1.0
 UNLIMITED_SPEED = 1.0
+
+#: CraneMJ-v0's changes to the shipped realistic.toml: no hoisting, no gust.
+NO_HOIST_NO_WIND = {"hoist": {"target_length": None}, "wind": {"gust_speed": 0.0}}
+
+#: CraneMJRandom-v0's draws, each uniform over its range, per episode (docs/gym.md):
+#: start and goal (m), rope length (m), a hoist in ``hoist_probability`` of the
+#: episodes (its target length m, start s), payload mass (kg), each friction
+#: coefficient of realistic.toml scaled by a factor, a gust (peak m/s,
+#: direction deg, start s, duration s), and in ``sensing_probability`` of the
+#: episodes measured sensors (the "measured" estimator: sway sensor noise deg,
+#: encoder resolution m, each drawn; its dropouts and noise seeded by the episode).
+RANDOM_RANGES = {
+    "start_x": (-5.0, 5.0), "start_y": (-6.0, 6.0),
+    "goal_x": (5.0, 30.0), "goal_y": (-10.0, 10.0),
+    "rope_length": (5.0, 15.0),
+    "hoist_probability": 0.5, "hoist_target": (4.0, 15.0), "hoist_start": (0.0, 10.0),
+    "payload_mass": (5_000.0, 30_000.0),
+    "friction_scale": (0.5, 1.5),
+    "gust_speed": (0.0, 12.0), "gust_direction": (0.0, 360.0), "gust_start": (0.0, 40.0), "gust_duration": (4.0, 12.0),
+    "sensing_probability": 0.25, "sway_noise_deg": (0.0, 0.3), "encoder_resolution": (0.0, 0.002),
+}
+
+
+def shipped_scenario(name: str) -> Path:
+    """The path of a shipped scenario file, ``name`` without ".toml"
+    (scripts/scenarios/ of the repository: the one place the environments
+    find their scenarios).
+
+    Raises
+    ------
+    ValueError : no shipped scenario of that name (the names allowed listed).
+    """
+    folder = Path(__file__).resolve().parent.parent / "scripts" / "scenarios"
+    path = folder / f"{name}.toml"
+    if not path.is_file():
+        names = sorted(p.stem for p in folder.glob("*.toml")) if folder.is_dir() else []
+        raise ValueError(f"no shipped scenario {name!r}; shipped: {', '.join(names) or 'none found'}")
+    return path
+
+
+def _scenario(source, overrides) -> Scenario:
+    """A Scenario from what CraneEnv takes: a Scenario, a shipped scenario's
+    name, a TOML path, a mapping or None; then ``overrides``."""
+    if isinstance(source, Scenario):
+        return load_scenario(source.to_mapping(), overrides) if overrides else source
+    if isinstance(source, str) and not source.endswith(".toml") and "/" not in source and os.sep not in source:
+        source = shipped_scenario(source)
+    return load_scenario(source, overrides)
+
+
+def action_scale(sc: Scenario, plant=None) -> np.ndarray:
+    """Each drive's command at action 1: the force limit (N) of a force drive
+    (:data:`UNLIMITED_ACCEL` times the moved mass where it has none), or the
+    speed limit (m/s) of a speed drive; shape (2,), [x, y]."""
+    plant = plant if plant is not None else plant_from_scenario(sc)
+    out = []
+    for axis in ("x", "y"):
+        drive = sc.drive(axis)
+        if drive.mode == "speed":
+            out.append(drive.speed_limit if drive.speed_limit is not None else UNLIMITED_SPEED)
+        elif plant.motor(axis).force_limit is not None:
+            out.append(float(plant.motor(axis).force_limit))
+        else:
+            out.append(UNLIMITED_ACCEL * (plant.crane.driven_mass(axis) + plant.crane.payload_mass))
+    return np.array(out, dtype=np.float64)
+
+
+def destination(sc: Scenario) -> tuple[float, float]:
+    """Where the payload is to go, m: the last waypoint, or the set point."""
+    ref = sc.reference
+    return (float(ref.waypoints[-1][1]), float(ref.waypoints[-1][2])) if ref.waypoints else (float(ref.x), float(ref.y))
+
+
+def cost_bound(travel: dict, target, rope_max: float, effort: float) -> float:
+    """``c_max``, m^2: the largest cost rate ``|e|^2 + |d|^2 + w |a|^2`` of a
+    state within the rails ``travel`` ({axis: (low, high) m}): the payload
+    is at most ``rope_max`` (m) from under the trolley, the trolley at most
+    the farthest rail corner from ``target``, and ``|a|^2 <= 2``."""
+    reach = max(math.hypot(x - target[0], y - target[1]) for x in travel["x"] for y in travel["y"])
+    return (reach + rope_max) ** 2 + rope_max**2 + 2.0 * effort
+
+
+def draw_scenario(base: Scenario, rng: np.random.Generator, ranges: dict | None = None) -> Scenario:
+    """``base`` with one draw of :data:`RANDOM_RANGES` (or ``ranges``, the
+    same keys; missing keys keep the defaults) from ``rng``; the noise seeds
+    drawn too."""
+    r = {**RANDOM_RANGES, **(ranges or {})}
+    unknown = set(r) - set(RANDOM_RANGES)
+    if unknown:
+        raise ValueError(f"unknown randomisation keys {sorted(unknown)}; allowed: {', '.join(RANDOM_RANGES)}")
+
+    def u(key):
+        low, high = r[key]
+        return float(rng.uniform(low, high))
+
+    f = base.friction
+    change = {
+        "initial": {"x": u("start_x"), "y": u("start_y")},
+        "reference": {"x": u("goal_x"), "y": u("goal_y")},
+        "crane": {"rope_length": u("rope_length"), "payload_mass": u("payload_mass")},
+        "friction": {k: getattr(f, k) * u("friction_scale") for k in ("viscous_x", "viscous_y", "coulomb_x", "coulomb_y")},
+        "wind": {"gust_speed": u("gust_speed"), "direction_deg": u("gust_direction"), "gust_start": u("gust_start"),
+                 "gust_duration": u("gust_duration")},
+        "hoist": ({"target_length": u("hoist_target"), "start": u("hoist_start")} if rng.uniform() < r["hoist_probability"]
+                  else {"target_length": None}),
+        "disturbance": {"seed": int(rng.integers(0, 2**31 - 1))},
+        "sensing": {"seed": int(rng.integers(0, 2**31 - 1)), "estimator": "perfect"},
+    }
+    if rng.uniform() < r["sensing_probability"]:
+        change["sensing"].update(estimator="measured", sway_noise_deg=u("sway_noise_deg"),
+                                 encoder_resolution=u("encoder_resolution"))
+    return load_scenario(base.to_mapping(), change)
+
+
+@dataclasses.dataclass
+class _Episode:
+    """What one episode steps with (built by :meth:`CraneEnv.reset`)."""
+
+    scenario: Scenario
+    inputs: object
+    hook: object
+    observer: object
+    k: int
+    reference: list
+    matched: list
+    target: tuple
+    warnings: int
+    indices: tuple
+    hoist: int | None
+    actuators: tuple
+    travel: dict
+    c_max: float
+    duration: float
 
 
 class CraneEnv(gymnasium.Env):
@@ -91,81 +235,196 @@ class CraneEnv(gymnasium.Env):
 
     Parameters
     ----------
-    scenario : a Scenario, or what :func:`crane_mj.scenario.load_scenario`
-        takes (a TOML path, a mapping; None for the default scenario).
-    overrides : ``SECTION.KEY=VALUE`` strings applied on top.
+    scenario : a Scenario, a shipped scenario's name ("realistic"), or what
+        :func:`crane_mj.scenario.load_scenario` takes (a TOML path, a
+        mapping; None for the default scenario).
+    overrides : ``SECTION.KEY=VALUE`` strings (or a mapping) applied on top.
+    control_period : the tick, s: a whole number of ``sim.timestep``; None
+        takes the scenario's ``sim.control_period`` if it sets one, else
+        :data:`CONTROL_PERIOD` (0.1 s).
+    randomize : False, True (each episode drawn from :data:`RANDOM_RANGES`)
+        or a mapping of ranges to draw from instead (the same keys).
+    start_noise : (m, deg): the start's slides and sway angles drawn uniform
+        within +/- these of the scenario's per episode (as gymnasium's MuJoCo
+        environments add reset noise); (0, 0) keeps the scenario's start.
     render_mode : None or "rgb_array" (frames of ``size`` from the offscreen renderer).
     size : (width, height) of rendered frames, pixels.
     camera : "follow" (tracks the payload) or "overview".
-    effort : weight of the normalised action's square in the reward.
+    effort : weight ``w`` of the normalised action's square in the reward.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": round(1 / CONTROL_PERIOD)}
 
-    def __init__(self, scenario=None, overrides=(), *, render_mode: str | None = None, size=(640, 480),
-                 camera: str = "follow", effort: float = EFFORT_WEIGHT):
+    def __init__(self, scenario=None, overrides=(), *, control_period: float | None = None, randomize=False,
+                 start_noise: tuple[float, float] = (0.0, 0.0), render_mode: str | None = None,
+                 size: tuple[int, int] = (640, 480), camera: str = "follow", effort: float = EFFORT_WEIGHT):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-        if overrides:
-            sc = load_scenario(sc.to_mapping(), overrides)
-        self.scenario, self.render_mode, self.size, self.camera, self.effort = sc, render_mode, tuple(size), camera, effort
-        self.plant = plant_from_scenario(sc)
-        self.model = build_model(self.plant)
-        self.data = mujoco.MjData(self.model)
-        self.crane = CraneState(self.model, self.data)
-        self.has_hoist = self.plant.hoist is not None
-        self.action_scale = np.array([self._scale(a) for a in ("x", "y")])
+        sc = _scenario(scenario, overrides)
+        period = control_period if control_period is not None else (sc.sim.control_period or CONTROL_PERIOD)
+        if sc.sim.control_period != period:
+            sc = load_scenario(sc.to_mapping(), {"sim": {"control_period": float(period)}})
+        if randomize is not False and randomize is not True and not isinstance(randomize, dict):
+            raise ValueError(f"randomize must be False, True or a mapping of ranges, got {randomize!r}")
+        self.scenario, self.randomize, self.start_noise = sc, randomize, tuple(start_noise)
+        self.render_mode, self.size, self.camera, self.effort = render_mode, tuple(size), camera, effort
+        self.dt = sc.sim.control_ratio * sc.sim.timestep  # s per env.step, as gymnasium's MujocoEnv.dt
+        self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.dt}
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(11,), dtype=np.float64)
-        self._renderer = None
-        self._scene_data = None
-        self._episode = None
+        self._renderer = self._scene_data = self._episode = None
+        self._compiled = None
+        self._compile(sc)
+        self.action_scale = action_scale(sc, self.plant)
 
-    def _scale(self, axis: str) -> float:
-        drive = self.scenario.drive(axis)
-        if drive.mode == "speed":
-            return drive.speed_limit if drive.speed_limit is not None else UNLIMITED_SPEED
-        limit = self.plant.motor(axis).force_limit
-        if limit is not None:
-            return float(limit)
-        return UNLIMITED_ACCEL * (self.plant.crane.driven_mass(axis) + self.plant.crane.payload_mass)
+    def _compile(self, sc: Scenario) -> None:
+        """The plant, model and data of ``sc`` (kept while the plant is the same)."""
+        plant = plant_from_scenario(sc)
+        if self._compiled is not None and self._compiled == plant:
+            return
+        if self._renderer is not None:
+            self.close()
+        self._compiled, self.plant = plant, plant
+        self.model = build_model(plant)
+        self.data = mujoco.MjData(self.model)
+        self.crane = CraneState(self.model, self.data)
+        self._ctrl = memoryview(self.data.ctrl)  # MuJoCo's controls, written without numpy's per-item dispatch
+        self.has_hoist = plant.hoist is not None
 
-    def reset(self, *, seed: int | None = None, options=None):
-        """Start an episode at the scenario's initial state.
+    @property
+    def episode_scenario(self) -> Scenario:
+        """The scenario of the current episode (drawn, when randomised)."""
+        return self._episode.scenario if self._episode is not None else self.scenario
 
-        ``seed``: None runs the scenario's own noise (``disturbance.seed``,
-        ``sensing.seed``); an integer seeds ``self.np_random``, which draws
-        both seeds for this episode (a different noise per seed, the same
-        for the same seed).
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start an episode.
+
+        ``seed`` seeds ``self.np_random`` (gymnasium's rule: once, then it
+        runs on), from which each episode draws its noise seeds
+        (``disturbance.seed``, ``sensing.seed``), its start noise and, when
+        randomised, its scenario: the same seed gives the same episode.
+        ``options``: ``{"set": SECTION.KEY=VALUE strings or a mapping}``
+        changes this episode's scenario (before the draw); ``{"randomize":
+        False | True | ranges}`` overrides the environment's for this episode.
         """
         super().reset(seed=seed)
-        sc = self.scenario
-        if seed is not None:
-            d_seed, s_seed = (int(v) for v in self.np_random.integers(0, 2**31 - 1, size=2))
-            sc = sc.replace(disturbance=dataclasses.replace(sc.disturbance, seed=d_seed),
-                            sensing=dataclasses.replace(sc.sensing, seed=s_seed))
+        options = dict(options or {})
+        unknown = set(options) - {"set", "randomize"}
+        if unknown:
+            raise ValueError(f"unknown reset options {sorted(unknown)}; allowed: 'set', 'randomize'")
+        sc = self.scenario if not options.get("set") else load_scenario(self.scenario.to_mapping(), options["set"])
+        randomize = options.get("randomize", self.randomize)
+        rng = self.np_random
+        if randomize is not False:
+            sc = draw_scenario(sc, rng, randomize if isinstance(randomize, dict) else None)
+        else:
+            seeds = (int(v) for v in rng.integers(0, 2**31 - 1, size=2))
+            sc = sc.replace(disturbance=dataclasses.replace(sc.disturbance, seed=next(seeds)),
+                            sensing=dataclasses.replace(sc.sensing, seed=next(seeds)))
+        position, sway = self.start_noise
+        if position or sway:
+            dx, dy = rng.uniform(-position, position, 2)
+            ax, ay = np.radians(rng.uniform(-sway, sway, 2))
+            i = sc.initial
+            sc = sc.replace(initial=dataclasses.replace(i, x=i.x + dx, y=i.y + dy, sway_x=i.sway_x + ax,
+                                                        sway_y=i.sway_y + ay))
+        self._compile(sc)
+        self.action_scale = action_scale(sc, self.plant)
+        self._start(sc)
+        self._sensed = self._sense()
+        return self._observation(), {"t": 0.0, "payload_error": self._payload_error()}
+
+    def _start(self, sc: Scenario) -> None:
+        """Reset MuJoCo to the start of ``sc`` and build the episode's pieces."""
         m, d = self.model, self.data
         inputs = inputs_from_scenario(sc, self.plant)
-        mujoco.mj_resetData(m, d)
-        m.opt.wind[:] = 0.0
-        self.crane.set_generalized(inputs.initial)
-        mujoco.mj_forward(m, d)
+        with _quiet(d):
+            mujoco.mj_resetData(m, d)
+            m.opt.wind[:] = 0.0
+            self.crane.set_generalized(inputs.initial)
+            mujoco.mj_forward(m, d)
         hook = build_hook(sc, self.plant, inputs, m, d)
         observer = build_observer(sc, m, d, self.crane, has_hoist=self.has_hoist)
         if observer is not None:
             observer.reset()
         zeros = np.zeros(len(inputs.t))
-        ref = [per_axis(inputs.reference, a, zeros) for a in ("x", "y")]
+        target = destination(sc)
+        travel = travel_limits(m)
         self._episode = _Episode(
-            inputs=inputs, hook=hook, observer=observer, k=0,
-            reference=[r.tolist() for r in ref], matched=[per_axis(inputs.matched, a, zeros).tolist() for a in ("x", "y")],
-            target=_destination(sc), warnings=int(d.warning.number.sum()),
-            indices=[self.crane.axis_indices(a) for a in ("x", "y")],
+            scenario=sc, inputs=inputs, hook=hook, observer=observer, k=0,
+            reference=[per_axis(inputs.reference, a, zeros).tolist() for a in ("x", "y")],
+            matched=[per_axis(inputs.matched, a, zeros).tolist() for a in ("x", "y")],
+            target=target, warnings=int(d.warning.number.sum()),
+            indices=(self.crane.axis_indices("x"), self.crane.axis_indices("y")),
             hoist=self.crane.qpos_index["hoist"] if self.has_hoist else None,
-            actuators=[m.actuator(AXIS_ACTUATORS[a]).id for a in ("x", "y")], travel=travel_limits(m))
-        self._sensed = self._sense()
-        return self._observation(), {"t": 0.0}
+            actuators=tuple(m.actuator(AXIS_ACTUATORS[a]).id for a in ("x", "y")), travel=travel,
+            c_max=cost_bound(travel, target, float(np.max(inputs.rope_length)), self.effort),
+            duration=inputs.steps * float(m.opt.timestep))
+
+    def step(self, action):
+        """One control tick: hold the commands ``action * action_scale`` over
+        ``sim.control_ratio`` physics steps; (observation, reward,
+        terminated, truncated, info)."""
+        if self._episode is None:
+            raise RuntimeError("call reset() before step()")
+        a0, a1 = float(action[0]), float(action[1])
+        a0, a1 = min(max(a0, -1.0), 1.0), min(max(a1, -1.0), 1.0)  # NaN passes: MuJoCo refuses it, the episode fails
+        sx, sy = self.action_scale.tolist()
+        return self._tick(a0 * sx, a1 * sy, a0 * a0 + a1 * a1)
+
+    def step_commands(self, ux: float, uy: float):
+        """:meth:`step` with the drive commands themselves (N, or m/s on a
+        speed drive), unscaled and unclipped: what a controller outputs."""
+        if self._episode is None:
+            raise RuntimeError("call reset() before step()")
+        sx, sy = self.action_scale.tolist()
+        return self._tick(float(ux), float(uy), (ux / sx) ** 2 + (uy / sy) ** 2)
+
+    def _tick(self, ux: float, uy: float, effort: float):
+        """Step the physics of one tick with the commands held, then the
+        episode's bookkeeping: (observation, reward, terminated, truncated, info)."""
+        e = self._episode
+        start = e.k
+        self._physics(ux, uy)
+        dt = (e.k - start) * float(self.model.opt.timestep)
+        diverged = self._diverged()
+        if not diverged:
+            self._sensed = self._sense()
+        err, sway, rest = self._payload()
+        costs = (err, sway, self.effort * effort)
+        c = sum(costs)
+        info = {"t": e.k * float(self.model.opt.timestep), "payload_error": math.sqrt(err) if err == err else math.nan}
+        scale = dt * (min(1.0, e.c_max / c) if c > 0 and math.isfinite(c) else (0.0 if c == 0 else math.nan))
+        terms = [-scale * v for v in costs] if math.isfinite(scale) else [-dt * e.c_max, 0.0, 0.0]
+        failure = -e.c_max * (2.0 * e.duration - info["t"]) if diverged else 0.0
+        info.update(reward_error=terms[0], reward_sway=terms[1], reward_effort=terms[2], reward_failure=failure)
+        arrived = not diverged and math.sqrt(err) < ARRIVAL_DISTANCE and rest < REST_SPEED
+        info["is_success"] = arrived
+        if diverged:
+            info["diverged"] = diverged
+        truncated = e.k >= e.inputs.steps and not diverged and not arrived
+        return self._observation(), sum(terms) + failure, bool(arrived or diverged), truncated, info
+
+    def _physics(self, ux: float, uy: float) -> None:
+        """One tick's physics: the commands held over ``control_ratio`` steps,
+        each through the step hook with the matched disturbance, as the
+        closed loop steps them; MuJoCo's warnings captured as the loop does."""
+        e, m, d = self._episode, self.model, self.data
+        hook = e.hook
+        ctrl = self._ctrl
+        iux, iuy = e.actuators
+        wx, wy = e.matched
+        stop = min(e.k + e.inputs.control_ratio, e.inputs.steps)
+        step = mujoco.mj_step
+        with _quiet(d):
+            for k in range(e.k, stop):
+                if hook is None:
+                    ctrl[iux] = ux + wx[k]
+                    ctrl[iuy] = uy + wy[k]
+                else:
+                    ctrl[iux], ctrl[iuy] = hook(k, ux, uy, wx[k], wy[k])
+                step(m, d)
+        e.k = stop
 
     def _sense(self):
         """(state_x, state_y, rope_length) the controllers see at this tick,
@@ -180,8 +439,9 @@ class CraneEnv(gymnasium.Env):
         return (q[iqx], v[ivx], q[iax], v[ivax]), (q[iqy], v[ivy], q[iay], v[ivay]), l
 
     def _observation(self) -> np.ndarray:
-        sx, sy, l = self._sensed
-        return np.array([*sx, *sy, l, *self._episode.target], dtype=np.float64)
+        (a, b, c, d), (f, g, h, i), l = self._sensed
+        tx, ty = self._episode.target
+        return np.array((a, b, c, d, f, g, h, i, l, tx, ty), dtype=np.float64)
 
     def sensed(self):
         """(t s, state_x, state_y, rope_length m, reference_x m, reference_y m)
@@ -192,81 +452,39 @@ class CraneEnv(gymnasium.Env):
         sx, sy, l = self._sensed
         return k * float(self.model.opt.timestep), sx, sy, l, e.reference[0][k], e.reference[1][k]
 
-    def step(self, action):
-        """One control tick: hold the commands ``action * action_scale`` over
-        ``sim.control_ratio`` physics steps; (observation, reward,
-        terminated, truncated, info)."""
-        if self._episode is None:
-            raise RuntimeError("call reset() before step()")
-        a = np.clip(np.asarray(action, dtype=np.float64).reshape(2), -1.0, 1.0)
-        ux, uy = (float(v) for v in a * self.action_scale)
-        return self.step_commands(ux, uy, a)
-
-    def step_commands(self, ux: float, uy: float, action=None):
-        """:meth:`step` with the drive commands themselves (N, or m/s on a
-        speed drive), unscaled and unclipped: what a controller outputs."""
-        e, m, d = self._episode, self.model, self.data
-        if action is None:
-            action = np.array([ux, uy]) / self.action_scale
-        n, ratio, hook = e.inputs.steps, e.inputs.control_ratio, e.hook
-        ctrl = d.ctrl
-        iux, iuy = e.actuators
-        wx, wy = e.matched
-        stop = min(e.k + ratio, n)
-        for k in range(e.k, stop):
-            if hook is None:
-                ctrl[iux] = ux + wx[k]
-                ctrl[iuy] = uy + wy[k]
-            else:
-                ctrl[iux], ctrl[iuy] = hook(k, ux, uy, wx[k], wy[k])
-            mujoco.mj_step(m, d)
-        dt_c = (stop - e.k) * float(m.opt.timestep)
-        e.k = stop
-        diverged = self._diverged()
-        truncated = e.k >= n and not diverged
-        if not diverged:
-            self._sensed = self._sense()
-        payload, rates = self._payload()
-        err = payload - np.array(e.target)
-        sway = payload - self._trolley()
-        reward = -dt_c * float(err @ err + sway @ sway + self.effort * float(np.dot(action, action)))
-        arrived = bool(np.hypot(*err) < ARRIVAL_DISTANCE and np.all(np.abs(rates) < REST_SPEED))
-        info = {"t": e.k * float(m.opt.timestep), "payload_error": float(np.hypot(*err))}
-        if diverged:
-            info["diverged"] = diverged
-            reward = -dt_c * 1e3 if not math.isfinite(reward) else reward
-        return self._observation(), reward, bool(arrived or diverged), bool(truncated and not arrived), info
-
-    def _trolley(self) -> np.ndarray:
-        q = self.data.qpos
-        (iqx, _, _, _), (iqy, _, _, _) = self._episode.indices
-        return np.array([q[iqx], q[iqy]])
-
     def _payload(self):
-        """The payload's horizontal position (m, exact state) and the speeds
-        that must vanish at rest: both slides' and the payload's swing (m/s)."""
-        e, q, v = self._episode, self.data.qpos, self.data.qvel
+        """(|e|^2, |d|^2 m^2, largest rest speed m/s) of the exact state: the
+        payload's squared error from the final set point and squared offset
+        from under the trolley (:func:`crane_mj.plant.analytic.payload_offset`),
+        and the largest of both slides' speeds and the payload's swing speeds."""
+        e = self._episode
+        q, v = self.data.qpos.tolist(), self.data.qvel.tolist()
         (iqx, ivx, iax, ivax), (iqy, ivy, iay, ivay) = e.indices
         l = self.plant.crane.rope_length + (q[e.hoist] if e.hoist is not None else 0.0)
-        a, b = q[iax], q[iay]
-        ox, oy = l * math.sin(a), l * math.cos(a) * math.sin(b)
-        return (np.array([q[iqx] + ox, q[iqy] + oy]),
-                np.array([v[ivx], v[ivy], l * v[ivax], l * v[ivay]]))
+        ox, oy, _ = payload_offset(l, q[iax], q[iay]).tolist()
+        ex, ey = q[iqx] + ox - e.target[0], q[iqy] + oy - e.target[1]
+        rest = max(abs(v[ivx]), abs(v[ivy]), abs(l * v[ivax]), abs(l * v[ivay]))
+        return ex * ex + ey * ey, ox * ox + oy * oy, rest
+
+    def _payload_error(self) -> float:
+        return math.sqrt(self._payload()[0])
 
     def _diverged(self) -> str:
-        """Why the episode cannot go on ("" if it can)."""
+        """Why the episode cannot go on ("" if it can): the closed loop's causes, from scalar reads."""
         e, d = self._episode, self.data
         if int(d.warning.number.sum()) != e.warnings:
-            return "MuJoCo warned (it resets an unstable state)"
-        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+            return f"MuJoCo warned ({_quiet.last or 'no message'})"
+        q, v = d.qpos.tolist(), d.qvel.tolist()
+        if not all(map(math.isfinite, q)) or not all(map(math.isfinite, v)):
             return "the state became non-finite"
         (iqx, _, iax, _), (iqy, _, iay, _) = e.indices
-        if max(abs(d.qpos[iax]), abs(d.qpos[iay])) > e.inputs.max_sway:
-            return f"the sway passed sim.max_sway_deg = {math.degrees(e.inputs.max_sway):g}"
-        for axis, i in (("x", iqx), ("y", iqy)):
+        sway = max(abs(q[iax]), abs(q[iay]))
+        if sway > e.inputs.max_sway:
+            return f"the sway reached {math.degrees(sway):.1f} deg, beyond sim.max_sway_deg = {math.degrees(e.inputs.max_sway):g}"
+        for axis, i, where in (("x", iqx, "the bridge left its runway"), ("y", iqy, "the trolley left its girders")):
             low, high = e.travel[axis]
-            if not low <= d.qpos[i] <= high:
-                return f"the {'bridge' if axis == 'x' else 'trolley'} left its rails ({axis} = {d.qpos[i]:.3g} m)"
+            if not low <= q[i] <= high:
+                return f"{where}: {axis} = {q[i]:.6g} m, beyond [{low:g}, {high:g}] m"
         return ""
 
     def render(self):
@@ -297,58 +515,96 @@ class CraneEnv(gymnasium.Env):
             self._renderer = None
 
 
-@dataclasses.dataclass
-class _Episode:
-    """What one episode steps with (built by :meth:`CraneEnv.reset`)."""
+class _Quiet:
+    """MuJoCo's warnings while stepping caught, as the closed loop catches
+    them (crane_mj.sim.loop: nothing on stderr, no MUJOCO_LOG.TXT), MuJoCo's
+    own handler put back after; ``last``: the last warning's text."""
 
-    inputs: object
-    hook: object
-    observer: object
-    k: int
-    reference: list
-    matched: list
-    target: tuple
-    warnings: int
-    indices: list
-    hoist: int | None
-    actuators: list
-    travel: dict
+    def __init__(self):
+        self.last = ""
+        self.data = None
+
+    def __call__(self, data):
+        self.data = data
+        return self
+
+    def _on_warning(self, message: str) -> None:
+        self.last = message.split(" Time =")[0].strip()
+
+    def __enter__(self):
+        mujoco.set_mju_user_warning(self._on_warning)
+        return self
+
+    def __exit__(self, *exc):
+        mujoco.set_mju_user_warning(None)
+        return False
 
 
-def _destination(sc: Scenario) -> tuple[float, float]:
-    """Where the payload is to go, m: the last waypoint, or the set point."""
-    ref = sc.reference
-    return (float(ref.waypoints[-1][1]), float(ref.waypoints[-1][2])) if ref.waypoints else (float(ref.x), float(ref.y))
+_quiet = _Quiet()
 
 
-def lqr_policy(env: CraneEnv):
-    """The scenario's own controller (``controller.name``, designed as
-    ``crane-mj run`` designs it) as a policy: ``policy(env) -> action``
-    reading :meth:`CraneEnv.sensed`; its ``commands(env)`` gives the
-    unscaled drive commands."""
+def scenario_policy(env: CraneEnv, name: str | None = None):
+    """A controller of the project as a policy: ``controller.name`` of the
+    episode's scenario (or ``name``: "lqr", "lqr-smc", "planned", ...),
+    designed as ``crane-mj run`` designs it, for each episode's scenario
+    (redesigned when a randomised episode draws a new one).
+
+    ``policy(env) -> action`` reads :meth:`CraneEnv.sensed` (the action may
+    leave [-1, 1]: the env clips it); ``policy.commands(env)`` gives the
+    unscaled drive commands (N, or m/s), for :meth:`CraneEnv.step_commands`.
+    """
     from .controllers.base import PerAxis
     from .sim.run import controllers_for
 
-    laws = controllers_for(env.scenario)
-    crane = laws if not isinstance(laws, dict) else PerAxis(laws)
-    crane.reset()
+    held = {"scenario": None, "crane": None}
+
+    def law(e):
+        sc = e.unwrapped.episode_scenario
+        if held["scenario"] is not sc:
+            laws = controllers_for(sc if name is None else sc.with_controller(name))
+            held["crane"] = laws if not isinstance(laws, dict) else PerAxis(laws)
+            held["crane"].reset()
+            held["scenario"] = sc
+        return held["crane"]
 
     def commands(e):
-        return tuple(crane(*e.sensed())[:2])
+        e = e.unwrapped
+        return tuple(law(e)(*e.sensed())[:2])
 
     def policy(e):
-        return (np.asarray(commands(e)) / e.action_scale).astype(np.float32)
+        return (np.asarray(commands(e)) / e.unwrapped.action_scale).astype(np.float32)
 
-    policy.commands, policy.reset = commands, crane.reset
+    def reset():
+        held["scenario"] = None
+
+    policy.commands, policy.reset = commands, reset
     return policy
 
 
+def lqr_policy(env: CraneEnv):
+    """The scenario's own controller as a policy (:func:`scenario_policy`
+    with no name; kept for the name's users)."""
+    return scenario_policy(env)
+
+
+#: The registered environments: id -> the CraneEnv keywords (docs/gym.md).
+REGISTERED = {
+    "CraneMJ-v0": {"scenario": "realistic", "overrides": NO_HOIST_NO_WIND, "start_noise": (0.25, 0.5)},
+    "CraneMJHoistWind-v0": {"scenario": "realistic", "start_noise": (0.25, 0.5)},
+    "CraneMJRandom-v0": {"scenario": "realistic", "randomize": True},
+}
+#: Every registered scenario runs 60 s (realistic.toml's sim.duration) at CONTROL_PERIOD.
+EPISODE_STEPS = 600
+
+
 def _register() -> None:
-    for env_id, scenario in (("CraneMJ-v0", REALISTIC), ("CraneMJHoistWind-v0", HOIST_WIND)):
+    for env_id, kwargs in REGISTERED.items():
         if env_id not in gymnasium.registry:
-            gymnasium.register(env_id, entry_point="crane_mj.gym:CraneEnv", kwargs={"scenario": scenario})
+            gymnasium.register(env_id, entry_point="crane_mj.gym:CraneEnv", kwargs=kwargs,
+                               max_episode_steps=EPISODE_STEPS)
 
 
 _register()
 
-__all__ = ["CraneEnv", "HOIST_WIND", "REALISTIC", "lqr_policy"]
+__all__ = ["CONTROL_PERIOD", "CraneEnv", "RANDOM_RANGES", "REGISTERED", "action_scale", "cost_bound", "destination",
+           "draw_scenario", "lqr_policy", "scenario_policy", "shipped_scenario"]
