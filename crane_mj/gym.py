@@ -296,13 +296,20 @@ class CraneEnv(gymnasium.Env):
         """The scenario of the current episode (drawn, when randomised)."""
         return self._episode.scenario if self._episode is not None else self.scenario
 
+    @property
+    def cost_max(self) -> float:
+        """``c_max`` of the current episode, m^2 (:func:`cost_bound`)."""
+        return self._episode.c_max
+
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode.
 
         ``seed`` seeds ``self.np_random`` (gymnasium's rule: once, then it
         runs on), from which each episode draws its noise seeds
         (``disturbance.seed``, ``sensing.seed``), its start noise and, when
-        randomised, its scenario: the same seed gives the same episode.
+        randomised, its scenario: the same seed gives the same episode. An
+        environment never seeded runs the scenario's own noise seeds, as
+        ``crane-mj run`` does (its start noise and draws still random).
         ``options``: ``{"set": SECTION.KEY=VALUE strings or a mapping}``
         changes this episode's scenario (before the draw); ``{"randomize":
         False | True | ranges}`` overrides the environment's for this episode.
@@ -315,9 +322,10 @@ class CraneEnv(gymnasium.Env):
         sc = self.scenario if not options.get("set") else load_scenario(self.scenario.to_mapping(), options["set"])
         randomize = options.get("randomize", self.randomize)
         rng = self.np_random
+        self._seeded = getattr(self, "_seeded", False) or seed is not None
         if randomize is not False:
             sc = draw_scenario(sc, rng, randomize if isinstance(randomize, dict) else None)
-        else:
+        elif self._seeded:
             seeds = (int(v) for v in rng.integers(0, 2**31 - 1, size=2))
             sc = sc.replace(disturbance=dataclasses.replace(sc.disturbance, seed=next(seeds)),
                             sensing=dataclasses.replace(sc.sensing, seed=next(seeds)))

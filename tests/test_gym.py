@@ -1,22 +1,29 @@
 """The Gymnasium environment: the same physics as `crane-mj run`, Gymnasium's
-API contract, and the documented reward, termination and action scale."""
+API contract, a reward that ranks behaviours as the task does, domain
+randomisation, and quiet, headless stepping."""
 
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import gymnasium
 import numpy as np
 import pytest
 
+import crane_mj.gym as G
 from crane_mj.cli import main
-from crane_mj.gym import HOIST_WIND, REALISTIC, CraneEnv, lqr_policy
+from crane_mj.gym import CraneEnv, lqr_policy, scenario_policy
 from crane_mj.scenario import load_scenario
 from crane_mj.sim.run import run_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
+REALISTIC = str(ROOT / "scripts" / "scenarios" / "realistic.toml")
 STATE = ("x", "x_dot", "theta_x", "theta_x_dot", "y", "y_dot", "theta_y", "theta_y_dot")
+CHILD_ENV = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
 
 
 def _drive(env, policy):
@@ -30,14 +37,21 @@ def _drive(env, policy):
     return np.array(seen)
 
 
-@pytest.mark.parametrize("mapping, overrides", [
-    (REALISTIC, ["sim.duration=4"]),
+@pytest.mark.parametrize("source, overrides", [
+    ("realistic", [G.NO_HOIST_NO_WIND, ["sim.duration=4", "sim.control_period=0.1"]]),
+    # the 1 ms tick: one physics step per env.step
+    ("realistic", [G.NO_HOIST_NO_WIND, ["sim.duration=2", "sim.control_period=0.001"]]),
     # the hoist, a gust and a drive lag (the step hook), and the Kalman filter on noisy sensors (the observer)
-    (HOIST_WIND, ["sim.duration=6", "wind.gust_start=1", "hoist.start=0.5", "sensing.estimator=kalman"]),
+    ("realistic", [["sim.duration=6", "wind.gust_start=1", "hoist.start=0.5", "sensing.estimator=kalman",
+                    "sim.control_period=0.1"]]),
 ])
-def test_lqr_through_the_env_is_the_run(mapping, overrides):
-    sc = load_scenario(mapping, [*overrides, "controller.name=lqr"])
+def test_lqr_through_the_env_is_the_run(source, overrides):
+    sc = load_scenario(G.shipped_scenario(source))
+    for layer in overrides:
+        sc = load_scenario(sc.to_mapping(), layer)
+    sc = load_scenario(sc.to_mapping(), ["controller.name=lqr"])
     env = CraneEnv(sc)
+    assert env.dt == pytest.approx(sc.sim.control_period, rel=1e-12)
     seen = _drive(env, lqr_policy(env))
     traj = run_scenario(sc)  # what `crane-mj run` runs (crane_mj.analysis.simulate)
     ratio = sc.sim.control_ratio
@@ -55,16 +69,121 @@ def test_lqr_through_the_env_is_the_run(mapping, overrides):
 
 def test_lqr_through_the_env_matches_the_cli_csv(tmp_path):
     # The realistic scenario as it is: per-axis designs scheduled over the rope, hoisting, wind, friction.
-    csv, path = tmp_path / "run.csv", str(ROOT / "scripts" / "scenarios" / "realistic.toml")
-    overrides = ["sim.duration=3", "hoist.start=0.5", "wind.gust_start=1"]
-    assert main(["run", path, *sum((["--set", o] for o in overrides), []), "--csv", str(csv), "--quiet"]) == 0
+    csv = tmp_path / "run.csv"
+    overrides = ["sim.duration=3", "hoist.start=0.5", "wind.gust_start=1", "sim.control_period=0.1"]
+    assert main(["run", REALISTIC, *sum((["--set", o] for o in overrides), []), "--csv", str(csv), "--quiet"]) == 0
     header = [h.split(" [")[0] for h in csv.read_text().splitlines()[0].split(",")]  # "x [m]" -> "x"
-    cli = np.loadtxt(csv, delimiter=",", skiprows=1)[:, [header.index(c) for c in STATE]]
-    env = CraneEnv(path, overrides)
+    cli = np.loadtxt(csv, delimiter=",", skiprows=1)[:, [header.index(c) for c in STATE]][::100]
+    env = CraneEnv(REALISTIC, overrides)
     seen = _drive(env, lqr_policy(env))
     # The CSV holds 10 significant digits: agreement to 1e-9 of each value's size (1e-12 near zero).
     assert len(seen) == len(cli)
     assert np.all(np.abs(seen[:, :8] - cli) <= 1e-9 * np.abs(cli) + 1e-12)
+
+
+def test_the_shipped_scenario_is_what_the_envs_run():
+    # No copy: the registered envs load realistic.toml itself; a changed friction there changes them.
+    assert G.shipped_scenario("realistic") == Path(REALISTIC)
+    shipped = load_scenario(REALISTIC)
+    for env_id in G.REGISTERED:
+        env = gymnasium.make(env_id).unwrapped
+        assert env.scenario.friction == shipped.friction and env.scenario.drive_x == shipped.drive_x
+    assert gymnasium.make("CraneMJHoistWind-v0").unwrapped.scenario.hoist == shipped.hoist
+    assert gymnasium.make("CraneMJ-v0").unwrapped.scenario.hoist.target_length is None
+    with pytest.raises(ValueError, match="no shipped scenario 'nonesuch'; shipped: .*realistic"):
+        G.shipped_scenario("nonesuch")
+
+
+@pytest.mark.parametrize("env_id", list(G.REGISTERED))
+def test_the_tick_rl_uses(env_id):
+    env = gymnasium.make(env_id)
+    e = env.unwrapped
+    assert e.dt == pytest.approx(G.CONTROL_PERIOD, rel=1e-12) and e.scenario.sim.control_ratio == 100
+    assert env.spec.max_episode_steps == round(e.scenario.sim.duration / e.dt) == 600
+    assert env.metadata["render_fps"] == pytest.approx(1.0 / e.dt, rel=1e-12)
+    # A tick is 100 physics steps with the action held.
+    env.reset(seed=0)
+    env.step(np.array([0.3, -0.2], dtype=np.float32))
+    assert e._episode.k == 100 and e.data.time == pytest.approx(0.1, rel=1e-12)
+    # Another period, and the scenario's own where it sets one.
+    assert CraneEnv(REALISTIC, control_period=0.02).dt == pytest.approx(0.02, rel=1e-12)
+    assert CraneEnv(REALISTIC, ["sim.control_period=0.05"]).dt == pytest.approx(0.05, rel=1e-12)
+
+
+def _policies(env):
+    def full(e):
+        return np.ones(2, dtype=np.float32)
+
+    def nothing(e):
+        return np.zeros(2, dtype=np.float32)
+
+    return {"full force": full, "nothing": nothing, "lqr": scenario_policy(env, "lqr"),
+            "planned": scenario_policy(env, "planned")}
+
+
+def _episode(env, policy, seed):
+    obs, info = env.reset(seed=seed)
+    total, done = 0.0, False
+    while not done:
+        obs, reward, terminated, truncated, info = env.step(policy(env))
+        total += reward
+        done = terminated or truncated
+    return total, info
+
+
+@pytest.mark.parametrize("env_id", list(G.REGISTERED))
+def test_the_reward_ranks_behaviours_as_the_task_does(env_id):
+    env = gymnasium.make(env_id)
+    out = {name: _episode(env, policy, seed=7) for name, policy in _policies(env).items()}
+    returns = {k: v[0] for k, v in out.items()}
+    assert "left its" in out["full force"][1]["diverged"]  # off the rails, not timed out
+    assert out["nothing"][1]["payload_error"] > 1.0 and not out["nothing"][1]["is_success"]
+    assert out["lqr"][1]["is_success"] and out["planned"][1]["is_success"]  # both deliver
+    assert returns["full force"] < returns["nothing"] < returns["lqr"] < returns["planned"], returns
+    # Any episode that does not fail returns at least -T c_max; a failure less.
+    e = env.unwrapped
+    assert returns["full force"] < -e.scenario.sim.duration * e.cost_max <= returns["nothing"]
+
+
+def test_ending_early_never_pays():
+    # Crashing at once from beside the rail's end against staying put the whole
+    # episode right there: the crash must still score worse.
+    overrides = ["initial.y=15.9", "sim.duration=20"]
+    env = CraneEnv(REALISTIC, [*overrides])
+    crash, info = _episode(env, lambda e: np.array([0.0, 1.0], dtype=np.float32), seed=0)
+    assert "the trolley left its girders" in info["diverged"] and info["t"] < 5
+    stay, info = _episode(env, lambda e: np.zeros(2, dtype=np.float32), seed=0)
+    assert "diverged" not in info and info["reward_failure"] == 0.0 and crash < stay
+
+
+def test_reward_terms_add_up_and_follow_their_definitions():
+    # At rest on the set point: arrived at the first tick; the reward only the effort's.
+    env = CraneEnv(None, ["sim.duration=1", "reference.x=0", "reference.y=0"], control_period=0.001)
+    env.reset()
+    dt = env.dt
+    _, reward, terminated, truncated, info = env.step(np.array([0.5, 0.0], dtype=np.float32))
+    assert terminated and not truncated and info["is_success"]
+    assert reward == pytest.approx(-dt * 0.01 * 0.25, rel=1e-3)  # the effort term; the tick's motion adds ~1e-9
+    assert info["reward_effort"] == pytest.approx(reward, rel=1e-3)
+    # Hanging 1 deg off, over the set point's trolley: not at rest, and the sway's cost is (l sin theta)^2.
+    env = CraneEnv(None, ["sim.duration=1", "reference.x=0", "reference.y=0", "initial.sway_x_deg=1"],
+                   control_period=0.001)
+    env.reset()
+    _, reward, terminated, _, info = env.step(np.zeros(2, dtype=np.float32))
+    l, th = env.scenario.crane.rope_length, math.radians(1.0)
+    offset = l * math.sin(th)  # the payload's error and its sway are both this offset
+    assert not terminated and not info["is_success"]
+    assert reward == pytest.approx(-dt * 2 * offset**2, rel=1e-3)  # within 1 ms it barely moves (1e-6 rel)
+    assert info["reward_error"] == pytest.approx(info["reward_sway"], rel=1e-3)
+    assert info["payload_error"] == pytest.approx(offset, rel=1e-3)
+    assert reward == info["reward_error"] + info["reward_sway"] + info["reward_effort"] + info["reward_failure"]
+
+
+def test_cost_bound_is_the_farthest_corner():
+    travel = {"x": (-10.0, 50.0), "y": (-16.0, 16.0)}
+    # From (20, 8) the farthest corner is (50, -16) or (-10, -16): hypot(30, 24).
+    reach = math.hypot(30.0, 24.0)
+    assert G.cost_bound(travel, (20.0, 8.0), 10.0, 0.01) == pytest.approx((reach + 10) ** 2 + 100 + 0.02, rel=1e-12)
 
 
 def test_passes_gymnasiums_env_checker():
@@ -72,9 +191,7 @@ def test_passes_gymnasiums_env_checker():
 
     from gymnasium.utils.env_checker import check_env
 
-    import crane_mj.gym  # noqa: F401 - registers the ids
-
-    env = gymnasium.make("CraneMJ-v0", overrides=["sim.duration=0.5", "disturbance.kind=white"], render_mode="rgb_array",
+    env = gymnasium.make("CraneMJ-v0", overrides=["sim.duration=0.5"], render_mode="rgb_array",
                          size=(64, 48)).unwrapped  # made, so that it has a spec: the checker also tries render_mode None
     with warnings.catch_warnings():
         # The observation is unbounded on purpose (speeds and rates have no bound): the checker's warning about it.
@@ -85,36 +202,132 @@ def test_passes_gymnasiums_env_checker():
     env.close()
 
 
-def test_registered_and_vectorised():
-    import crane_mj.gym  # noqa: F401 - registers the ids
+CHECK_FRESH = """
+import os, warnings
+assert "MUJOCO_GL" not in os.environ
+import gymnasium, crane_mj.gym
+from gymnasium.utils.env_checker import check_env
+assert os.environ["MUJOCO_GL"] == "egl"
+env = gymnasium.make("CraneMJRandom-v0", render_mode="rgb_array", size=(32, 24)).unwrapped
+with warnings.catch_warnings():
+    warnings.filterwarnings("ignore", message=".*Box observation space (minimum|maximum) value is")
+    check_env(env, skip_render_check=False)
+print("frame", env.render().std() > 0)
+"""
 
-    for env_id in ("CraneMJ-v0", "CraneMJHoistWind-v0"):
+
+def test_check_env_in_a_fresh_process_without_mujoco_gl(tmp_path):
+    out = subprocess.run([sys.executable, "-c", CHECK_FRESH], capture_output=True, text=True, env=CHILD_ENV,
+                         cwd=tmp_path, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["frame", "True"]
+
+
+NAN_ACTION = """
+import numpy as np, gymnasium, crane_mj.gym
+env = gymnasium.make("CraneMJ-v0")
+env.reset(seed=0)
+obs, reward, terminated, truncated, info = env.step(np.array([np.nan, 0.0], dtype=np.float32))
+print(terminated, truncated, np.isfinite(reward), info["diverged"].split()[0:2])
+"""
+
+
+def test_a_nan_action_ends_the_episode_quietly(tmp_path):
+    out = subprocess.run([sys.executable, "-c", NAN_ACTION], capture_output=True, text=True, env=CHILD_ENV,
+                         cwd=tmp_path, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stderr == ""  # MuJoCo's warning caught, as in the closed loop
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+    assert out.stdout.split() == ["True", "False", "True", "['MuJoCo',", "'warned']"]
+
+
+def test_registered_and_vectorised():
+    for env_id in ("CraneMJ-v0", "CraneMJHoistWind-v0", "CraneMJRandom-v0"):
         assert env_id in gymnasium.registry
-    envs = gymnasium.vector.SyncVectorEnv([lambda: gymnasium.make("CraneMJ-v0", overrides=["sim.duration=0.05"]),
-                                           lambda: gymnasium.make("CraneMJHoistWind-v0", overrides=["sim.duration=0.05"])])
+    envs = gymnasium.vector.SyncVectorEnv([lambda: gymnasium.make("CraneMJ-v0", overrides=["sim.duration=0.5"]),
+                                           lambda: gymnasium.make("CraneMJHoistWind-v0", overrides=["sim.duration=0.5"])])
     obs, _ = envs.reset(seed=3)
     assert obs.shape == (2, 11)
     # The rope length of both (10 m before hoisting starts) and the set points (20 m, 8 m).
     assert np.allclose(obs[:, 8], 10.0) and np.allclose(obs[:, 9:], [20.0, 8.0])
-    for _ in range(60):  # past the 50 ticks of the episode: autoreset
-        obs, reward, terminated, truncated, _ = envs.step(np.ones((2, 2), dtype=np.float32))
+    for _ in range(8):  # past the 5 ticks of the episode: autoreset
+        obs, reward, terminated, truncated, _ = envs.step(np.ones((2, 2), dtype=np.float32) * 0.1)
         assert np.all(reward <= 0)
     envs.close()
 
 
-def test_seeds_draw_the_noise():
-    env = CraneEnv(REALISTIC, ["sim.duration=0.3", "disturbance.kind=white", "disturbance.std=5000"])
+def _trace(env, seed, options=None, ticks=30):
+    obs, _ = env.reset(seed=seed, options=options)
+    out = [obs]
+    for _ in range(ticks):
+        out.append(env.step(np.array([0.2, -0.1], dtype=np.float32))[0])
+    return np.array(out)
 
-    def episode(seed):
-        obs, _ = env.reset(seed=seed)
-        out = [obs]
-        for _ in range(300):
-            out.append(env.step(np.zeros(2, dtype=np.float32))[0])
-        return np.array(out)
 
-    a, b, c = episode(1), episode(1), episode(2)
-    assert np.array_equal(a, b)
-    assert np.abs(a - c).max() > 0
+def test_seeds_draw_the_episode():
+    # The noise on a fixed scenario.
+    env = CraneEnv(REALISTIC, ["disturbance.kind=white", "disturbance.std=5000"])
+    a, b, c = _trace(env, 1), _trace(env, 1), _trace(env, 2)
+    assert np.array_equal(a, b) and np.abs(a - c).max() > 0
+    # CraneMJ-v0 itself: the start noise (its scenario has no noise to draw).
+    env = gymnasium.make("CraneMJ-v0")
+    a, b, c = _trace(env, 1), _trace(env, 1), _trace(env, 2)
+    assert np.array_equal(a, b) and np.abs(a[0] - c[0]).max() > 0
+    assert np.abs(a[0, [0, 4]]).max() <= 0.25 and np.abs(a[0, [2, 6]]).max() <= math.radians(0.5)
+    # The randomised env: the same seed, the same episode (scenario and trajectory).
+    env = gymnasium.make("CraneMJRandom-v0")
+    a = _trace(env, 5)
+    sa = env.unwrapped.episode_scenario
+    b = _trace(env, 5)
+    assert np.array_equal(a, b) and env.unwrapped.episode_scenario == sa
+    c = _trace(env, 6)
+    assert env.unwrapped.episode_scenario != sa and np.abs(a - c).max() > 0
+
+
+def test_randomisation_spans_its_documented_ranges():
+    base = load_scenario(REALISTIC)
+    rng = np.random.default_rng(0)
+    draws = [G.draw_scenario(base, rng) for _ in range(300)]
+    r = G.RANDOM_RANGES
+    values = {
+        "start_x": [s.initial.x for s in draws], "start_y": [s.initial.y for s in draws],
+        "goal_x": [s.reference.x for s in draws], "goal_y": [s.reference.y for s in draws],
+        "rope_length": [s.crane.rope_length for s in draws], "payload_mass": [s.crane.payload_mass for s in draws],
+        "friction_scale": [s.friction.viscous_x / base.friction.viscous_x for s in draws],
+        "gust_speed": [s.wind.gust_speed for s in draws], "gust_start": [s.wind.gust_start for s in draws],
+        "gust_duration": [s.wind.gust_duration for s in draws],
+        "gust_direction": [math.degrees(s.wind.direction) % 360 for s in draws],
+        "hoist_target": [s.hoist.target_length for s in draws if s.hoist.target_length is not None],
+        "hoist_start": [s.hoist.start for s in draws if s.hoist.target_length is not None],
+        "sway_noise_deg": [math.degrees(s.sensing.sway_noise) for s in draws if s.sensing.estimator == "measured"],
+        "encoder_resolution": [s.sensing.encoder_resolution for s in draws if s.sensing.estimator == "measured"],
+    }
+    for key, v in values.items():
+        low, high = r[key]
+        # Within the range, and spread over it: 300 uniform draws (or ~75-150 of them) miss 10 % at either end
+        # with probability below 1e-3.
+        assert low - 1e-9 <= min(v) and max(v) <= high + 1e-9, key
+        assert min(v) < low + 0.1 * (high - low) and max(v) > high - 0.1 * (high - low), key
+    # The share of hoisting and of measured sensors: binomial(300, p) within 4 sigma.
+    for key, share in (("hoist_probability", len(values["hoist_target"]) / 300),
+                       ("sensing_probability", len(values["sway_noise_deg"]) / 300)):
+        p = r[key]
+        assert abs(share - p) < 4 * math.sqrt(p * (1 - p) / 300), key
+    # The four friction coefficients are drawn apart; the noise seeds differ per draw.
+    assert len({s.friction.coulomb_y / base.friction.coulomb_y for s in draws}) == 300
+    assert len({s.sensing.seed for s in draws}) == 300
+    with pytest.raises(ValueError, match="unknown randomisation keys \\['rope'\\]; allowed: start_x"):
+        G.draw_scenario(base, rng, {"rope": (1, 2)})
+
+
+def test_reset_options():
+    env = gymnasium.make("CraneMJRandom-v0")
+    obs, _ = env.reset(seed=0, options={"randomize": False, "set": ["reference.x=12", "reference.y=-3"]})
+    assert obs[9:].tolist() == [12.0, -3.0] and env.unwrapped.episode_scenario.crane.rope_length == 10.0
+    obs, _ = env.reset(seed=0, options={"randomize": {"goal_x": (7.0, 7.0), "goal_y": (1.0, 1.0)}})
+    assert obs[9:].tolist() == [7.0, 1.0]
+    with pytest.raises(ValueError, match="unknown reset options \\['goal'\\]; allowed: 'set', 'randomize'"):
+        env.reset(options={"goal": 3})
 
 
 def test_action_scale_is_the_drive_limit():
@@ -126,25 +339,11 @@ def test_action_scale_is_the_drive_limit():
     assert env.action_scale[1] == pytest.approx((c.driven_mass("y") + c.payload_mass) * 0.5, rel=1e-12)
     speed = CraneEnv(REALISTIC, ["sim.duration=0.1", "drive_x.mode=speed"])
     assert speed.action_scale[0] == 1.5  # the speed limit, m/s
-
-
-def test_reward_and_arrival_follow_their_definitions():
-    # At rest on the set point: arrived at the first tick; the reward only the effort's.
-    env = CraneEnv(None, ["sim.duration=1", "reference.x=0", "reference.y=0"])
-    env.reset()
-    dt = env.model.opt.timestep * env.scenario.sim.control_ratio
-    _, reward, terminated, truncated, info = env.step(np.array([0.5, 0.0], dtype=np.float32))
-    assert terminated and not truncated
-    assert reward == pytest.approx(-dt * 0.01 * 0.25, rel=1e-3)  # the effort term; the tick's motion adds ~1e-9
-    # Hanging 1 deg off, over the set point's trolley: not at rest, and the sway's cost is (l sin theta)^2.
-    env = CraneEnv(None, ["sim.duration=1", "reference.x=0", "reference.y=0", "initial.sway_x_deg=1"])
-    env.reset()
-    _, reward, terminated, _, info = env.step(np.zeros(2, dtype=np.float32))
-    l, th = env.scenario.crane.rope_length, math.radians(1.0)
-    offset = l * math.sin(th)  # the payload's error and its sway are both this offset
-    assert not terminated
-    assert reward == pytest.approx(-dt * 2 * offset**2, rel=1e-3)  # within the tick it barely moves (1e-6 rel)
-    assert info["payload_error"] == pytest.approx(offset, rel=1e-3)
+    # A randomised episode's payload mass changes the force limits with it.
+    env = gymnasium.make("CraneMJRandom-v0").unwrapped
+    env.reset(seed=1)
+    c = env.episode_scenario.crane
+    assert env.action_scale[1] == pytest.approx((c.driven_mass("y") + c.payload_mass) * 0.5, rel=1e-12)
 
 
 def test_the_example_script_runs(capsys):
