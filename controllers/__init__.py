@@ -12,6 +12,7 @@ from .base import Controller
 from .lqr import LQR, THESIS_Q, THESIS_R, lqr, lqr_gain
 from .pid import LQRPID, PIDGains, THESIS_PID, lqr_pid
 from .mpc import MPC, mpc
+from .rope import RopePlan
 from .planned import TRACKING_Q, AxisPlan, IntegralLQR, PlannedTracker, integral_lqr, planned
 from .schedule import GainScheduled
 from .servo import PositionServo, servo
@@ -63,7 +64,7 @@ def design(name: str, A, B, **options) -> Controller:
 
 __all__ = [
     "AxisPlan", "IntegralLQR", "MPC", "PLANNED", "PlannedTracker", "THESIS_Q", "THESIS_R", "TRACKING_Q", "integral_lqr", "mpc",
-    "planned",
+    "planned", "RopePlan",
     "BoundaryLayerSMC", "Controller", "DESIGNS", "ForceToSpeed", "SpeedServo", "speed_command", "GainScheduled", "PositionServo", "servo", "LQR", "LQRPID", "PIDGains", "SlidingMode", "SuperTwistingSMC",
     "THESIS_PID", "design", "design_options", "lqr", "lqr_gain", "lqr_pid", "lqr_smc", "regular_form",
     "sliding_poles", "sliding_surface", "smc_boundary", "smc_twisting",

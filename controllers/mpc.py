@@ -8,36 +8,52 @@ each: solving them apart is the same optimum at less cost.
 
 Each solve, at ``rate`` Hz when the call's time reaches it:
 
-    minimise   sum_k |x_k - x_plan,k|^2_Q + R (u_k - u_plan,k)^2 + |x_N - x_plan,N|^2_P
+    minimise   sum_k |x_k - x_ref,k|^2_Q + R (u_k - u_ref,k)^2 + |x_N - x_ref,N|^2_P
                + rho (s_v,k^2 + s_a,k^2) + rho_1 (s_v,k + s_a,k)
-    subject to x_0 = measured state, x_k+1 = Ad x_k + Bd u_k,
+    subject to x_0 = measured state, x_k+1 = Ad x_k + Bd u_k + c,
                |u_k| <= force limit (hard),
                |v_k| <= speed limit + s_v,k, |theta_k| <= max sway + s_a,k, s >= 0 (soft: a gust
                may push the state beyond them, and the QP must stay feasible),
 
 with (Ad, Bd) the zero-order-hold discretisation at the period of the model
-re-linearised at the measured rope length (on a 1 % grid), P the discrete Riccati solution
-there (the infinite-horizon cost beyond the horizon), and x_plan, u_plan
-the planned trajectory and its force. OSQP (an ADMM solver for sparse
-convex QPs: maintained, Apache-2.0, warm-started from the last solution
-(OSQP's warm_starting), and its matrices' values updatable in place
-when the model is re-linearised) solves it. The first input is held until the next
-solve. A solve that fails (OSQP does not converge within its iteration
-budget, or raises) is dropped: the last plan's next input is used instead,
-and the miss counted. Every solve's wall-clock time is kept; one longer
-than its period is counted, and with ``realtime`` dropped too (a real
-controller would not have had its answer in time; the first, cold solve
-excepted, before the crane moves). ``realtime`` is off by default because
-it makes a run depend on how busy the machine is: off, the same scenario
-gives the same trajectory.
+re-linearised at the measured rope length (on a 1 % grid) with the sway's
+damping -2 (l'/l) theta' at the hoist plan's rate l'/l then (on a grid of
+HOIST_RATE_STEP), P the discrete Riccati solution
+there (the infinite-horizon cost beyond the horizon), x_ref, u_ref the
+planned trajectory and its force shifted by the disturbance's steady
+target (below), and c the estimated disturbance's effect per period.
 
-Offset-free: what the model does not know (the friction, the gust, a
-payload of another mass) shows as the gap between the state measured at a
-solve and the one the last solve predicted for it; its least-squares
-projection on the input direction, filtered (:data:`DISTURBANCE_GAIN`), is
-an estimated force d added to the dynamics, x_k+1 = Ad x_k + Bd (u_k + d),
-so that the steady friction leaves no position offset (without it, 3 kN
-of friction would).
+The models of the grid points a hoist plan passes through (``rope``) are
+made once, at design: the discretisation, P, and the QP condensed onto the
+inputs (the states eliminated through the dynamics). Each solve first takes
+the condensed QP's unconstrained optimum (one matrix-vector product) and
+checks it against every bound over the horizon: where none binds it is the
+constrained QP's optimum too (a convex QP's KKT conditions hold with every
+multiplier zero and the slacks at zero, their cost's gradient rho_1 > 0),
+and OSQP is not called. Only a solve where a bound binds goes to OSQP (an
+ADMM solver for sparse convex QPs: maintained, Apache-2.0, warm-started
+from its last solution, its matrices' values updatable in place when the
+model is re-linearised). The first input is held until the next solve. A
+solve that fails (OSQP does not converge within its iteration budget, or
+raises) is dropped: the last plan's next input is used instead, and the
+miss counted. Every solve's wall-clock time is kept; one longer than its
+period is counted, and with ``realtime`` dropped too (a real controller
+would not have had its answer in time; the first solve excepted, before the
+crane moves). ``realtime`` is off by default because it makes a run depend
+on how busy the machine is: off, the same scenario gives the same trajectory.
+
+Offset-free: what the model does not know shows as the gap between the
+state measured at a solve and the one the last solve predicted for it. Two
+disturbances are estimated from it (least squares, filtered by
+:data:`DISTURBANCE_GAIN`): a force at the drive d_u (the friction, a
+payload of another mass) and an unmatched force on the payload d_p (the
+wind's gust: it enters the sway's acceleration only, direction [0, 0, 0, 1]
+of the linear model). Both enter the prediction, c = Bd d_u + Ed d_p, and
+the reference is shifted by their steady target: the state and force
+(dx, du) at which the disturbed model rests with the *payload* (x + l theta)
+where the plan puts it, so that a steady friction leaves no position
+offset (3 kN of it would leave 30 mm) and a steady wind on the payload is
+held with the trolley upwind and the payload on its goal.
 """
 
 from __future__ import annotations
@@ -64,6 +80,109 @@ EPS = 1e-5
 DISTURBANCE_GAIN = 0.2
 #: Relative step of the rope-length grid the model is re-linearised on (1 %).
 LENGTH_STEP = 0.01
+#: Step of the grid of the hoisting rate l'/l (1/s) the model is made on: the
+#: sway's damping term -2 (l'/l) theta' is then within 0.001 1/s of the
+#: rope's, a change of 0.3 % over a 3 s horizon.
+HOIST_RATE_STEP = 0.002
+#: How far (relative) the unconstrained optimum may pass a bound and still be
+#: taken as the QP's answer: rounding only, far below OSQP's own EPS.
+FEASIBLE = 1e-9
+
+
+def sample_plan(plan, times) -> np.ndarray:
+    """The plan's (position m, velocity m/s, angle rad, rate rad/s, force N)
+    at each of ``times`` (s), shape (5, len(times)): ``AxisPlan.at``
+    vectorised (linear between samples, the last sample held after them)."""
+    times = np.asarray(times, dtype=float)
+    cols, dt = getattr(plan, "columns", None), getattr(plan, "dt", None)
+    if cols is None or dt is None:  # any object with .at(t)
+        return np.array([plan.at(float(t)) for t in times], dtype=float).T
+    n = cols.shape[1]
+    x = np.maximum(times / dt, 0.0)
+    k = np.minimum(x.astype(np.intp), n - 2)
+    w = np.minimum(x - k, 1.0)
+    return cols[:, k] * (1.0 - w) + cols[:, k + 1] * w
+
+
+def grid_index(length: float) -> int:
+    """The index of the grid length nearest ``length`` (m) on the geometric
+    grid of :data:`LENGTH_STEP`: the model's error there is below the
+    rope's own stretch, and re-linearising at every solve while hoisting
+    would cost a new factorisation each time."""
+    return round(math.log(length) / math.log1p(LENGTH_STEP))
+
+
+def grid_length(k: int) -> float:
+    """The rope length (m) of grid index ``k``."""
+    return math.exp(k * math.log1p(LENGTH_STEP))
+
+
+class LinearModel:
+    """One grid length's discretised model and its QP's matrices (the
+    module's docstring), built once per design.
+
+    Attributes: ``Ad`` (4x4), ``Bd`` (4x1, per unit of the force limit),
+    ``Ed`` (4, the payload disturbance's, per unit of the sway
+    acceleration the force limit gives), ``P`` (4x4, the discrete Riccati
+    solution), ``estimate`` (2x4: the gap's least-squares (d_u, d_p)),
+    ``target`` (5x2: the steady (dx, du) per unit (d_u, d_p)), and the
+    condensed QP's ``gain`` and ``check`` (see :meth:`unconstrained`).
+    """
+
+    def __init__(self, A, B, length, *, period, steps, force_limit, Qs, Rs, hoist_rate=0.0):
+        import scipy.linalg
+
+        A = np.array(A, dtype=float)
+        A[3, 3] -= 2.0 * hoist_rate  # a rope changing length: l theta'' + 2 l' theta' + ... = 0
+        B = np.asarray(B, dtype=float).reshape(4, 1)
+        M = np.zeros((6, 6))
+        M[:4, :4], M[:4, 4:5] = A, B
+        M[3, 5] = abs(B[3, 0])  # the payload's force: a sway acceleration, in units of the force limit's
+        E = scipy.linalg.expm(M * period)
+        self.length = float(length)
+        self.Ad, self.Bd, self.Ed = E[:4, :4], E[:4, 4:5] * force_limit, E[:4, 5] * force_limit
+        self.P = scipy.linalg.solve_discrete_are(self.Ad, self.Bd, Qs, np.array([[Rs]]))
+        D = np.column_stack([self.Bd[:, 0], self.Ed])
+        self.estimate = np.linalg.pinv(D)
+        K = np.zeros((5, 5))
+        K[:4, :4], K[:4, 4] = self.Ad - np.eye(4), self.Bd[:, 0]
+        K[4, 0], K[4, 2] = 1.0, self.length  # the payload's position, x + l theta, stays the plan's
+        self.target = np.linalg.solve(K, np.vstack([-D, np.zeros((1, 2))]))
+        self._condense(steps, Qs, Rs)
+
+    def _condense(self, N, Qs, Rs):
+        """The inputs' unconstrained optimum and the bounded rows as linear maps."""
+        Ad, bd = self.Ad, self.Bd[:, 0]
+        powers = [np.eye(4)]
+        for _ in range(N):
+            powers.append(Ad @ powers[-1])
+        Phi = np.vstack(powers)  # x_k = Ad^k x_0 + ...
+        g = np.concatenate([p @ bd for p in powers])
+        Gam = np.zeros((4 * (N + 1), N))
+        for j in range(N):
+            Gam[4 * (j + 1):, j] = g[:4 * (N - j)]
+        Lam = np.vstack([np.zeros((4, 4)), np.cumsum(np.array(powers[:N]), axis=0).reshape(4 * N, 4)])
+        Qbar = np.zeros((4 * (N + 1), 4 * (N + 1)))
+        for k in range(N):
+            Qbar[4 * k:4 * k + 4, 4 * k:4 * k + 4] = Qs
+        Qbar[4 * N:, 4 * N:] = self.P
+        QG = Qbar @ Gam
+        H = Gam.T @ QG + Rs * np.eye(N)
+        Kw = np.linalg.solve(H, QG.T)  # V* = Kw (W - Phi x0 - Lam c) + Rs H^-1 w
+        # One map from z = [W (4(N+1)), w (N), x0 (4), c (4)] to V*:
+        self.gain = np.hstack([Kw, Rs * np.linalg.inv(H), -Kw @ Phi, -Kw @ Lam])
+        # The speed and angle rows of x_1..x_N, from z and V*:
+        rows = np.concatenate([4 * np.arange(1, N + 1) + 1, 4 * np.arange(1, N + 1) + 2])
+        self.check = (Gam[rows], Phi[rows], Lam[rows])
+
+    def unconstrained(self, W, w, x0, c):
+        """(V*, the speeds and angles of x_1..x_N it predicts): the condensed QP's
+        unconstrained optimum for the reference states W (N+1, 4), inputs w
+        (N, scaled), the state x0 and the disturbance's effect c per period."""
+        z = np.concatenate([W.reshape(-1), w, x0, c])
+        V = self.gain @ z
+        G, Phi, Lam = self.check
+        return V, G @ V + Phi @ x0 + Lam @ c
 
 
 class MPC(Controller):
@@ -74,7 +193,7 @@ class MPC(Controller):
     plan : crane_mj.controllers.planned.AxisPlan
         The planned state and force.
     model : callable
-        ``model(rope_length) -> (A, B)``: the axis's continuous linear model.
+        ``model(rope_length m) -> (A, B)``: the axis's continuous linear model.
     force_limit, speed_limit : float
         Hard force bound (N) and soft speed bound (m/s), the drive's.
     max_sway : float
@@ -83,12 +202,19 @@ class MPC(Controller):
     rate : solves per second, Hz.
     horizon : prediction horizon, s (rounded to whole periods).
     realtime : drop a solve that took longer than its period (wall clock).
+    rope : crane_mj.controllers.RopePlan or None
+        The hoist's planned rope length: the model at each solve has its
+        hoisting rate l'/l (the sway's damping term -2 (l'/l) theta'), and
+        the models of the (length, rate) grid points it passes through are
+        made here, at design; another is made when first met (and kept).
+        None: the rope is taken as held (l' = 0).
     """
 
     name = "mpc"
     stateful = True
 
-    def __init__(self, plan, model, *, force_limit, speed_limit, max_sway, Q, R, rate, horizon, realtime=False):
+    def __init__(self, plan, model, *, force_limit, speed_limit, max_sway, Q, R, rate, horizon, realtime=False,
+                 rope=None):
         import osqp  # noqa: F401 - fail at design time, not at the first solve
 
         self.plan, self.model = plan, model
@@ -97,9 +223,22 @@ class MPC(Controller):
         self.max_sway = check_positive(max_sway, "max sway")
         self.Q = check_weight(Q, "Q")
         self.R = check_positive(R, "R")
-        self.period = 1.0 / check_positive(rate, "rate")
+        self.rate = check_positive(rate, "rate")
+        self.period = 1.0 / self.rate
         self.steps = max(2, int(round(check_positive(horizon, "horizon") / self.period)))
         self.realtime = bool(realtime)
+        # Scaling: the input in units of the force limit, the cost over R's.
+        self._Rs = 1.0
+        self._Qs = self.Q / (self.R * self.force_limit**2)
+        N = self.steps
+        self._offsets = np.concatenate([np.arange(N + 1), np.arange(N) + 0.5]) * self.period
+        self._models = {}  # LinearModel per (grid rope length m, grid l'/l 1/s): design data, kept across runs
+        self.rope = rope
+        if rope is not None:  # the grid points of the hoist's plan, sampled at the solves' times
+            t = np.arange(0.0, rope.pieces[-1, 0] + self.period, self.period)
+            for l, v in zip(*rope(t)[:2]):
+                self._linear(*self._grid(l, t=None, rate=v / l))
+        self._build_qp()
         self.reset()
 
     # ---- bookkeeping -------------------------------------------------------------------------
@@ -107,48 +246,41 @@ class MPC(Controller):
     def reset(self):
         self.solve_times = []  # (t s, seconds the solve took, accepted)
         self.misses = 0  # solves dropped (failed, or too slow with realtime): the last plan held
+        self.osqp_solves = 0  # solves where a bound bound and OSQP was called
         self._next = 0.0
-        self._u = None  # the last accepted plan of inputs, N
+        self._u = None  # the last accepted plan of inputs, N (a list)
+        self.planned_force = None  # the last accepted solve's own input sequence, N, before any clipping
         self._t_plan = 0.0
         self._solver = None
         self._length = None
-        self._models = {}  # (Ad, Bd, P) per grid rope length
-        self._d = 0.0  # estimated input disturbance, in units of the force limit
+        self._d = np.zeros(2)  # estimated (drive, payload) disturbances, in units of the force limit
         self._predicted = None  # the state the last accepted solve predicted for the next solve
         self.last_error = None  # the last solver exception's message, if any
 
+    def _grid(self, length, t, rate=None):
+        """(grid length m, grid l'/l 1/s) for the measured ``length`` at ``t``
+        (the rate the rope plan has then, unless ``rate`` is given)."""
+        if rate is None:
+            rate = 0.0 if self.rope is None else float(self.rope(t)[1]) / length
+        return grid_length(grid_index(length)), round(rate / HOIST_RATE_STEP) * HOIST_RATE_STEP
+
+    def _linear(self, length, rate=0.0) -> LinearModel:
+        """The model at grid ``length`` (m) and hoisting rate ``rate`` (l'/l, 1/s), made once."""
+        m = self._models.get((length, rate))
+        if m is None:
+            A, B = self.model(length)
+            m = self._models[(length, rate)] = LinearModel(A, B, length, period=self.period, steps=self.steps,
+                                                           force_limit=self.force_limit, Qs=self._Qs, Rs=self._Rs,
+                                                           hoist_rate=rate)
+        return m
+
     # ---- the QP ------------------------------------------------------------------------------
 
-    def _discrete(self, length):
-        """(Ad, Bd scaled to the force limit, P) at ``length``, m."""
-        import scipy.linalg
-
-        A, B = self.model(length)
-        A = np.asarray(A, dtype=float)
-        B = np.asarray(B, dtype=float).reshape(4, 1)
-        M = np.zeros((5, 5))
-        M[:4, :4], M[:4, 4:] = A, B
-        E = scipy.linalg.expm(M * self.period)
-        Ad, Bd = E[:4, :4], E[:4, 4:] * self.force_limit  # the input scaled to the force limit
-        P = scipy.linalg.solve_discrete_are(Ad, Bd, self._Qs, np.array([[self._Rs]]))
-        return Ad, Bd, P
-
-    def _grid_length(self, length) -> float:
-        """The rope length the model is linearised at: ``length`` on a
-        geometric grid of LENGTH_STEP (the model's error there is below the
-        rope's own stretch; re-linearising at every solve while hoisting
-        would cost a new factorisation each time)."""
-        k = round(math.log(length) / math.log1p(LENGTH_STEP))
-        return math.exp(k * math.log1p(LENGTH_STEP))
-
-    def _setup(self, length):
-        import osqp
+    def _build_qp(self):
+        """OSQP's sparse data, with marker values where Ad, Bd and P sit."""
         import scipy.sparse as sp
 
         N = self.steps
-        # Scaling: the input in units of the force limit, the cost over R's.
-        self._Rs = 1.0
-        self._Qs = self.Q / (self.R * self.force_limit**2)
         nx, nu, ns = 4 * (N + 1), N, N + 1
         self._n = (nx, nu, ns)
         # Built once with marker values where Ad, Bd and P sit (no other entry
@@ -185,108 +317,123 @@ class MPC(Controller):
         self._l = np.concatenate([np.zeros(nx), *lo, -np.ones(nu), np.zeros(2 * ns)])
         self._u_bound = np.concatenate([np.zeros(nx), *hi, np.ones(nu), np.full(2 * ns, inf)])
         self._nvar = A.shape[1]
-        self._fill(length)
+
+    def _setup(self):
+        """A fresh OSQP (per run: the same scenario gives the same trajectory) at the current model."""
+        import osqp
+
         self._solver = osqp.OSQP()
         self._solver.setup(self._P, np.zeros(self._nvar), self._A, self._l, self._u_bound, warm_starting=True,
                            verbose=False, eps_abs=EPS, eps_rel=EPS, polishing=False, max_iter=4000)
 
-    def _fill(self, length):
-        """Write the model at ``length`` (on the grid) into the QP's data."""
-        if length not in self._models:
-            self._models[length] = self._discrete(length)
-        Ad, Bd, P = self._models[length]
-        for slot, v in zip(self._slots_a, Ad.flat):
+    def _fill(self, m: LinearModel):
+        """Write the model ``m`` into the QP's data."""
+        for slot, v in zip(self._slots_a, m.Ad.flat):
             self._A.data[slot] = -v
-        for slot, v in zip(self._slots_b, Bd.flat):
+        for slot, v in zip(self._slots_b, m.Bd.flat):
             self._A.data[slot] = -v
         for slot, i in self._slots_p:
-            self._P.data[slot] = P.flat[i]
-        self._Bd, self._terminal, self._length = Bd, P, length
+            self._P.data[slot] = m.P.flat[i]
+        self._qp_model = m
 
-    def _update_model(self, length):
-        """Re-linearise at ``length``: new values in the same sparsity."""
-        self._fill(length)
-        self._solver.update(Px=self._P.data, Ax=self._A.data)
+    def _reference(self, t, m: LinearModel):
+        """(W (N+1, 4), w (N,) scaled, c (4,)): the plan from ``t`` shifted by
+        the disturbance's steady target, and the disturbance's effect per period."""
+        N = self.steps
+        ref = sample_plan(self.plan, t + self._offsets)
+        shift = m.target @ self._d
+        W = ref[:4, :N + 1].T + shift[:4]
+        # The planned force over each hold (its value at the period's middle), plus the target's.
+        w = ref[4, N + 1:] / self.force_limit + shift[4]
+        c = m.Bd[:, 0] * self._d[0] + m.Ed * self._d[1]
+        return W, w, c
 
     def _solve(self, t, state, length):
-        """The QP at ``t`` from ``state``: the scaled input sequence, or None."""
+        """The QP at ``t`` from ``state`` at the measured rope ``length`` m: the input sequence (N), or None."""
+        m = self._linear(*self._grid(length, t))
+        if self._predicted is not None:  # the disturbance estimate: the last prediction's gap, least squares
+            self._d = self._d + DISTURBANCE_GAIN * (m.estimate @ (state - self._predicted))
+        W, w, c = self._reference(t, m)
+        V, rows = m.unconstrained(W, w, state, c)
+        N = self.steps
+        lim = 1.0 + FEASIBLE
+        if (np.abs(V).max() > lim or np.abs(rows[:N]).max() > self.speed_limit * lim
+                or np.abs(rows[N:]).max() > self.max_sway * lim):
+            V = self._osqp(W, w, state, c, m)
+            if V is None:
+                return None
+        self.planned_force = V * self.force_limit
+        u_seq = np.clip(V, -1.0, 1.0)  # OSQP meets the bound to its tolerance, EPS
+        # What the model predicts for the next solve from the input applied.
+        self._pending = m.Ad @ state + m.Bd[:, 0] * u_seq[0] + c
+        return u_seq * self.force_limit
+
+    def _osqp(self, W, w, state, c, m: LinearModel):
+        """The constrained QP by OSQP: the scaled input sequence, or None."""
         N = self.steps
         nx, nu, _ = self._n
-        Bd = self._Bd
-        Ad = self._models[self._length][0]
-        if self._predicted is not None:  # the disturbance estimate: the last prediction's gap on the input direction
-            gap = state - self._predicted
-            self._d += DISTURBANCE_GAIN * float(np.linalg.lstsq(Bd, gap, rcond=None)[0][0])
-        xr = np.array([self.plan.at(t + k * self.period)[:4] for k in range(N + 1)])
-        # The planned force over each hold (its value at the period's middle),
-        # less the estimated disturbance: holding the plan against a steady
-        # force then costs nothing (offset-free).
-        ur = np.array([self.plan.at(t + (k + 0.5) * self.period)[4] for k in range(N)]) / self.force_limit - self._d
+        if self._solver is None or self._qp_model is not m:
+            self._fill(m)
+            if self._solver is None:
+                self._setup()
+            else:
+                self._solver.update(Px=self._P.data, Ax=self._A.data)
         q = np.zeros(self._nvar)
-        q[:4 * N] = -(xr[:N] @ self._Qs).reshape(-1)
-        q[4 * N:4 * N + 4] = -self._terminal @ xr[N]
-        q[nx:nx + nu] = -self._Rs * ur
+        q[:4 * N] = -(W[:N] @ self._Qs).reshape(-1)
+        q[4 * N:4 * N + 4] = -m.P @ W[N]
+        q[nx:nx + nu] = -self._Rs * w
         q[nx + nu:] = SLACK_LINEAR
         l, u = self._l.copy(), self._u_bound.copy()
         l[:4] = u[:4] = state
-        # The disturbance enters each step's dynamics as a known input: x_k+1 - Ad x_k - Bd u_k = Bd d.
-        rhs = np.tile(Bd[:, 0] * self._d, N)
-        l[4:nx], u[4:nx] = rhs, rhs
+        # The disturbance enters each step's dynamics as a known input: x_k+1 - Ad x_k - Bd u_k = c.
+        l[4:nx] = u[4:nx] = np.tile(c, N)
         self._solver.update(q=q, l=l, u=u)
+        self.osqp_solves += 1
         res = self._solver.solve(raise_error=False)
         self.last_info = res.info  # OSQP's status, iterations and times of the last solve
         if res.info.status_val not in (1, 2) or res.x is None or not np.all(np.isfinite(res.x)):
             return None
-        u_seq = np.clip(res.x[nx:nx + nu], -1.0, 1.0)
-        # What the model predicts for the next solve from the input applied
-        # (exactly: the QP's x_1 holds the dynamics only to OSQP's tolerance).
-        self._pending = Ad @ state + Bd[:, 0] * (u_seq[0] + self._d)
-        return u_seq * self.force_limit
+        return res.x[nx:nx + nu]
 
     # ---- the control law ---------------------------------------------------------------------
 
+    def _tick(self, t, s, l):
+        """A solve at ``t``: its plan kept, or the miss counted."""
+        self._next = t + self.period
+        t0 = time.perf_counter()
+        try:
+            if l is not None:
+                self._length = check_positive(float(l), "rope length")
+            if self._length is None:
+                raise ValueError("the MPC needs the rope length with each call")
+            u = self._solve(t, np.asarray(s, dtype=float), self._length)
+        except Exception as exc:  # noqa: BLE001 - any solver failure: hold the last plan, count it
+            self.last_error = f"{type(exc).__name__}: {exc}"
+            u = None
+        took = time.perf_counter() - t0
+        # The first solve has no deadline (the crane waits at rest for its
+        # controller); every later one has its period.
+        on_time = took <= self.period or not self.solve_times
+        accepted = u is not None and (on_time or not self.realtime)
+        self.solve_times.append((t, took, accepted))
+        if accepted:
+            self._u, self._t_plan = u.tolist(), t
+            self._predicted = self._pending
+        else:
+            self.misses += 1
+            self._predicted = None  # the held plan's prediction is not this solve's
+
     def __call__(self, t, s, r, l=None):
         if t >= self._next - 1e-9:
-            self._next = t + self.period
-            try:
-                length = self._length if l is None else self._grid_length(float(l))
-                if length is None:
-                    raise ValueError("the MPC needs the rope length with each call")
-            except (TypeError, ValueError) as exc:
-                length = None
-                self.last_error = f"{type(exc).__name__}: {exc}"
-            if self._solver is None and length is not None:
-                self._setup(length)  # once, before the first solve: a design-time cost, not a tick's
-            t0 = time.perf_counter()
-            try:
-                if length is None:
-                    raise ValueError(self.last_error)
-                if length != self._length:
-                    self._update_model(length)
-                u = self._solve(t, np.asarray(s, dtype=float), length)
-            except Exception as exc:  # noqa: BLE001 - any solver failure: hold the last plan, count it
-                self.last_error = f"{type(exc).__name__}: {exc}"
-                u = None
-            took = time.perf_counter() - t0
-            # The first solve starts cold (no warm start: thousands of ADMM
-            # iterations, tens of ms) while the crane waits at rest for its
-            # controller: it has no deadline. Every later one has its period.
-            on_time = took <= self.period or not self.solve_times
-            accepted = u is not None and (on_time or not self.realtime)
-            self.solve_times.append((t, took, accepted))
-            if accepted:
-                self._u, self._t_plan = u, t
-                self._predicted = self._pending
-            else:
-                self.misses += 1
-                self._predicted = None  # the held plan's prediction is not this solve's
-        if self._u is None:  # no plan yet (the first solve failed): the planned force
+            self._tick(t, s, l)
+        u = self._u
+        if u is None:  # no plan yet (the first solve failed): the planned force
             return float(np.clip(self.plan.at(t)[4], -self.force_limit, self.force_limit))
-        k = min(int((t - self._t_plan) / self.period + 1e-9), len(self._u) - 1)
-        return float(self._u[k])
+        k = int((t - self._t_plan) * self.rate + 1e-9)
+        return u[k] if k < len(u) else u[-1]
 
 
-def mpc(A, B, planner=None, model=None, limits=None, *, Q=None, R=None, plan_force_fraction=None,
+def mpc(A, B, planner=None, model=None, limits=None, rope=None, *, Q=None, R=None, plan_force_fraction=None,
         plan_speed_fraction=None, mpc_rate=None, mpc_horizon=None, mpc_max_sway=None, mpc_realtime=None):
     """Design the plan-tracking MPC of one axis.
 
@@ -301,6 +448,8 @@ def mpc(A, B, planner=None, model=None, limits=None, *, Q=None, R=None, plan_for
         ``model(rope_length m) -> (A, B)``.
     limits : (force N, speed m/s)
         The drive's limits: the force is a hard bound, the speed a soft one.
+    rope : crane_mj.controllers.RopePlan, optional
+        The hoist's planned rope length (see :class:`MPC`).
     Q, R : keyword-only
         Tracking weights (default crane_mj.controllers.planned.TRACKING_Q and the thesis's R = 0.1).
     plan_force_fraction, plan_speed_fraction : keyword-only
@@ -323,4 +472,4 @@ def mpc(A, B, planner=None, model=None, limits=None, *, Q=None, R=None, plan_for
                max_sway=math.radians(5.0) if mpc_max_sway is None else mpc_max_sway,
                Q=TRACKING_Q if Q is None else Q, R=THESIS_R if R is None else R,
                rate=20.0 if mpc_rate is None else mpc_rate, horizon=3.0 if mpc_horizon is None else mpc_horizon,
-               realtime=bool(mpc_realtime))
+               realtime=bool(mpc_realtime), rope=rope)

@@ -106,7 +106,7 @@ def test_without_realtime_a_slow_solve_is_counted_but_used(monkeypatch):
     c(0.0, (0.0, 0.0, 0.0, 0.0), 0.0, 10.0)
     clock = iter(np.arange(0.0, 100.0, 0.5))
     monkeypatch.setattr(mpc_module.time, "perf_counter", lambda: next(clock))
-    c(c.period, (0.0, 0.1, 0.0, 0.0), 0.0, 10.0)  # another state: another plan
+    c(c.period, (0.001, 0.001, 0.0, 0.0), 0.0, 10.0)  # another state: another plan
     assert c.misses == 0 and c._t_plan == c.period and c.solve_times[-1][1] == 0.5
 
 
@@ -131,10 +131,10 @@ def test_rope_length_is_relinearised_on_its_grid():
     c(2 * c.period, (0.0, 0.0, 0.0, 0.0), 0.0, 5.0)
     assert len(c._models) == 2
     # The model used is the ZOH discretisation of the model at the grid length.
-    Ad, Bd, _ = c._models[c._length]
-    A, B = _model(c._length)
-    assert np.allclose(Ad, scipy.linalg.expm(A * c.period), rtol=1e-12, atol=1e-14)
-    assert c._length == pytest.approx(5.0, rel=0.005)
+    (length, rate), m = list(c._models.items())[-1]
+    assert rate == 0.0 and length == pytest.approx(5.0, rel=0.005)
+    A, B = _model(length)
+    assert np.allclose(m.Ad, scipy.linalg.expm(A * c.period), rtol=1e-12, atol=1e-14)
 
 
 def test_the_run_says_when_solves_were_missed(monkeypatch, capsys):

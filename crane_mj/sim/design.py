@@ -11,7 +11,7 @@ DESIGN_AXES = ("x", "own")
 
 
 def design_controllers(name: str, params: CraneParams, *, design_axis: str = "x", axes=AXES, options=None,
-                       schedule_lengths=None, planners=None, drive_limits=None) -> dict:
+                       schedule_lengths=None, planners=None, drive_limits=None, rope=None) -> dict:
     """{axis: Controller} for controller ``name`` ('none' gives no controllers).
 
     ``design_axis="x"`` designs once on the x-axis model (M = bridge +
@@ -22,7 +22,10 @@ def design_controllers(name: str, params: CraneParams, *, design_axis: str = "x"
     the forces at the current length (:class:`crane_mj.controllers.GainScheduled`).
     ``planners`` ({axis: planner(force_fraction, speed_fraction) -> AxisPlan})
     and ``drive_limits`` ({axis: (force N, speed m/s)}) are for the designs
-    that follow a plan (crane_mj.controllers.PLANNED).
+    that follow a plan (crane_mj.controllers.PLANNED); ``rope``
+    (crane_mj.controllers.RopePlan, the hoist's planned rope length) for the
+    MPCs (the linear one makes its models of the lengths it passes through at
+    design; the nonlinear one predicts with it).
     """
     if design_axis not in DESIGN_AXES:
         raise ValueError(f"design_axis must be 'x' or 'own', got {design_axis!r}")
@@ -30,7 +33,7 @@ def design_controllers(name: str, params: CraneParams, *, design_axis: str = "x"
         return {}
     options = dict(options or {})
     if name in ctl.PLANNED:
-        return _design_planned(name, params, design_axis, axes, options, schedule_lengths, planners, drive_limits)
+        return _design_planned(name, params, design_axis, axes, options, schedule_lengths, planners, drive_limits, rope)
     out = {}
     for axis in axes:
         model_axis = "x" if design_axis == "x" else axis
@@ -175,7 +178,7 @@ def with_factory(sc, name: str, option: str = "controller.name"):
                                          design_rope_length=c.design_rope_length))
 
 
-def _design_planned(name, params, design_axis, axes, options, schedule_lengths, planners, drive_limits) -> dict:
+def _design_planned(name, params, design_axis, axes, options, schedule_lengths, planners, drive_limits, rope=None) -> dict:
     """The planned tracker (its inner LQR scheduled over the rope length if
     asked) or the MPC (re-linearised at each solve through the model)."""
     if planners is None:
@@ -188,7 +191,7 @@ def _design_planned(name, params, design_axis, axes, options, schedule_lengths, 
             def model(length, axis=model_axis):
                 return axis_matrices(params.replace(rope_length=length), axis)
 
-            out[axis] = ctl.mpc(A, B, planners[axis], model, drive_limits[axis], **options)
+            out[axis] = ctl.mpc(A, B, planners[axis], model, drive_limits[axis], rope, **options)
         elif schedule_lengths:
             # The integral LQR designed on each grid length, blended, acting on the error.
             one = ctl.planned(A, B, planners[axis], **options)

@@ -10,7 +10,7 @@ import numpy as np
 
 from ..errors import UsageError
 from ..plant import Plant, build_model, plant_from_scenario
-from ..controllers import PLANNED, speed_command
+from ..controllers import PLANNED, RopePlan, speed_command
 from ..plant.analytic import axis_matrices
 from ..plant.model import CraneState, travel_limits
 from ..scenario import Scenario
@@ -18,7 +18,7 @@ from .design import design_controllers, is_factory_name, user_controller
 from .hooks import build_hook
 from .inputs import inputs_from_scenario
 from .loop import run_closed_loop
-from .planner import plan_axis
+from .planner import hoist_pieces, plan_axis
 from .sensing import build_observer
 from .trajectory import Trajectory
 
@@ -34,13 +34,14 @@ def controllers_for(sc: Scenario, limits=None):
     c = sc.controller
     if is_factory_name(c.name):
         return user_controller(c.name, sc)
-    planners = drive_limits = None
+    planners = drive_limits = rope = None
     if c.name in PLANNED:
         planners, drive_limits = _planning(sc, limits)
+        rope = RopePlan(hoist_pieces(sc))
     try:
         out = design_controllers(c.name, sc.design_params(), design_axis=c.design_axis, options=c.options(),
                                  schedule_lengths=c.schedule_lengths if c.schedule == "rope" else None,
-                                 planners=planners, drive_limits=drive_limits)
+                                 planners=planners, drive_limits=drive_limits, rope=rope)
         for axis, law in out.items():
             if sc.drive(axis).mode == "speed":
                 out[axis] = speed_command(c.name, law, *axis_matrices(sc.design_params(), axis))
