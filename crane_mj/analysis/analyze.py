@@ -1,0 +1,208 @@
+"""``crane-mj analyze``: what each design tolerates, on its linear model.
+
+Per controller and axis: the controller's linear part (crane_mj.analysis.margins),
+the loop broken at the plant input with the scenario's drive lag and
+transport delay, the closed-loop poles, the margins and the robust range in
+payload mass and rope length. docs/analysis.md defines every number;
+crane_mj.analysis.confirm bisects the same limits on MuJoCo.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import UsageError
+from ..plant.analytic import axis_matrices
+from ..scenario import AXES, Scenario
+from ..scenario.sections import ROPE_RANGE
+from . import margins as mg
+
+#: The robust range's search: this factor below and above the design's payload and rope.
+SEARCH_FACTOR = 100.0
+
+
+def drive_model(sc: Scenario, axis: str) -> mg.Drive:
+    """The scenario's drive on ``axis`` as the analysis models it: its lag,
+    and its delay in whole physics steps rounded up (as MuJoCo keeps it)."""
+    d = sc.drive(axis)
+    steps = 0 if d.delay == 0 else max(1, math.ceil(d.delay / sc.sim.timestep - 1e-9))
+    return mg.Drive(lag=d.lag, tau_lag=d.time_constant, wn=d.natural_frequency, zeta=d.damping_ratio,
+                    delay=steps * sc.sim.timestep)
+
+
+def control_period(sc: Scenario) -> float:
+    return sc.sim.control_period or sc.sim.timestep
+
+
+def analyze(scenario=None, controller=None, *, axes=AXES) -> dict:
+    """Loop analysis of each controller and axis on the scenario's linear model.
+
+    Parameters
+    ----------
+    scenario : crane_mj.scenario.Scenario, or what ``load_scenario`` takes
+        (a TOML path, a mapping, None for the thesis's default run).
+    controller : a built-in name, a list of them, or None for the scenario's own.
+    axes : the axes to analyse ("x", "y").
+
+    Returns
+    -------
+    dict : {controller: {axis: {...}}}, JSON-ready (inf as None): ``poles``
+        [[re, im] 1/s], ``poles_wn_zeta`` [[rad/s, 1]], ``phase_margin_deg``,
+        ``crossover_rad_s``, ``delay_margin_s``, ``gain_margin_down`` and
+        ``gain_margin_up`` (factors on the loop gain) with their ``_rad_s``,
+        ``Ms``, ``disk_margin``, ``payload_range_kg`` and ``rope_range_m``
+        ([low, high]), and what they were computed on (docs/analysis.md).
+        A law with no linear part has ``law`` None and a ``note``.
+    """
+    sc = _scenario(scenario)
+    out = {}
+    for name, one in scenarios_for(sc, controller):
+        laws = _designs(one)
+        out[name] = {axis: analyze_axis(one, laws.get(axis), axis) for axis in axes}
+    return out
+
+
+def _scenario(scenario) -> Scenario:
+    from ..scenario import load_scenario
+
+    return scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+
+
+def scenarios_for(sc: Scenario, controller) -> list[tuple[str, Scenario]]:
+    """[(name, the scenario run by it)] for ``controller`` (a name, a list, None)."""
+    from ..scenario.sections import CONTROLLERS
+
+    names = [sc.controller.name] if controller is None else [controller] if isinstance(controller, str) else list(controller)
+    if not names:
+        raise UsageError("no controller to analyse")
+    out = []
+    for name in names:
+        if name not in CONTROLLERS or name == "none":
+            allowed = ", ".join(c for c in CONTROLLERS if c != "none")
+            raise UsageError(f"unknown controller {name!r} to analyse; allowed: {allowed}")
+        out.append((name, sc.with_controller(name)))
+    return out
+
+
+def _designs(sc: Scenario) -> dict:
+    from ..sim.run import controllers_for
+
+    laws = controllers_for(sc)
+    return laws if isinstance(laws, dict) else {}
+
+
+def analyze_axis(sc: Scenario, controller, axis: str) -> dict:
+    """One axis's analysis (see :func:`analyze`)."""
+    params = sc.design_params()
+    drive = drive_model(sc, axis)
+    A, B = axis_matrices(params, axis)
+    period = control_period(sc)
+    base = {"design_model": {"payload_mass_kg": params.payload_mass, "rope_length_m": params.rope_length,
+                             "driven_mass_kg": params.driven_mass(axis), "designed_on_axis": sc.controller.design_axis},
+            "drive": {"lag": drive.lag, "time_constant_s": drive.tau_lag if drive.lag == "first" else None,
+                      "delay_s": drive.delay, "mode": sc.drive(axis).mode},
+            "control_period_s": period, "pade_order": mg.PADE_ORDER if drive.delay > 0 else None}
+    try:
+        if controller is None:
+            raise mg.NotLinear("no controller on this axis")
+        law = mg.linear_law(controller, sc.crane.rope_length, period)
+    except mg.NotLinear as exc:
+        return _clean({**base, **_not_linear(str(exc), controller, A, B)})
+    M = mg.closed_loop_matrix(A, B, law, drive)
+    ps = mg.poles(M)
+    out = {**base, "law": law.what, "controller_states": law.order, "stable": mg.is_stable(M),
+           "poles": [[p[0], p[1]] for p in ps], "poles_wn_zeta": [[p[2], p[3]] for p in ps]}
+    out.update(mg.loop_margins(A, B, law, drive))
+    out.update(robust_ranges(params, axis, controller, drive, period))
+    return _clean(out)
+
+
+def robust_ranges(params, axis, controller, drive, period) -> dict:
+    """payload_range_kg and rope_range_m of the true linear plant, with their searches."""
+    def law_at(length):
+        return mg.linear_law(controller, length, period)
+
+    m, l = params.payload_mass, params.rope_length
+    payload = (m / SEARCH_FACTOR, m * SEARCH_FACTOR)
+    rope = (max(ROPE_RANGE[0], l / SEARCH_FACTOR), min(ROPE_RANGE[1], l * SEARCH_FACTOR))
+    return {"payload_range_kg": mg.crane_range(params, axis, law_at, drive, "payload_mass", payload),
+            "rope_range_m": mg.crane_range(params, axis, law_at, drive, "rope_length", rope),
+            "payload_search_kg": list(payload), "rope_search_m": list(rope)}
+
+
+_NUMBERS = ("phase_margin_deg", "crossover_rad_s", "delay_margin_s", "delay_margin_rad_s", "gain_margin_down",
+            "gain_margin_down_rad_s", "gain_margin_up", "gain_margin_up_rad_s", "Ms", "Ms_rad_s", "disk_margin",
+            "payload_range_kg", "rope_range_m")
+
+
+def _not_linear(note: str, controller, A, B) -> dict:
+    """The entry of a law with no linear part: classic SMC gets the poles of
+    its ideal sliding motion (the plant's, on S x = 0 under the equivalent control)."""
+    from .. import controllers as ctl
+
+    out = {"law": None, "note": note, "stable": None, "poles": None, "poles_wn_zeta": None,
+           **{k: None for k in _NUMBERS}}
+    if isinstance(controller, ctl.SlidingMode) and not isinstance(controller, ctl.BoundaryLayerSMC):
+        S = controller.S.reshape(1, 4)
+        Aeq = (np.eye(4) - B @ S / float((S @ B)[0, 0])) @ A
+        ev = sorted(np.linalg.eigvals(Aeq), key=abs)[1:]  # the one at 0 is sigma's own direction
+        ps = [(float(p.real), float(p.imag), abs(p), float(-p.real / abs(p))) for p in ev]
+        out.update(poles=[[p[0], p[1]] for p in ps], poles_wn_zeta=[[p[2], p[3]] for p in ps],
+                   stable=all(p[0] < 0 for p in ps), sliding_motion_poles=True)
+    return out
+
+
+def _clean(obj):
+    """JSON-ready: numpy scalars as floats, inf and nan as None."""
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (float, np.floating, np.integer)) and not isinstance(obj, int):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    return obj
+
+
+def text_table(result: dict) -> str:
+    """The analysis as a Markdown table, one row per controller and axis."""
+    from ..labels import LABELS
+
+    lines = ["| controller | axis | stable | slowest pole wn rad/s, zeta | phase margin deg @ rad/s | delay margin s | "
+             "gain margin down / up | Ms | disk margin | payload kg | rope m |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for name, axes in result.items():
+        for axis, r in axes.items():
+            lines.append(f"| {LABELS.get(name, name)} | {axis} | " + " | ".join(row_cells(r)) + " |")
+    return "\n".join(lines)
+
+
+def row_cells(r: dict) -> list[str]:
+    """One axis's cells of :func:`text_table`."""
+    if r.get("law") is None and not r.get("sliding_motion_poles"):
+        return ["-", "-", "no linear part", "-", "-", "-", "-", "-", "-"]
+    slow = r["poles_wn_zeta"][0] if r["poles_wn_zeta"] else None
+    cells = ["yes" if r["stable"] else "NO", "-" if slow is None else f"{slow[0]:.3g}, {slow[1]:.3g}"]
+    if r.get("law") is None:
+        return cells + ["sliding motion only"] + ["-"] * 6
+    cells += [f"{_g(r['phase_margin_deg'], '.1f')} @ {_g(r['crossover_rad_s'], '.3g')}", _g(r["delay_margin_s"], ".3g"),
+              f"{_g(r['gain_margin_down'], '.3g', '0')} / {_g(r['gain_margin_up'], '.3g')}", _g(r["Ms"], ".3g"),
+              _g(r["disk_margin"], ".3g"), _range(r["payload_range_kg"], r["payload_search_kg"]),
+              _range(r["rope_range_m"], r["rope_search_m"])]
+    return cells
+
+
+def _g(v, spec, none="inf"):
+    return none if v is None else format(v, spec)
+
+
+def _range(r, search) -> str:
+    if r is None:
+        return "unstable"
+    lo = f"<={search[0]:.3g}" if r[0] <= search[0] * (1 + 1e-9) else f"{r[0]:.3g}"
+    hi = f">={search[1]:.3g}" if r[1] >= search[1] * (1 - 1e-9) else f"{r[1]:.3g}"
+    return f"{lo} - {hi}"
