@@ -443,6 +443,29 @@ def _cmd_sweep(args) -> int:
     return 0
 
 
+def _add_analyze(sub):
+    p = sub.add_parser("analyze", help="margins, poles and robust range of each design on its linear model "
+                       "(--confirm: the stability limits bisected on MuJoCo)")
+    _add_scenario_args(p)
+    p.add_argument("--controllers", metavar="LIST", help="comma-separated built-in controllers (default: the scenario's)")
+    p.add_argument("--axis", choices=("x", "y"), help="only this axis (default both)")
+    p.add_argument("--json", metavar="PATH", help="write the analysis as JSON")
+    p.add_argument("--plots", metavar="DIR", help="write each loop's Bode and Nyquist plot into DIR")
+    p.add_argument("--confirm", action="store_true", help="bisect the delay and gain limits on MuJoCo (minutes)")
+    p.set_defaults(func=_cmd_analyze)
+
+
+def _cmd_analyze(args) -> int:
+    from .analysis.analyze_cli import run_analyze
+
+    check_outputs(args.json, folders=(args.plots,) if args.plots else ())
+    controllers = [c.strip() for c in args.controllers.split(",") if c.strip()] if args.controllers else None
+    if args.controllers is not None and not controllers:
+        raise UsageError("--controllers: give at least one controller name")
+    return run_analyze(resolve_scenario(args), controllers, axes=(args.axis,) if args.axis else ("x", "y"),
+                       json_path=args.json, plots=args.plots, confirm=args.confirm)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="crane-mj", description="MuJoCo gantry crane: anti-sway control on nonlinear 3D physics")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -452,6 +475,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_render(sub)
     _add_compare(sub)
     _add_sweep(sub)
+    _add_analyze(sub)
     return parser
 
 

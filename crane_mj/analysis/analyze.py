@@ -36,7 +36,7 @@ def control_period(sc: Scenario) -> float:
     return sc.sim.control_period or sc.sim.timestep
 
 
-def analyze(scenario=None, controller=None, *, axes=AXES) -> dict:
+def analyze(scenario=None, controller=None, *, axes=AXES, plots=None) -> dict:
     """Loop analysis of each controller and axis on the scenario's linear model.
 
     Parameters
@@ -45,6 +45,8 @@ def analyze(scenario=None, controller=None, *, axes=AXES) -> dict:
         (a TOML path, a mapping, None for the thesis's default run).
     controller : a built-in name, a list of them, or None for the scenario's own.
     axes : the axes to analyse ("x", "y").
+    plots : a folder to draw each loop's Bode and Nyquist plot into
+        (``<controller>_<axis>.png``), or None.
 
     Returns
     -------
@@ -60,7 +62,7 @@ def analyze(scenario=None, controller=None, *, axes=AXES) -> dict:
     out = {}
     for name, one in scenarios_for(sc, controller):
         laws = _designs(one)
-        out[name] = {axis: analyze_axis(one, laws.get(axis), axis) for axis in axes}
+        out[name] = {axis: analyze_axis(one, laws.get(axis), axis, plots=plots, name=name) for axis in axes}
     return out
 
 
@@ -93,8 +95,8 @@ def _designs(sc: Scenario) -> dict:
     return laws if isinstance(laws, dict) else {}
 
 
-def analyze_axis(sc: Scenario, controller, axis: str) -> dict:
-    """One axis's analysis (see :func:`analyze`)."""
+def analyze_axis(sc: Scenario, controller, axis: str, *, plots=None, name=None) -> dict:
+    """One axis's analysis (see :func:`analyze`); ``plots``: a folder for its figure."""
     params = sc.design_params()
     drive = drive_model(sc, axis)
     A, B = axis_matrices(params, axis)
@@ -114,9 +116,20 @@ def analyze_axis(sc: Scenario, controller, axis: str) -> dict:
     ps = mg.poles(M)
     out = {**base, "law": law.what, "controller_states": law.order, "stable": mg.is_stable(M),
            "poles": [[p[0], p[1]] for p in ps], "poles_wn_zeta": [[p[2], p[3]] for p in ps]}
-    out.update(mg.loop_margins(A, B, law, drive))
+    margins = mg.loop_margins(A, B, law, drive)
+    if not out["stable"]:  # margins measure the distance to instability: none for a loop already unstable
+        margins = {k: None for k in margins}
+        out["note"] = "the closed loop is unstable on its own design model: margins undefined"
+    out.update(margins)
     out.update(robust_ranges(params, axis, controller, drive, period))
-    return _clean(out)
+    out = _clean(out)
+    if plots is not None:
+        from pathlib import Path
+
+        from .analyze_plots import loop_figure
+
+        loop_figure(Path(plots) / f"{name or 'controller'}_{axis}.png", f"{name} on {axis}", A, B, law, drive, out)
+    return out
 
 
 def robust_ranges(params, axis, controller, drive, period) -> dict:
@@ -189,6 +202,8 @@ def row_cells(r: dict) -> list[str]:
     cells = ["yes" if r["stable"] else "NO", "-" if slow is None else f"{slow[0]:.3g}, {slow[1]:.3g}"]
     if r.get("law") is None:
         return cells + ["sliding motion only"] + ["-"] * 6
+    if not r["stable"]:
+        return cells + ["unstable"] + ["-"] * 6
     cells += [f"{_g(r['phase_margin_deg'], '.1f')} @ {_g(r['crossover_rad_s'], '.3g')}", _g(r["delay_margin_s"], ".3g"),
               f"{_g(r['gain_margin_down'], '.3g', '0')} / {_g(r['gain_margin_up'], '.3g')}", _g(r["Ms"], ".3g"),
               _g(r["disk_margin"], ".3g"), _range(r["payload_range_kg"], r["payload_search_kg"]),
