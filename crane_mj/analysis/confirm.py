@@ -13,7 +13,9 @@ trajectory's deviation (trolley position error and the payload's offset
 l theta, m) per window of two periods of the critical oscillation, fitted
 log-linearly over the run's second half; the loop is unstable when that
 envelope grows (fitted rate > 0) and its last peak is above
-:data:`FLOOR` of the step, or when the run diverges.
+:data:`FLOOR` of the step, or when the run diverges; for the boundary-layer
+SMC also when sigma leaves the layer in the second half (the saturation
+turns the linear growth into a bounded limit cycle).
 """
 
 from __future__ import annotations
@@ -87,10 +89,19 @@ def confirm_run(sc: Scenario, axis: str, *, delay: float | None = None, gain: fl
         tr = run_scenario(run, controller=laws)
     except DivergenceError as exc:
         return {"grows": True, "why": f"diverged at t = {exc.time:.1f} s", "rate": None}
-    x, th = tr.state(axis)[:, 0], tr.state(axis)[:, 2]
+    state = tr.state(axis)
     target = getattr(run.reference, axis)
-    dev = np.maximum(np.abs(x - target), np.abs(th) * run.crane.rope_length)
-    return grows(tr.t, dev, step, window=2 * period)
+    dev = np.maximum(np.abs(state[:, 0] - target), np.abs(state[:, 2]) * run.crane.rope_length)
+    out = grows(tr.t, dev, step, window=2 * period)
+    law = getattr(laws[axis].law, "law", laws[axis].law)  # through a planned tracker's feedback
+    if isinstance(law, ctl.BoundaryLayerSMC):
+        # Inside the layer the law is linear; an unstable linear part grows until the saturation bounds it
+        # (a limit cycle, not a divergence): leaving the layer in the second half is growth.
+        sigma = (state - [target, 0.0, 0.0, 0.0]) @ law.S
+        left = float(np.abs(sigma[tr.t >= tr.t[-1] / 2]).max()) >= law.phi
+        if left:
+            out.update(grows=True, why=out["why"] + "; sigma left the boundary layer")
+    return out
 
 
 def grows(t, deviation, step: float, window: float) -> dict:
