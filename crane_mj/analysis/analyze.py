@@ -221,3 +221,31 @@ def _range(r, search) -> str:
     lo = f"<={search[0]:.3g}" if r[0] <= search[0] * (1 + 1e-9) else f"{r[0]:.3g}"
     hi = f">={search[1]:.3g}" if r[1] >= search[1] * (1 - 1e-9) else f"{r[1]:.3g}"
     return f"{lo} - {hi}"
+
+
+def margins_markdown(sc: Scenario, names, *, axes=AXES) -> str:
+    """The margins table of ``names`` on ``sc`` for a report (a design that
+    cannot be made on the scenario gets a row saying so)."""
+    result, failed = {}, []
+    for name in names:
+        try:
+            result.update(analyze(sc, name, axes=axes))
+        except UsageError as exc:
+            failed.append(f"{name}: {exc}")
+    text = text_table(result)
+    notes = sorted({r["note"] for a in result.values() for r in a.values() if r.get("note")})
+    return "\n".join([text, *(f"\n{n}." for n in notes), *(f"\nNot analysed, {f}." for f in failed)])
+
+
+def reproduce_margins_section(names) -> list[str]:
+    """The reproduction report's margins section: the thesis's designs (made
+    on the x-axis model) on x and y, on the thesis crane's linear model."""
+    from ..scenario import load_scenario
+
+    sc = load_scenario(None)
+    return ["## 5. Margins of the designs on the linear model", "",
+            "Each design (made once on the x-axis model) in the loop broken at the plant input, on the x plant "
+            "(M = 240 t) and on the y plant (M = 40 t) it is reused on; ideal drives (no lag, no delay). "
+            "`crane-mj analyze` gives the same with plots, `docs/analysis.md` defines each number. On y the same gains "
+            "act on a plant six times lighter: the crossover moves up and the delay margin shrinks, which is why the "
+            "reused designs behave differently there.", "", margins_markdown(sc, names), ""]

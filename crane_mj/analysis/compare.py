@@ -172,6 +172,7 @@ def compare(sc, out_dir, *, jobs=None, shaper=None, progress=True, sensing=()) -
         flat = {"/".join(key): m for key, m in metrics.items()}
         write_json(stage / "metrics.json", {"scenario": sc.to_json(), "runs": flat})
         text = _report(sc, metrics, shaped, signals.get(("mpc", "none"), {}).get("solve_ms"))
+        text = text.replace("Scenario (resolved):", _margins_report(sc) + "\n\nScenario (resolved):")
         if estimators:
             text = text.replace("Scenario (resolved):", _sensing_report(sc, metrics, estimators)
                                 + "\n\n![sensing](sensing.png)\n\nScenario (resolved):")
@@ -179,6 +180,15 @@ def compare(sc, out_dir, *, jobs=None, shaper=None, progress=True, sensing=()) -
     if progress:
         print(f"wrote {out_dir}/report.md, metrics.json, compare.png in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
     return flat
+
+
+def _margins_report(sc) -> str:
+    """Each design's margins on this scenario's linear model (crane_mj.analysis.analyze)."""
+    from .analyze import margins_markdown
+
+    names = list(dict.fromkeys(name for name, _ in _runs(sc, "none")))
+    return "Margins of each design on this scenario's linear model (`crane-mj analyze`, docs/analysis.md):\n\n" + \
+        margins_markdown(sc, names)
 
 
 def _report(sc, metrics, shaped, solve_ms=None) -> str:

@@ -124,7 +124,7 @@ def grows(t, deviation, step: float, window: float) -> dict:
             "why": f"envelope rate {rate:+.4f} 1/s, last peak {peaks[-1]:.3g} m"}
 
 
-def bisect_limit(unstable, lo: float, hi: float, rtol: float = RTOL, log: bool = False):
+def bisect_limit(unstable, lo: float, hi: float, rtol: float = RTOL, log: bool = False, atol: float = 0.0):
     """The boundary between ``lo`` (stable) and ``hi`` (unstable), each
     widened outward (up to 4 times, by the bracket's width) until it is so.
     Returns (estimate, lo, hi, runs) or None where no bracket was found."""
@@ -145,7 +145,7 @@ def bisect_limit(unstable, lo: float, hi: float, rtol: float = RTOL, log: bool =
         hi = hi * 2 if log else hi + (hi - lo)
     else:
         return None
-    while abs(hi - lo) > rtol * abs(hi):
+    while abs(hi - lo) > max(rtol * abs(hi), atol):
         mid = math.sqrt(lo * hi) if log else 0.5 * (lo + hi)
         runs += 1
         lo, hi = (lo, mid) if unstable(mid) else (mid, hi)
@@ -174,9 +174,13 @@ def confirm(sc: Scenario, name: str, axis: str, predicted: dict, *, seconds: flo
         def delayed(d):
             return confirm_run(one, axis, delay=d, step=step, period=2 * math.pi / w, seconds=seconds)["grows"]
 
-        found = bisect_limit(delayed, base + 0.8 * dm, base + 1.2 * dm)
+        # MuJoCo keeps whole steps of delay: the bracket stops at one step.
+        found = bisect_limit(delayed, base + 0.8 * dm, base + 1.2 * dm, atol=one.sim.timestep)
         out["delay"] = _row(target, found, f"drive_{axis}.delay s")
-        out["delay"]["zoh_half_period_s"] = control_period(one) / 2
+        hold = control_period(one) / 2  # the zero-order hold's average lag: half a control period more delay
+        out["delay"]["predicted_with_hold"] = target - hold
+        if found is not None:
+            out["delay"]["difference_with_hold"] = found[0] / (target - hold) - 1
     for key, wkey in (("gain_margin_up", "gain_margin_up_rad_s"), ("gain_margin_down", "gain_margin_down_rad_s")):
         k, wk = predicted.get(key), predicted.get(wkey)
         if k is None or wk is None or k == 0:

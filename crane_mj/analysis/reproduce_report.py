@@ -199,6 +199,9 @@ def render_report(metrics, names, kinematic, opts, spread=None) -> str:
             + f"over {kinematic['seconds']:g} s the largest difference is {kinematic['max_abs_diff_theta_y_deg']:.1f} deg.", "",
             "![theta_x](kinematic_theta_x.png)", "![theta_y](kinematic_theta_y.png)", ""]
 
+    from .analyze import reproduce_margins_section
+
+    out += reproduce_margins_section(names)
     out += ["## Plots", ""]
     for case in ("none", "white", "sine"):
         for axis in ("x", "y"):
