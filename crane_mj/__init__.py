@@ -4,7 +4,7 @@ The front door (each name imported on first use, so that ``import crane_mj``
 stays light)::
 
     import crane_mj as cm
-    sc = cm.load_scenario("scripts/scenarios/realistic.toml", ["controller.name=lqr-smc"])
+    sc = cm.load_scenario("realistic", ["controller.name=lqr-smc"])
     result = cm.simulate(sc)            # trajectory with named columns, and metrics
     print(result.metrics["payload"])
 

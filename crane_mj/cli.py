@@ -109,7 +109,8 @@ def _indent(a) -> str:
 
 
 def _add_scenario_args(p):
-    p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml", help="scenario file (default: the thesis's x-axis LQR run)")
+    p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml",
+                   help="scenario file or shipped name (crane-mj scenarios; default: the thesis's x-axis LQR run)")
     p.add_argument("--preset", metavar="CTRL/AXIS/DIST", help="a thesis run, e.g. lqr/x/none, lqr-smc/y/sine, lqr-pid/x/white")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help="override one scenario key (repeatable)")
 
@@ -119,7 +120,7 @@ def resolve_scenario(args):
     act within the run) go to stderr, one line each."""
     from .scenario import load_scenario
 
-    sc = load_scenario(args.scenario, args.set, preset=args.preset)
+    sc = load_scenario(args.scenario, args.set, preset=args.preset, label="--set")
     for text in sc.warnings():
         print(f"crane-mj: warning: {text}", file=sys.stderr)
     return sc
@@ -383,7 +384,7 @@ def _cmd_reproduce(args) -> int:
 
 def _add_compare(sub):
     p = sub.add_parser("compare", help="every controller on one scenario, with and without input shaping")
-    p.add_argument("scenario", metavar="SCENARIO.toml", help="scenario file")
+    p.add_argument("scenario", metavar="SCENARIO.toml", help="scenario file or shipped name (crane-mj scenarios)")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help="override one scenario key")
     p.add_argument("--out", default="results/compare", metavar="DIR", help="output folder (default results/compare)")
     p.add_argument("--shaper", choices=("zv", "zvd", "ei"), help="the shaper to compare against none (default: the scenario's, else zvd)")
@@ -404,7 +405,8 @@ def _cmd_compare(args) -> int:
 
 def _add_sweep(sub):
     p = sub.add_parser("sweep", help="one scenario over a grid or sample of any keys, for several controllers")
-    p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml", help="scenario file (default: the thesis's x-axis LQR run)")
+    p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml",
+                   help="scenario file or shipped name (crane-mj scenarios; default: the thesis's x-axis LQR run)")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help="override one scenario key (repeatable)")
     p.add_argument("--vary", action="append", default=[], metavar="SECTION.KEY=LO:HI:N|A,B,..",
                    help="a key to vary: N values from LO to HI, or a list (repeatable; LO:HI with a sampling --method)")
@@ -443,6 +445,23 @@ def _cmd_sweep(args) -> int:
     return 0
 
 
+def _add_scenarios(sub):
+    p = sub.add_parser("scenarios", help="list the shipped scenarios (each loads by name: crane-mj run realistic)")
+    p.set_defaults(func=_cmd_scenarios)
+
+
+def _cmd_scenarios(args) -> int:
+    from .scenario.shipped import describe, shipped_scenarios
+
+    found = shipped_scenarios()
+    if not found:
+        raise UsageError("no shipped scenarios found: the install lacks the crane_mj.scenarios package data")
+    width = max(map(len, found))
+    for name, item in found.items():
+        print(f"{name:<{width}}  {describe(item)}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="crane-mj", description="MuJoCo gantry crane: anti-sway control on nonlinear 3D physics")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -452,6 +471,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_render(sub)
     _add_compare(sub)
     _add_sweep(sub)
+    _add_scenarios(sub)
     return parser
 
 

@@ -1,7 +1,9 @@
 """The wheel: built from the repository, installed into a fresh virtual
-environment, it carries controllers/ and assets/ as crane_mj.controllers and
-crane_mj.assets, nothing at the top level but crane_mj, and its crane-mj
-command runs a scenario from outside the repository.
+environment, it carries controllers/, assets/ and scripts/scenarios/ as
+crane_mj.controllers, crane_mj.assets and crane_mj.scenarios, nothing at the
+top level but crane_mj; its crane-mj command runs a scenario from outside the
+repository, lists the shipped scenarios and runs one by name, and the
+README's Python snippets run there as written.
 
 The fresh environment gets the dependencies (mujoco, numpy, ...) without
 network by a .pth file naming the running environment's site-packages. A
@@ -21,6 +23,7 @@ import re
 import shutil
 import subprocess
 import sys
+import textwrap
 import venv
 import zipfile
 from pathlib import Path
@@ -36,6 +39,7 @@ ROOT = Path(__file__).resolve().parent.parent
 # into the wheel, and an in-tree build would write them into the checkout.
 IGNORED = (".git", ".venv", "venv", "build", "dist", "*.egg-info", "__pycache__", ".pytest_cache", ".hypothesis",
            "results", "*.rrd", "*.mp4", "*.gif", "MUJOCO_LOG.TXT")
+SCENARIOS = ROOT / "scripts" / "scenarios"
 NETWORK_HINTS = ("NewConnectionError", "Network is unreachable", "Temporary failure in name resolution",
                  "No matching distribution found", "Could not find a version that satisfies", "ProxyError")
 
@@ -103,6 +107,7 @@ def test_wheel_contents(wheel):
     expected = {f"crane_mj/{p.relative_to(ROOT / 'crane_mj').as_posix()}" for p in (ROOT / "crane_mj").rglob("*.py")}
     expected |= {f"crane_mj/controllers/{p.relative_to(ROOT / 'controllers').as_posix()}" for p in (ROOT / "controllers").rglob("*.py")}
     expected |= {f"crane_mj/assets/{p.relative_to(ROOT / 'assets').as_posix()}" for p in (ROOT / "assets").glob("*.xml")}
+    expected |= {f"crane_mj/scenarios/{p.name}" for p in SCENARIOS.iterdir() if p.suffix in (".toml", ".py")}
     missing = sorted(expected - names)
     assert not missing, f"source files missing from the wheel (pyproject [tool.setuptools] packages?): {missing}"
 
@@ -161,3 +166,45 @@ def test_installed_command_runs_outside_the_repository(fresh_venv, tmp_path):
                 env=_clean_env(), cwd=cwd, timeout=300)
     assert (proc.returncode, proc.stdout, proc.stderr) == (0, "", "")
     assert list(cwd.iterdir()) == [], "crane-mj run left files in the working directory"
+
+
+def test_installed_wheel_ships_the_scenarios(fresh_venv, tmp_path):
+    shipped = sorted(p.stem for p in SCENARIOS.glob("*.toml"))
+    assert "realistic" in shipped
+    proc = _run([fresh_venv / "bin" / "crane-mj", "scenarios"], env=_clean_env(), cwd=tmp_path, timeout=120)
+    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+    rows = [line.split(None, 1) for line in proc.stdout.splitlines()]
+    assert [r[0] for r in rows] == shipped and all(len(r) == 2 and r[1].strip() for r in rows), proc.stdout
+    code = (
+        "import importlib.resources, crane_mj as cm\n"
+        "sc = cm.load_scenario('realistic')\n"
+        "text = importlib.resources.files('crane_mj.scenarios').joinpath('realistic.toml').read_text()\n"
+        "print(sc.reference.x, sc.reference.y, sc.controller.schedule, 'profile = \"trapezoid\"' in text)\n"
+    )
+    proc = _run([fresh_venv / "bin" / "python", "-c", code], env=_clean_env(), cwd=tmp_path, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    # realistic.toml's own numbers: a 20 m by 8 m travel, scheduled over the rope
+    assert proc.stdout.split() == ["20.0", "8.0", "rope", "True"], proc.stdout
+    proc = _run([fresh_venv / "bin" / "crane-mj", "run", "thesis_lqr_x", "--quiet", "--set", "sim.duration=1"],
+                env=_clean_env(), cwd=tmp_path, timeout=300)
+    assert (proc.returncode, proc.stderr) == (0, ""), proc.stderr
+    proc = _run([fresh_venv / "bin" / "crane-mj", "run", "realistc"], env=_clean_env(), cwd=tmp_path, timeout=120)
+    assert proc.returncode == 2 and "shipped scenarios, by name: atlas" in proc.stderr and "realistic," in proc.stderr
+
+
+def readme_python_blocks(text: str) -> list[str]:
+    """The README's Python snippets that import crane_mj: fenced ```python
+    blocks and indented ones."""
+    blocks = [m.group(1) for m in re.finditer(r"```(?:python|py)\n(.*?)```", text, re.S)]
+    blocks += [textwrap.dedent(m.group(1)) for m in re.finditer(r"(?:^|\n)\n((?:(?:    .*)?\n)+)", text)]
+    return [b.strip() + "\n" for b in blocks
+            if re.search(r"^(import|from) .*\bcrane_mj\b", textwrap.dedent(b).strip(), re.M)]
+
+
+def test_the_readme_snippets_run_from_the_installed_wheel(fresh_venv, tmp_path):
+    blocks = readme_python_blocks((ROOT / "README.md").read_text())
+    assert any("load_scenario(" in b for b in blocks), "no README snippet loads a scenario"
+    for block in blocks:
+        proc = _run([fresh_venv / "bin" / "python", "-c", block], env=_clean_env(), cwd=tmp_path, timeout=300)
+        assert proc.returncode == 0, f"README snippet failed after pip install:\n{block}\n{proc.stderr[-2000:]}"
+    assert list(tmp_path.iterdir()) == [], "a README snippet left files in the working directory"

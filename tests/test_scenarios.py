@@ -271,3 +271,37 @@ def test_diverging_run_exits_3(tmp_path, capsys):
     # at once), not at the end of a block of steps.
     assert "at t = 0.000 s" in err and "mjWARN_BADCTRL" in err
     assert not (tmp_path / "m.json").exists()
+
+
+# ---- shipped scenarios, by name ----------------------------------------------------------------
+
+def test_a_shipped_scenario_loads_by_name_and_a_path_still_works(tmp_path, monkeypatch, capsys):
+    from crane_mj.cli import main
+    from crane_mj.scenario import load_scenario
+    from crane_mj.scenario.shipped import describe, shipped_scenarios
+
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent / "scripts" / "scenarios"
+    found = shipped_scenarios()
+    assert list(found) == sorted(p.stem for p in root.glob("*.toml"))
+    for name in found:
+        by_path = load_scenario(root / f"{name}.toml")
+        assert load_scenario(name) == by_path == load_scenario(f"{name}.toml")
+        assert describe(found[name]) and "\n" not in describe(found[name])
+    assert load_scenario("realistic").reference.x == 20.0
+    # A file of that name in the working folder is that file, not the shipped one.
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "realistic").write_text("[reference]\nx = 3.0\n")
+    assert load_scenario("realistic").reference.x == 3.0
+    with pytest.raises(UsageError) as info:
+        load_scenario("realistc")
+    message = str(info.value)
+    assert "realistc does not exist" in message and ", ".join(found) in message and "\n" not in message
+    # A path with a folder is never a shipped name.
+    with pytest.raises(UsageError, match="does not exist"):
+        load_scenario("somewhere/realistic")
+    assert main(["scenarios"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in out] == list(found)
+    assert main(["run", "thesis_lqr_x", "--quiet", "--set", "sim.duration=0.5"]) == 0

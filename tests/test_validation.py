@@ -67,7 +67,7 @@ def test_a_400_digit_seed_says_what_is_allowed():
 
 def test_an_integer_python_cannot_read_is_one_line(tmp_path):
     digits = "9" * 5000  # beyond Python's 4300-digit limit on int(str)
-    with pytest.raises(UsageError, match=r"--set crane\.payload_mass: .*too long to read"):
+    with pytest.raises(UsageError, match=r"override crane\.payload_mass: .*too long to read"):
         scn.load_scenario(None, [f"crane.payload_mass={digits}"])
     path = tmp_path / "long.toml"
     path.write_text(f"[crane]\npayload_mass = {digits}\n")

@@ -7,19 +7,29 @@ from __future__ import annotations
 import copy
 import os
 import tomllib
+from collections.abc import Iterable
 from pathlib import Path
 
 from ..errors import UsageError
 from .fields import key_text, show
 from .schema import SECTIONS, Scenario
+from .shipped import find_shipped, shipped_scenarios
 
 
 def load_toml(path) -> dict:
     """A scenario file's tables; one-line errors for a missing, unreadable,
-    non-UTF-8 or invalid file."""
+    non-UTF-8 or invalid file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A TOML file, or the name of a shipped scenario (``"realistic"``, see
+        :func:`crane_mj.scenario.shipped.shipped_scenarios`) where no such
+        file exists.
+    """
     if not isinstance(path, (str, os.PathLike)):
         raise UsageError(f"a scenario file is a path, got {show(path)}")
-    path = Path(path)
+    raw, path = path, Path(path)
     # A name with a newline must not break the message's line, nor a long one fill the screen.
     name = key_text(str(path)) if len(str(path)) <= 200 else show(str(path), 200)
     try:
@@ -27,23 +37,38 @@ def load_toml(path) -> dict:
     except OSError as exc:  # a name too long for the file system
         raise UsageError(f"scenario file {name} cannot be read: {exc.strerror}") from None
     if not exists:
-        raise UsageError(f"scenario file {name} does not exist")
+        found = find_shipped(raw)
+        if found is None:
+            names = ", ".join(shipped_scenarios()) or "none (the install lacks crane_mj.scenarios)"
+            raise UsageError(f"scenario file {name} does not exist; shipped scenarios, by name: {names}")
+        return _parse_toml(found.read_bytes(), f"shipped scenario {name}")
     if not is_file:
         raise UsageError(f"scenario file {name} is not a file")
     try:
-        text = path.read_bytes().decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise UsageError(f"scenario file {name} is not UTF-8 text (byte {exc.start})") from None
+        data = path.read_bytes()
     except OSError as exc:
         raise UsageError(f"scenario file {name} cannot be read: {exc.strerror}") from None
+    return _parse_toml(data, f"scenario file {name}")
+
+
+def _parse_toml(data: bytes, what: str) -> dict:
+    if data.startswith(b"\xef\xbb\xbf"):
+        raise UsageError(f"{what} starts with a UTF-8 byte-order mark (BOM), which TOML does not allow; "
+                         "save it as UTF-8 without BOM")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        if data.startswith((b"\xff\xfe", b"\xfe\xff")):
+            raise UsageError(f"{what} is UTF-16 text (it starts with a UTF-16 byte-order mark); save it as UTF-8") from None
+        raise UsageError(f"{what} is not UTF-8 text (byte {exc.start})") from None
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise UsageError(f"scenario file {name} is not valid TOML: {exc}") from None
+        raise UsageError(f"{what} is not valid TOML: {exc}") from None
     except ValueError:
         # Python refuses to read an integer of more than 4300 digits
         # (sys.get_int_max_str_digits); tomllib lets that ValueError through.
-        raise UsageError(f"scenario file {name} holds an integer too long to read (at most 4300 digits)") from None
+        raise UsageError(f"{what} holds an integer too long to read (at most 4300 digits)") from None
 
 
 def parse_value(text: str):
@@ -59,24 +84,36 @@ def parse_value(text: str):
     return table["v"] if list(table) == ["v"] else text
 
 
-def parse_overrides(items, allowed_sections=None) -> dict[str, dict]:
-    """``["crane.payload_mass=30000", ...]`` as ``{"crane": {...}}``."""
+def parse_overrides(items, allowed_sections=None, *, label: str = "--set") -> dict[str, dict]:
+    """``["crane.payload_mass=30000", ...]`` as ``{"crane": {...}}``.
+
+    Parameters
+    ----------
+    items : iterable of str, or one str (one override)
+        ``SECTION.KEY=VALUE`` lines, the value in TOML (a bare word is a string).
+    allowed_sections : the sections an override may name (default: all).
+    label : how messages name an override (``--set`` on the command line).
+    """
     out: dict[str, dict] = {}
+    if isinstance(items, str):
+        items = [items]  # one override, not one a character
+    elif items is not None and not isinstance(items, Iterable):
+        raise UsageError(f"overrides are SECTION.KEY=VALUE strings, a list of them or a mapping, got {show(items)}")
     for item in items or ():
         if not isinstance(item, str):
-            raise UsageError(f"--set {show(item)}: expected a SECTION.KEY=VALUE string")
+            raise UsageError(f"{label} {show(item)}: expected a SECTION.KEY=VALUE string")
         key, sep, value = item.partition("=")
         section, dot, name = key.strip().partition(".")
         section, name = section.strip(), name.strip()
         if not sep or not dot or not section or not name:
-            raise UsageError(f"--set {show(item)}: expected SECTION.KEY=VALUE, e.g. crane.payload_mass=30000")
+            raise UsageError(f"{label} {show(item)}: expected SECTION.KEY=VALUE, e.g. crane.payload_mass=30000")
         allowed = SECTIONS if allowed_sections is None else allowed_sections
         if section not in allowed:
-            raise UsageError(f"--set {show(item)}: unknown section {show(section)}; allowed: {', '.join(allowed)}")
+            raise UsageError(f"{label} {show(item)}: unknown section {show(section)}; allowed: {', '.join(allowed)}")
         try:
             out.setdefault(section, {})[name] = parse_value(value.strip())
         except UsageError as exc:
-            raise UsageError(f"--set {section}.{key_text(name)}: {exc}") from None
+            raise UsageError(f"{label} {section}.{key_text(name)}: {exc}") from None
     return out
 
 
@@ -109,9 +146,29 @@ def resolve(*layers: tuple[dict, str]) -> Scenario:
     return Scenario.from_mapping(merge(*layers))
 
 
-def load_scenario(source=None, overrides=(), *, preset: str | None = None) -> Scenario:
-    """A scenario from a TOML path or a mapping (or the defaults), then
-    ``overrides`` (``SECTION.KEY=VALUE`` strings or a mapping)."""
+def load_scenario(source=None, overrides=(), *, preset: str | None = None, label: str = "override") -> Scenario:
+    """A validated scenario: the defaults, then a thesis preset, a TOML file
+    or a mapping, then overrides.
+
+    Parameters
+    ----------
+    source : str, os.PathLike, dict or None
+        A TOML file's path; the name of a shipped scenario (``"realistic"``,
+        listed by ``crane-mj scenarios``) where no such file exists; a
+        mapping ``{"crane": {"payload_mass": 30000.0}, ...}`` (SI units); or
+        None for the defaults (the thesis's x-axis LQR run).
+    overrides : iterable of str, str or dict
+        ``["crane.payload_mass=30000", ...]``; one string is one override;
+        or a mapping like ``source``'s.
+    preset : str, optional
+        A thesis run laid first, ``"lqr/x/none"`` (CTRL/AXIS/DIST).
+    label : str
+        How messages name an override (the command line: ``--set``).
+
+    Returns
+    -------
+    Scenario
+    """
     from .presets import parse_preset, thesis_preset
 
     layers = []
@@ -124,5 +181,5 @@ def load_scenario(source=None, overrides=(), *, preset: str | None = None) -> Sc
     if isinstance(overrides, dict):
         layers.append((overrides, "the overrides"))
     else:
-        layers.append((parse_overrides(overrides), "--set"))
+        layers.append((parse_overrides(overrides, label=label), label if label.startswith("-") else "the overrides"))
     return resolve(*layers)
