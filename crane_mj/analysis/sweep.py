@@ -177,9 +177,32 @@ class Plan:
 
 
 def case_key(sc: Scenario, version: str) -> str:
-    """sha256 of the resolved scenario (every value, inside units) and the version."""
-    text = json.dumps({"scenario": sc.to_json(), "version": version}, sort_keys=True, allow_nan=False)
+    """sha256 of the resolved scenario (every value, inside units), the
+    version and, for a user's factory, its source file's bytes (an edited
+    controller is run afresh)."""
+    record = {"scenario": sc.to_json(), "version": version}
+    if ":" in sc.controller.name:
+        record["factory_source"] = factory_digest(sc.controller.name)
+    text = json.dumps(record, sort_keys=True, allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()
+
+
+def factory_digest(name: str) -> str:
+    """sha256 of the file a factory name points to (``file.py:make``, or the
+    module of ``package.module:make`` where it can be found without running
+    it), else ``"unknown"``."""
+    import importlib.util
+
+    where = name.rpartition(":")[0]
+    try:
+        if where.endswith(".py"):
+            path = Path(where).expanduser()
+        else:
+            spec = importlib.util.find_spec(where)
+            path = Path(spec.origin) if spec is not None and spec.origin else None
+        return hashlib.sha256(path.read_bytes()).hexdigest() if path is not None else "unknown"
+    except (Exception, SystemExit):  # noqa: BLE001 - a missing or unimportable file: its run says why
+        return "unknown"
 
 
 def _points(varies, method: str, samples: int | None, seed: int) -> list[dict]:

@@ -15,6 +15,7 @@ from .fields import show
 from .sections import (  # noqa: F401 - the schema re-exports its sections
     AXES, CONTROLLER_OPTIONS, CONTROLLERS, DISTURBANCE_KINDS, INTEGRATORS, MAX_STEPS, MIN_TIMESTEP, MAX_MASS,
     ROPE_RANGE, GRAVITY_RANGE, MAX_POSITION, RATE_RANGE, MAX_WEIGHT, MAX_BANDWIDTH, SPREADER_GAP, MIN_HANGING_ROPE,
+    PIVOT_HEIGHT, CONTAINER_HALF_HEIGHT, MAX_HANGING_ROPE,
     check_axis, CraneParams, Sim, Reference, Initial, Controller, Disturbance, Drive, DriveX, DriveY, Friction,
     Hoist, Wind, Shaping, Sensing, ESTIMATORS, SWAY_SENSORS, SECTIONS,
 )
@@ -85,6 +86,11 @@ class Scenario:
         return self.replace(controller=self.controller.with_name(name))
 
     def _check(self):
+        for key, length in (("crane.rope_length", self.crane.rope_length), ("hoist.target_length", self.hoist.target_length)):
+            if length is not None and length > MAX_HANGING_ROPE:
+                raise UsageError(f"{key} must be at most {MAX_HANGING_ROPE:g} m, got {length:g}: the rope hangs from the "
+                                 f"trolley's pivot {PIVOT_HEIGHT:g} m above the floor and the container reaches "
+                                 f"{CONTAINER_HALF_HEIGHT:g} m below the rope's end")
         for axis in AXES:
             drive = self.drive(axis)
             if drive.mode == "force" and drive.speed_limit is not None and drive.delay > 0:

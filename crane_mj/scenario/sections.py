@@ -61,6 +61,13 @@ MAX_BANDWIDTH = 1e6
 #: itself, draws the container inside the trolley.
 SPREADER_GAP = 1.4
 MIN_HANGING_ROPE = 1.5
+#: The trolley's pivot (the rope's top) above the floor, m, and the
+#: container's half height below the rope's end, m (assets/crane.xml; a test
+#: compares them with the compiled model). A rope longer than the difference
+#: (crane.rope_length, hoist.target_length) would sink the container into the floor.
+PIVOT_HEIGHT = 24.5
+CONTAINER_HALF_HEIGHT = 1.295
+MAX_HANGING_ROPE = PIVOT_HEIGHT - CONTAINER_HALF_HEIGHT
 
 
 def check_axis(axis: str) -> None:
@@ -279,11 +286,17 @@ class Controller(Section):
                 if (v := getattr(self, k)) is not None}
 
     def with_name(self, name: str) -> "Controller":
-        """Controller ``name`` at its default options; design axis, design payload and rope, and schedule kept."""
-        if name not in CONTROLLERS:
-            raise UsageError(f"unknown controller {name!r}; allowed: {', '.join(CONTROLLERS)}")
+        """Controller ``name`` at its default options; design axis, design payload and rope, and schedule kept.
+        A user's factory (``file.py:factory``, ``package.module:factory``) keeps the design payload and rope
+        only: the built-in designs' options and schedule are not its."""
         if name == self.name:
             return self
+        if isinstance(name, str) and ":" in name:  # a user's factory: its form checked by __post_init__
+            return Controller(name=name, design_payload_mass=self.design_payload_mass,
+                              design_rope_length=self.design_rope_length)
+        if name not in CONTROLLERS:
+            raise UsageError(f"unknown controller {show(name)}; allowed: {', '.join(CONTROLLERS)}, "
+                             "or a factory 'path/to/file.py:factory' or 'package.module:factory'")
         return Controller(name=name, design_axis=self.design_axis, design_payload_mass=self.design_payload_mass,
                           design_rope_length=self.design_rope_length, schedule=self.schedule if name != "none" else "off",
                           schedule_lengths=self.schedule_lengths)

@@ -85,13 +85,13 @@ def load_factory(name: str):
             module = importlib.util.module_from_spec(spec)
             try:
                 spec.loader.exec_module(module)
-            except Exception as exc:  # noqa: BLE001 - the user's file: any error is theirs, reported in one line
+            except (Exception, SystemExit) as exc:  # noqa: BLE001 - the user's file: any error is theirs, reported in one line
                 raise UsageError(f"controller {name!r}: importing {where} failed: {type(exc).__name__}: {exc}") from None
             sys.modules[key] = module
     else:
         try:
             module = importlib.import_module(where)
-        except Exception as exc:  # noqa: BLE001 - as above, for a module
+        except (Exception, SystemExit) as exc:  # noqa: BLE001 - as above, for a module
             raise UsageError(f"controller {name!r}: cannot import {where}: {type(exc).__name__}: {exc}") from None
     factory = getattr(module, attr, None)
     if factory is None or not callable(factory):
@@ -130,7 +130,7 @@ def user_controller(name: str, scenario):
         pass  # no signature to read (a builtin): calling it decides
     try:
         out = factory(scenario)
-    except Exception as exc:  # noqa: BLE001 - the user's code
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 - the user's code
         raise UsageError(f"controller {name!r}: the factory failed: {type(exc).__name__}: {exc}") from None
     if isinstance(out, dict) and set(out) <= {"x", "y"} and all(callable(c) for c in out.values()):
         return PerAxis(out)

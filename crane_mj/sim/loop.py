@@ -211,9 +211,9 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
                             orow = observe.row
                         try:
                             u = fc(t, ex, ey, l, brx[j], bry[j])
-                        except Exception as exc:  # noqa: BLE001 - a user's controller: one line, where it failed
-                            raise UsageError(_failed(whole, t, exc)) from None
-                        ux, uy, held[0] = _commands(whole, u, held[0])
+                        except (Exception, SystemExit) as exc:  # noqa: BLE001 - a user's controller: one line, where
+                            raise UsageError(_failed(whole, t, exc)) from None  # (Ctrl-C stays an interrupt)
+                        ux, uy, held[0] = _commands(whole, u, held[0], t)
                     elif observe is None:
                         l = l0 + q[ih] if has_hoist else l0
                         if fx is not None:
@@ -273,19 +273,59 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers: dict, inpu
     return Trajectory(t=inputs.t[kept], columns=derived_columns(columns, plant, pivot), plant=plant, pivot=pivot)
 
 
-def _commands(whole, u, hoist):
-    """(u_x, u_y, hoist) of a whole-crane controller's output (``hoist``
-    kept where it commands none); UsageError naming the controller unless
-    it gave two or three numbers."""
+def _is_real(v) -> bool:
+    """A real number a command may be: Python's or numpy's (a 0-d array
+    too), not a bool, a string or an array of numbers."""
+    if isinstance(v, (float, int, np.floating, np.integer)):
+        return not isinstance(v, bool)
+    return isinstance(v, np.ndarray) and v.shape == () and v.dtype.kind in "fiu"
+
+
+def _commands(whole, u, hoist, t: float = math.nan):
+    """(u_x, u_y, hoist) of a whole-crane controller's output at ``t`` (s)
+    (``hoist`` kept where it commands none); UsageError naming the
+    controller unless it gave two numbers, or three where it commands the
+    hoist."""
     try:
-        if len(u) == 2:
+        n = len(u)
+        if n == 2 and _is_real(u[0]) and _is_real(u[1]):
             return float(u[0]), float(u[1]), hoist
-        if len(u) == 3:
+        if n == 3 and _is_real(u[0]) and _is_real(u[1]) and _is_real(u[2]) and getattr(whole, "commands_hoist", False):
             return float(u[0]), float(u[1]), float(u[2])
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, IndexError, KeyError):
         pass
-    raise UsageError(f"controller {getattr(whole, 'name', type(whole).__name__)!r} returned {show(u)}; "
-                     "a whole-crane controller returns (u_x, u_y) or (u_x, u_y, hoist), numbers")
+    raise UsageError(_bad_commands(whole, u, t))
+
+
+def _bad_commands(whole, u, t: float) -> str:
+    """The one-line message for a whole-crane controller's output that is
+    not its commands: what it returned and what is allowed."""
+    name = getattr(whole, "name", type(whole).__name__)
+    hoists = getattr(whole, "commands_hoist", False)
+    allowed = ("(u_x, u_y) or (u_x, u_y, hoist), numbers (N; m/s on a speed drive; the hoist's ctrl)" if hoists
+               else "(u_x, u_y), two numbers (N; m/s on a speed drive)")
+    when = f" at t = {t:.3f} s" if math.isfinite(t) else ""
+    shape = getattr(u, "shape", None)
+    if isinstance(shape, tuple) and len(shape) != 1:
+        got = f"an array of shape {shape}"
+    elif isinstance(u, (str, bytes)):
+        got = f"the {type(u).__name__} {show(u)}"
+    else:
+        try:
+            items = list(u)
+        except TypeError:
+            items = None
+        if items is None:
+            got = show(u)
+        elif len(items) == 3 and not hoists and all(map(_is_real, items)):
+            return (f"controller {name!r}{when} returned three values, but it does not command the hoist: return "
+                    "(u_x, u_y), or set commands_hoist = True to command the hoist's ctrl with the third")
+        elif len(items) in (2, 3) and not all(map(_is_real, items)):
+            bad = next(v for v in items if not _is_real(v))
+            got = f"{show(u)}, where {show(bad, 30)} ({type(bad).__name__}) is not a number"
+        else:
+            got = f"{len(items)} values, {show(u)}"
+    return f"controller {name!r}{when} returned {' '.join(got.split())}; a whole-crane controller returns {allowed}"
 
 
 def _not_numbers(t: float, ux, uy, cx, cy) -> None:
@@ -300,13 +340,18 @@ def _not_numbers(t: float, ux, uy, cx, cy) -> None:
 
 def _failed(whole, t: float, exc: BaseException) -> str:
     """One line: the controller that raised, when, what, and the line of
-    its code that raised."""
+    its code that raised (a ``sys.exit`` named as such: a controller does not
+    end the program)."""
     import traceback
 
     frames = traceback.extract_tb(exc.__traceback__)
     where = f" ({frames[-1].filename}:{frames[-1].lineno})" if frames else ""
     name = getattr(whole, "name", type(whole).__name__)
-    return f"controller {name!r} failed at t = {t:.3f} s: {type(exc).__name__}: {exc}{where}"
+    if isinstance(exc, SystemExit):
+        return (f"controller {name!r} called sys.exit({show(exc.code, 30)}) at t = {t:.3f} s{where}; a controller "
+                "returns its commands and cannot end the run (raise an exception to stop it)")
+    text = " ".join(str(exc).split())
+    return f"controller {name!r} failed at t = {t:.3f} s: {type(exc).__name__}: {text}{where}"
 
 
 class _HoistOverride:
