@@ -1,5 +1,7 @@
 """crane-mj: a MuJoCo gantry crane for designing and proving anti-sway control.
 
+``crane_mj.__version__`` is the installed version (``crane-mj --version``).
+
 The front door (each name imported on first use, so that ``import crane_mj``
 stays light)::
 
@@ -29,10 +31,27 @@ _EXPORTS = {
     "DESIGNS": "crane_mj.controllers",
 }
 
-__all__ = sorted([*_EXPORTS, "design", "linearize", "simulate"])
+__all__ = sorted([*_EXPORTS, "__version__", "design", "linearize", "simulate"])
+
+#: The version of an uninstalled source tree (no package metadata to read).
+UNKNOWN_VERSION = "0+unknown"
+
+
+def _release() -> str:
+    """The installed distribution's version (its metadata: pyproject.toml's
+    ``version``, the one source), or :data:`UNKNOWN_VERSION`."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("crane-mj")
+    except PackageNotFoundError:
+        return UNKNOWN_VERSION
 
 
 def __getattr__(name):
+    if name == "__version__":  # read on first use: importlib.metadata costs a few ms
+        globals()["__version__"] = value = _release()
+        return value
     if name in _EXPORTS:
         import importlib
 

@@ -7,7 +7,7 @@ import os
 import sys
 from pathlib import Path
 
-from .errors import DivergenceError, UsageError
+from .errors import DivergenceError, UsageError, warnings_as_lines
 
 
 def check_outputs(*paths, folders=()) -> None:
@@ -15,6 +15,10 @@ def check_outputs(*paths, folders=()) -> None:
     a directory where a file goes, a parent that is a file or cannot be
     created or written, the same path twice."""
     seen = {}
+    for folder in folders:
+        if folder in ("-", "/dev/stdout"):
+            raise UsageError(f"output folder {folder}: '-' means standard output, which cannot hold a folder of "
+                             "results; name a folder (./- for one called '-')")
     stdout = [p for p in paths if p in ("-", "/dev/stdout")]
     if len(stdout) > 1:
         raise UsageError("only one output can go to standard output ('-')")
@@ -54,10 +58,19 @@ def _writable(folder: Path) -> bool:
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with a one-line error and exit status 2."""
+    """argparse with a one-line error and exit status 2, named by its
+    subcommand (main adds the "crane-mj: error: " before it)."""
 
     def error(self, message):
-        raise UsageError(f"{self.prog}: {message}")
+        command = self.prog.removeprefix("crane-mj").strip()
+        raise UsageError(f"{command}: {message}" if command else message)
+
+
+EXIT_STATUSES = """exit status:
+  0    success
+  2    bad input: a scenario, option or output that cannot be used (one line on stderr, nothing written)
+  3    the simulation diverged (when and why on stderr)
+  130  interrupted (Ctrl-C or SIGTERM): temporary outputs removed; a sweep resumes where it stopped"""
 
 
 def _add_linearize(sub):
@@ -117,13 +130,10 @@ def _add_scenario_args(p):
 
 def resolve_scenario(args):
     """The scenario of the command line; its warnings (settings that cannot
-    act within the run) go to stderr, one line each."""
+    act within the run, CraneMJWarning) go to stderr, one line each."""
     from .scenario import load_scenario
 
-    sc = load_scenario(args.scenario, args.set, preset=args.preset, label="--set")
-    for text in sc.warnings():
-        print(f"crane-mj: warning: {text}", file=sys.stderr)
-    return sc
+    return load_scenario(args.scenario, args.set, preset=args.preset, label="--set")
 
 
 def _add_media_args(p, video_required=False):
@@ -161,18 +171,23 @@ def _write_media(args, runs, *, rrd=None, video=None, quiet=False):
     the command line's paths), with the video's progress on stderr."""
     from .progress import Progress
 
+    from .io import naming
+
     rrd = args.rrd if rrd is None else rrd
     video = args.video if video is None else video
+    # A full disk's error names the user's output, not the set's temporary file.
     if rrd:
         from .media.record import write_recording
 
-        write_recording(rrd, runs)
+        with naming(args.rrd):
+            write_recording(rrd, runs)
     if video:
         from .media.video import render_video
 
-        render_video(video, [(label, traj) for _, label, traj in runs], size=args.size, fps=args.fps, camera=args.camera,
-                     progress=None if quiet else Progress("video", "frames"), charts=getattr(args, "charts", True),
-                     trace=getattr(args, "trace", False))
+        with naming(args.video):
+            render_video(video, [(label, traj) for _, label, traj in runs], size=args.size, fps=args.fps,
+                         camera=args.camera, progress=None if quiet else Progress("video", "frames"),
+                         charts=getattr(args, "charts", True), trace=getattr(args, "trace", False))
 
 
 def _wrote(paths, quiet=False) -> None:
@@ -266,7 +281,7 @@ def _cmd_run(args) -> int:
 
     from .analysis.simulate import simulate
     from .analysis.tables import metrics_table
-    from .io import output_set, write_json
+    from .io import naming, output_set, write_json
 
     from .sim.design import with_factory
 
@@ -281,9 +296,11 @@ def _cmd_run(args) -> int:
     with output_set(args.csv, args.json, args.rrd, args.video) as (csv, js, rrd, video):
         if csv:
             header, table = result.trajectory.table()
-            np.savetxt(csv, table, delimiter=",", header=",".join(header), comments="", fmt="%.10g")
+            with naming(args.csv):  # a full disk names the output, not a hidden temporary file
+                np.savetxt(csv, table, delimiter=",", header=",".join(header), comments="", fmt="%.10g")
         if js:
-            write_json(js, result.to_json())
+            with naming(args.json):
+                write_json(js, result.to_json())
         _write_media(args, [("", _label(name), result.trajectory)], rrd=rrd, video=video, quiet=args.quiet)
     _wrote((args.csv, args.json, args.rrd, args.video), args.quiet)
     if not args.quiet:
@@ -361,7 +378,7 @@ def _cmd_reproduce(args) -> int:
                     white_bandwidth=bandwidth, seed=args.seed, noise_seeds=args.noise_seeds, duration=args.duration,
                     keep_trajectories=bool(args.rrd or args.video))
     if args.rrd or args.video:
-        from .io import output_set
+        from .io import naming, output_set
         from .labels import LABELS
         from .progress import Progress
 
@@ -371,13 +388,15 @@ def _cmd_reproduce(args) -> int:
                 from .media.record import write_recording
 
                 print(f"recording {len(trajs)} runs", file=sys.stderr)
-                write_recording(rrd, [(f"{case}_{axis}", LABELS.get(c, c), tr) for (c, axis, case), tr in trajs.items()])
+                with naming(args.rrd):
+                    write_recording(rrd, [(f"{case}_{axis}", LABELS.get(c, c), tr) for (c, axis, case), tr in trajs.items()])
             if video:  # the controllers side by side on the headline case (x axis, no disturbance)
                 from .media.video import render_video
 
                 runs = [(LABELS.get(c, c), tr) for (c, axis, case), tr in trajs.items() if axis == "x" and case == "none"]
-                render_video(video, runs, size=args.size, fps=args.fps, camera=args.camera,
-                             progress=Progress("video", "frames"))
+                with naming(args.video):
+                    render_video(video, runs, size=args.size, fps=args.fps, camera=args.camera,
+                                 progress=Progress("video", "frames"))
         _wrote((args.rrd, args.video))
     return 0
 
@@ -421,11 +440,13 @@ def _add_sweep(sub):
     p.add_argument("--engine", default="local", help="local (a process pool, default) or dask")
     p.add_argument("--address", metavar="HOST:PORT", help="the dask scheduler (default with --engine dask: a local cluster)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--max-cases", type=_positive(int), default=None, metavar="N",
+                   help="refuse a sweep of more cases than N (default 100000)")
     p.set_defaults(func=_cmd_sweep)
 
 
 def _cmd_sweep(args) -> int:
-    from .analysis.sweep import ENGINES, plan_sweep, run_sweep
+    from .analysis.sweep import ENGINES, MAX_CASES, plan_sweep, run_sweep
     from .analysis.sweep_report import heatmap_axes
 
     if args.engine not in ENGINES:
@@ -433,14 +454,9 @@ def _cmd_sweep(args) -> int:
     check_outputs(folders=(args.out,))
     controllers = [c.strip() for c in args.controllers.split(",")] if args.controllers else None
     plan = plan_sweep(args.scenario, args.set, args.vary, controllers=controllers, method=args.method, samples=args.samples,
-                      seed=args.seed)
+                      seed=args.seed, max_cases=args.max_cases or MAX_CASES,
+                      progress=None if args.quiet else _PlanProgress())
     heatmap_axes(plan, args.axes)
-    # The scenarios' warnings (as run and render print them), each once, the first few.
-    warnings = list(dict.fromkeys(w for case in plan.cases for w in case.scenario.warnings()))
-    for text in warnings[:5]:
-        print(f"crane-mj: warning: {text}", file=sys.stderr)
-    if len(warnings) > 5:
-        print(f"crane-mj: warning: and {len(warnings) - 5} more warnings over the cases", file=sys.stderr)
     run_sweep(plan, args.out, jobs=args.jobs, engine=args.engine, address=args.address, axes=args.axes, quiet=args.quiet)
     return 0
 
@@ -462,8 +478,28 @@ def _cmd_scenarios(args) -> int:
     return 0
 
 
+class _PlanProgress:
+    """"sweep: N cases" as soon as the plan is counted, then the validation's
+    progress (for a plan that takes more than two seconds)."""
+
+    def __init__(self):
+        self.bar = None
+
+    def __call__(self, done: int, total: int) -> None:
+        if self.bar is None:
+            from .progress import Progress
+
+            print(f"sweep: {total} case{'s' * (total != 1)}", file=sys.stderr, flush=True)
+            self.bar = Progress("sweep: validating", "cases")
+        self.bar(done, total)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="crane-mj", description="MuJoCo gantry crane: anti-sway control on nonlinear 3D physics")
+    from . import __version__
+
+    parser = _Parser(prog="crane-mj", description="MuJoCo gantry crane: anti-sway control on nonlinear 3D physics",
+                     epilog=EXIT_STATUSES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"crane-mj {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     _add_linearize(sub)
     _add_run(sub)
@@ -488,7 +524,8 @@ def main(argv=None) -> int:
     if handle:
         signal.signal(signal.SIGTERM, _interrupt)
     try:
-        return _main(argv)
+        with warnings_as_lines():  # the library's CraneMJWarnings as "crane-mj: warning: ..." lines
+            return _main(argv)
     finally:
         if handle:
             signal.signal(signal.SIGTERM, signal.SIG_DFL)

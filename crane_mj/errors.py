@@ -19,3 +19,56 @@ class DivergenceError(RuntimeError):
         # Rebuilt with both arguments in another process (a worker's error
         # reaches the parent through pickle).
         return (type(self), (str(self), self.time))
+
+
+class CraneMJWarning(UserWarning):
+    """A setting that is valid but cannot act as written, or a run that went
+    on past a problem (a slow MPC solve, a file left behind).
+
+    Issued through :mod:`warnings`, so that a Python caller can filter them::
+
+        import warnings
+        from crane_mj.errors import CraneMJWarning
+        warnings.simplefilter("ignore", CraneMJWarning)   # or "error" to stop at the first
+
+    The command line prints each as one ``crane-mj: warning: ...`` line on stderr.
+    """
+
+
+def warn(message: str, stacklevel: int = 2) -> None:
+    """Issue ``message`` as a :class:`CraneMJWarning` (one line), attributed
+    to the caller of the function that calls this one."""
+    import warnings
+
+    warnings.warn(message, CraneMJWarning, stacklevel=stacklevel + 1)
+
+
+class warnings_as_lines:
+    """Inside, every :class:`CraneMJWarning` is printed to ``stream``
+    (stderr) as ``crane-mj: warning: MESSAGE`` each time it is issued; other
+    warnings are shown as Python shows them. Filters and the display are put
+    back after (``warnings.catch_warnings``)."""
+
+    def __init__(self, stream=None):
+        self.stream = stream
+
+    def __enter__(self):
+        import sys
+        import warnings
+
+        self._saved = warnings.catch_warnings()
+        self._saved.__enter__()
+        warnings.simplefilter("always", CraneMJWarning)
+        shown = warnings.showwarning
+
+        def show(message, category, filename, lineno, file=None, line=None):
+            if issubclass(category, CraneMJWarning):
+                print(f"crane-mj: warning: {message}", file=self.stream or sys.stderr, flush=True)
+            else:
+                shown(message, category, filename, lineno, file, line)
+
+        warnings.showwarning = show
+        return self
+
+    def __exit__(self, *exc):
+        return self._saved.__exit__(*exc)

@@ -20,6 +20,7 @@ import ctypes
 import errno
 import json
 import os
+import re
 import shutil
 import signal
 import stat
@@ -28,9 +29,80 @@ import tempfile
 import threading
 from pathlib import Path
 
-from .errors import UsageError
+from .errors import UsageError, warn
 
 STDOUT = ("-", "/dev/stdout")
+
+
+# -- our temporary names, and the stale ones a killed run left -----------------
+
+def _host_tag() -> str:
+    import hashlib
+    import socket
+
+    return hashlib.sha1(socket.gethostname().encode()).hexdigest()[:6]
+
+
+_HOST = _host_tag()
+_TAG = re.compile(r"cmj([0-9a-f]{6})p([0-9]+)\.")
+
+
+def temp_tag() -> str:
+    """The part of our temporary names that says whose they are: this host
+    and this process (``cmj<host>p<pid>``), so that a later run can tell a
+    stale one (its process gone, after ``kill -9``) from one in use."""
+    return f"cmj{_HOST}p{os.getpid()}"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError):
+        return True  # another user's process (or a number no pid can be): not ours to judge
+    return True
+
+
+def remove_stale(folder, prefix: str, suffix: str = "") -> list[str]:
+    """Remove what a killed run of ours left in ``folder``: entries named
+    ``prefix + temp_tag() + "." ... + suffix`` of this host whose process is
+    gone (a file, or a staging folder with its contents). Returns their names.
+    Another host's or a live process's are kept; so is anything not so named."""
+    removed = []
+    try:
+        entries = list(os.scandir(folder))
+    except OSError:
+        return removed
+    for entry in entries:
+        name = entry.name
+        if not name.startswith(prefix) or not name.endswith(suffix):
+            continue
+        m = _TAG.match(name, len(prefix))
+        if m is None or m.group(1) != _HOST or _alive(int(m.group(2))):
+            continue
+        try:
+            if entry.is_dir(follow_symlinks=False):
+                shutil.rmtree(entry.path)
+            else:
+                os.unlink(entry.path)
+            removed.append(name)
+        except OSError:
+            pass
+    return removed
+
+
+@contextlib.contextmanager
+def naming(path, *, temp=None):
+    """Inside, an OSError that names no file (a full disk's ENOSPC raised by
+    a write) or names the temporary file ``temp`` is raised again naming
+    ``path``, the output the user asked for."""
+    try:
+        yield
+    except OSError as exc:
+        if exc.errno is not None and (exc.filename is None or (temp is not None and os.fspath(exc.filename) == os.fspath(temp))):
+            raise type(exc)(exc.errno, exc.strerror, os.fspath(path)) from exc
+        raise
 
 
 def is_stdout(path) -> bool:
@@ -119,7 +191,7 @@ def _copy_to_stdout(tmp: Path) -> None:
 
 
 @contextlib.contextmanager
-def atomic_path(path: os.PathLike | str):
+def atomic_path(path: os.PathLike | str, *, _in_set: bool = False):
     """Yield a temporary path beside ``path``; rename it to ``path`` on success.
 
     The temporary name keeps the suffix, so writers that choose a format by
@@ -135,16 +207,20 @@ def atomic_path(path: os.PathLike | str):
         return
     target = output_target(path)
     _make_folder(target.parent, path)
+    remove_stale(target.parent, f".{target.stem}.", target.suffix)
     tmp = None
     try:
         with signals_deferred():  # an interrupt after mkstemp, before tmp is set, would leave it behind
             try:
-                fd, tmp = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=target.suffix, dir=target.parent)
+                fd, tmp = tempfile.mkstemp(prefix=f".{target.stem}.{temp_tag()}.", suffix=target.suffix, dir=target.parent)
             except OSError as exc:  # name the output, not the temporary file
                 raise OSError(exc.errno, exc.strerror, os.fspath(path)) from None
             os.close(fd)
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp's 0600 would make results private
-        yield Path(tmp)
+        # An error naming no file (a full disk) names the output; in a set, only
+        # one naming this temporary file (the set's writer names the rest).
+        with naming(path, temp=tmp) if not _in_set else _naming_temp(path, tmp):
+            yield Path(tmp)
         if output_target(path) != target:  # replaced by something else while it was written
             raise UsageError(f"output {path} changed while it was written")
         os.replace(tmp, target)
@@ -159,10 +235,21 @@ def atomic_path(path: os.PathLike | str):
 def output_set(*paths):
     """Temporary paths for a set of outputs (None left out), renamed into
     place together once the block has written them all: if any writer fails,
-    none of the set's files appear."""
+    none of the set's files appear. An error that names no file cannot be
+    told to one output of the set: wrap each writer in :func:`naming`."""
     with contextlib.ExitStack() as stack:
         # Each atomic_path renames as its context exits, after the whole block.
-        yield [None if p is None else stack.enter_context(atomic_path(p)) for p in paths]
+        yield [None if p is None else stack.enter_context(atomic_path(p, _in_set=True)) for p in paths]
+
+
+@contextlib.contextmanager
+def _naming_temp(path, tmp):
+    try:
+        yield
+    except OSError as exc:
+        if exc.errno is not None and exc.filename is not None and os.fspath(exc.filename) == os.fspath(tmp):
+            raise type(exc)(exc.errno, exc.strerror, os.fspath(path)) from exc
+        raise
 
 
 def write_text(path, text: str) -> None:
@@ -325,10 +412,26 @@ def _swap_in(stage: Path, target: Path, output) -> None:
         except OSError:
             stranded.append(name)
     if stranded:  # never deleted: say where they are
-        print(f"crane-mj: warning: could not move {', '.join(stranded)} into the new {output}; left in {old}",
-              file=sys.stderr)
+        warn(f"could not move {', '.join(stranded)} into the new {output}; left in {old}")
     else:
         shutil.rmtree(old, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def _naming_stage(stage: Path, output):
+    """An OSError naming a file in the hidden stage names it in ``output``;
+    one naming no file names ``output``."""
+    try:
+        yield
+    except OSError as exc:
+        if exc.errno is None:
+            raise
+        name = None if exc.filename is None else os.fspath(exc.filename)
+        if name is None:
+            raise type(exc)(exc.errno, exc.strerror, os.fspath(output)) from exc
+        if name == os.fspath(stage) or name.startswith(os.fspath(stage) + os.sep):
+            raise type(exc)(exc.errno, exc.strerror, os.fspath(Path(output) / os.path.relpath(name, stage))) from exc
+        raise
 
 
 @contextlib.contextmanager
@@ -355,11 +458,14 @@ def staged_folder(path, names=()):
                                     or not os.access(target.parent, os.W_OK | os.X_OK))
     if target.is_dir():
         _check_entries(target, names, output)
-    stage = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target if in_place else target.parent))
+    home = target if in_place else target.parent
+    remove_stale(home, f".{target.name}.", ".tmp")
+    stage = Path(tempfile.mkdtemp(prefix=f".{target.name}.{temp_tag()}.", suffix=".tmp", dir=home))
     committed = False
     try:
         os.chmod(stage, 0o777 & ~_umask())
-        yield stage
+        with _naming_stage(stage, output):
+            yield stage
         with signals_deferred():  # a signal now waits for the folder to be whole again
             if in_place:
                 _check_entries(target, os.listdir(stage), output)

@@ -151,8 +151,9 @@ def test_the_run_says_when_solves_were_missed(monkeypatch, capsys):
         return real(self, t, s, l)
 
     monkeypatch.setattr(mpc_module.MPC, "_solve", flaky)
-    tr = run_scenario(sc)
-    err = capsys.readouterr().err
-    assert "crane-mj: warning: mpc x:" in err and "the last plan held" in err
+    from crane_mj.errors import CraneMJWarning
+
+    with pytest.warns(CraneMJWarning, match="mpc x: .*the last plan held"):  # the command line prints it as a line
+        tr = run_scenario(sc)
     assert tr["solve_held_x"].sum() + tr["solve_held_y"].sum() == len(calls) // 3
     assert np.isfinite(tr["x"]).all()

@@ -48,7 +48,8 @@ import threading
 import time
 import traceback
 
-from ..io import signals_deferred
+from ..errors import warnings_as_lines
+from ..io import remove_stale, signals_deferred, temp_tag
 
 _PR_SET_PDEATHSIG = 1
 GRACE_S = 1.0  # between SIGTERM and SIGKILL for a worker that lingers
@@ -141,6 +142,9 @@ def _init_worker(parent_pid):
     # SIGTERM must kill it again.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    # A worker's CraneMJWarnings (a slow MPC solve) cannot reach the caller:
+    # they go to stderr as the command line's one-line warnings.
+    warnings_as_lines().__enter__()
     if sys.platform.startswith("linux"):
         with contextlib.suppress(OSError, AttributeError):
             ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
@@ -180,7 +184,8 @@ class WorkerPool:
     def __enter__(self):
         self._held = signals_deferred().__enter__()
         try:
-            self._box = tempfile.mkdtemp(prefix="crane-mj-pool.")
+            remove_stale(tempfile.gettempdir(), "crane-mj-pool.")  # what a killed parent left
+            self._box = tempfile.mkdtemp(prefix=f"crane-mj-pool.{temp_tag()}.")
             self._before = {p.pid for p in mp.active_children()}
             # A forkserver's workers are the server's children, not ours.
             direct = self._ctx.get_start_method() in ("fork", "spawn")

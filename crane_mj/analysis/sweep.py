@@ -25,7 +25,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..errors import UsageError
+from ..errors import UsageError, warn
 from ..io import write_json
 from ..scenario import SECTIONS, Scenario, load_toml, parse_overrides, parse_value, resolve
 from ..scenario.fields import key_text, show
@@ -33,19 +33,18 @@ from ..scenario.fields import key_text, show
 METHODS = ("grid", "random", "sobol", "lhs")
 ENGINES = ("local", "dask")
 CASES_DIR = "cases"
+#: The most cases a sweep plans unless told otherwise (--max-cases): building
+#: and validating one takes about 1 ms, running one seconds.
+MAX_CASES = 100_000
 
 
 def project_version() -> str:
     """The installed crane-mj version and a digest of its code and MJCF
     (part of every case's key: other code may compute other figures, so its
     cases are run afresh; the version alone stays 0.1.0 across edits)."""
-    from importlib.metadata import PackageNotFoundError, version
     from importlib.resources import files
 
-    try:
-        release = version("crane-mj")
-    except PackageNotFoundError:  # a source tree that was never installed
-        release = "unknown"
+    from .. import __version__ as release  # "0+unknown" for a source tree that was never installed
     digest = hashlib.sha256()
     for package in ("crane_mj", "crane_mj.controllers", "crane_mj.assets"):
         root = files(package)
@@ -249,10 +248,24 @@ def _describe(point: dict, controller: str) -> str:
     return ", ".join([f"{k}={show(v, 30)}" for k, v in point.items()] + [f"controller {controller}"])
 
 
-def plan_sweep(source=None, sets=(), varies=(), *, controllers=None, method="grid", samples=None, seed=0) -> Plan:
+def plan_sweep(source=None, sets=(), varies=(), *, controllers=None, method="grid", samples=None, seed=0,
+               max_cases: int | None = MAX_CASES, progress=None) -> Plan:
     """Every case of a sweep, validated (UsageError, one line, for the first
-    bad spec or case). ``varies``: ``--vary`` specs (strings) or :class:`Vary`;
-    ``controllers``: names (default: the scenario's controller)."""
+    bad spec or case).
+
+    Parameters
+    ----------
+    source, sets : the base scenario (a TOML path or shipped name) and its
+        ``--set`` overrides.
+    varies : ``--vary`` specs (strings) or :class:`Vary`.
+    controllers : names or factories (default: the scenario's controller).
+    method, samples, seed : how the points are drawn (see :data:`METHODS`).
+    max_cases : refuse a sweep of more cases than this (None: no limit),
+        before any case is built.
+    progress : called as ``progress(done, total)`` while the cases are
+        built and validated, first as ``progress(0, total)`` once the count
+        is known.
+    """
     if method not in METHODS:
         raise UsageError(f"--method must be one of {', '.join(METHODS)}, got {show(method)}")
     if method == "grid" and samples is not None:
@@ -285,6 +298,14 @@ def plan_sweep(source=None, sets=(), varies=(), *, controllers=None, method="gri
             bases[name] = base.with_controller(name)
         except UsageError as exc:
             raise UsageError(f"--controllers: {exc}") from None
+    total = math.prod(len(v.values) for v in varies if v.bounds is None) * len(names)
+    total *= samples if any(v.bounds is not None for v in varies) else 1
+    if max_cases is not None and total > max_cases:
+        raise UsageError(f"the sweep has {total:,} cases, more than --max-cases {max_cases:,} (about 1 ms each to plan, "
+                         "seconds each to run): vary fewer values, sample the box (--method sobol --samples N), or "
+                         "raise --max-cases")
+    if progress is not None:
+        progress(0, total)
     # Each value on its own first, so that a bad one is named by its --vary.
     for v in varies:
         for value in v.values or v.bounds:
@@ -304,8 +325,20 @@ def plan_sweep(source=None, sets=(), varies=(), *, controllers=None, method="gri
             except UsageError as exc:
                 raise UsageError(f"case {len(cases)} ({_describe(point, name)}): {exc}") from None
             cases.append(Case(len(cases), point, sc.controller.name, sc, case_key(sc, version)))
+            if progress is not None:
+                progress(len(cases), total)
+    _warn_cases(cases)
     return Plan(None if source is None else str(source), tuple(sets), varies, names, method, samples, seed, tuple(cases),
                 version)
+
+
+def _warn_cases(cases) -> None:
+    """The cases' scenario warnings (CraneMJWarning), each once, the first five."""
+    texts = list(dict.fromkeys(w for case in cases for w in case.scenario.warnings()))
+    for text in texts[:5]:
+        warn(text, stacklevel=3)
+    if len(texts) > 5:
+        warn(f"and {len(texts) - 5} more warnings over the cases", stacklevel=3)
 
 
 # -- store -----------------------------------------------------------------------
@@ -319,9 +352,46 @@ def load_stored(folder: Path, case: Case, version: str) -> dict | None:
     except (OSError, ValueError):
         return None
     if (not isinstance(stored, dict) or stored.get("version") != version
-            or stored.get("scenario") != _as_json(case.scenario) or not isinstance(stored.get("outcome"), dict)):
+            or stored.get("scenario") != _as_json(case.scenario)):
+        return None
+    problem = outcome_problem(stored.get("outcome"))
+    if problem is not None:
+        warn(f"{path}: {problem}; the case is run again", stacklevel=3)
         return None
     return stored["outcome"]
+
+
+def _finite_or_none(v) -> bool:
+    return v is None or (isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v))
+
+
+def outcome_problem(outcome) -> str | None:
+    """What is wrong with a stored case's outcome (valid JSON, this version
+    and scenario, but edited or written by other code), or None: a status of
+    "ok" with every metric column, or "diverged" with its time; numbers
+    finite or null, the cause text or null, no other keys."""
+    from .sweep_engines import METRIC_COLUMNS
+
+    if not isinstance(outcome, dict):
+        return f"the outcome is {type(outcome).__name__}, not a table"
+    status = outcome.get("status")
+    if status not in ("ok", "diverged"):
+        return f"outcome.status is {show(status, 30)}; a stored case is 'ok' or 'diverged'"
+    unknown = sorted(set(outcome) - {"status", "diverged_time", "cause", "wall_s", *METRIC_COLUMNS}, key=str)
+    if unknown:
+        return f"outcome has unknown keys {', '.join(show(k, 30) for k in unknown[:3])}"
+    missing = [k for k in ("diverged_time", "cause", "wall_s", *(METRIC_COLUMNS if status == "ok" else ()))
+               if k not in outcome]
+    if missing:
+        return f"outcome lacks {', '.join(missing[:3])}"
+    for key in ("diverged_time", "wall_s", *METRIC_COLUMNS):
+        if not _finite_or_none(outcome.get(key)):
+            return f"outcome.{key} is {show(outcome[key], 30)}, not a finite number or null"
+    if outcome["cause"] is not None and not isinstance(outcome["cause"], str):
+        return f"outcome.cause is {show(outcome['cause'], 30)}, not text or null"
+    if (status == "diverged") != (outcome["diverged_time"] is not None) or outcome["wall_s"] is None:
+        return "outcome.diverged_time does not match its status" if outcome["wall_s"] is not None else "outcome.wall_s is null"
+    return None
 
 
 def _as_json(sc: Scenario):

@@ -10,7 +10,7 @@ import tomllib
 from collections.abc import Iterable
 from pathlib import Path
 
-from ..errors import UsageError
+from ..errors import UsageError, warn
 from .fields import key_text, show
 from .schema import SECTIONS, Scenario
 from .shipped import find_shipped, shipped_scenarios
@@ -168,6 +168,12 @@ def load_scenario(source=None, overrides=(), *, preset: str | None = None, label
     Returns
     -------
     Scenario
+
+    Warns
+    -----
+    crane_mj.errors.CraneMJWarning
+        For each setting that is valid but cannot act within the run
+        (:meth:`Scenario.warnings`).
     """
     from .presets import parse_preset, thesis_preset
 
@@ -182,4 +188,7 @@ def load_scenario(source=None, overrides=(), *, preset: str | None = None, label
         layers.append((overrides, "the overrides"))
     else:
         layers.append((parse_overrides(overrides, label=label), label if label.startswith("-") else "the overrides"))
-    return resolve(*layers)
+    sc = resolve(*layers)
+    for text in sc.warnings():
+        warn(text)
+    return sc

@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
-import sys
 
 import mujoco
 import numpy as np
 
-from ..errors import UsageError
+from ..errors import UsageError, warn
 from ..plant import Plant, build_model, plant_from_scenario
 from ..controllers import PLANNED, speed_command
 from ..plant.analytic import axis_matrices
@@ -141,8 +140,8 @@ def _with_solve_times(tr: Trajectory, controllers: dict) -> Trajectory:
             # The run says so (one line per axis), and goes on.
             held = (f"{int(missed.sum())} were dropped and the last plan held"
                     + (f" (the last solver error: {c.last_error})" if getattr(c, "last_error", None) else ""))
-            print(f"crane-mj: warning: mpc {axis}: {int(slow.sum())} of {len(times)} solves took longer than the "
-                  f"{1e3 * c.period:g} ms control period (wall clock); {held}", file=sys.stderr)
+            warn(f"mpc {axis}: {int(slow.sum())} of {len(times)} solves took longer than the "
+                 f"{1e3 * c.period:g} ms control period (wall clock); {held}")
     if not extra:
         return tr
     return dataclasses.replace(tr, columns={**tr.columns, **extra})
