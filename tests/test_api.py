@@ -79,9 +79,11 @@ def user_file(tmp_path):
     return path
 
 
-def test_the_readme_example_runs():
-    readme = (ROOT / "README.md").read_text()
-    section = readme[readme.index("### Your own controller: the Python API"):readme.index("### Gymnasium")]
+def test_the_documented_example_runs():
+    page = (ROOT / "docs" / "controllers.md").read_text()
+    start = page.index("## Your own controller: the Python API")
+    end = page.find("\n## ", start + 1)
+    section = page[start:end if end > 0 else len(page)]
     block = re.search(r"\n\n((?:    .*\n|\n)+)", section[section.index("(tests/test_api.py runs this very block)"):])
     code = textwrap.dedent(block.group(1))
     assert "cm.simulate(sc, controller=Mine())" in code and len(code.strip().splitlines()) <= 11  # ten lines and a blank

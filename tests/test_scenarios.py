@@ -154,13 +154,13 @@ def test_controller_options_agree_with_the_designs():
     assert set(scn.CONTROLLERS) == {"none", *ctl.DESIGNS}
 
 
-def test_readme_key_table_is_the_schema():
+def test_the_documented_key_table_is_the_schema():
     from pathlib import Path
 
     from crane_mj.scenario.docs import key_table
 
-    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
-    assert key_table() in readme, "README's scenario key table is out of date: python -m crane_mj.scenario.docs"
+    page = (Path(__file__).resolve().parent.parent / "docs" / "scenarios.md").read_text()
+    assert key_table() in page, "docs/scenarios.md's key table is out of date: python scripts/scenario_docs.py"
 
 
 SCENARIOS = sorted((__import__("pathlib").Path(__file__).resolve().parent.parent / "scripts" / "scenarios").glob("*.toml"))

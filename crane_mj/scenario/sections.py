@@ -107,6 +107,8 @@ class CraneParams(Section):
 
 @dataclasses.dataclass(frozen=True)
 class Sim(Section):
+    """Time: how long, the physics step and integrator, the control tick, and when a run counts as diverged."""
+
     section = "sim"
     duration: float = field(30.0, unit="s", rule="pos", doc="simulated time")
     timestep: float = field(0.001, unit="s", rule="pos", doc="physics step (at most 0.1 s)", limit=0.1)
@@ -161,6 +163,8 @@ class Sim(Section):
 
 @dataclasses.dataclass(frozen=True)
 class Reference(Section):
+    """The set points: a move from t = 0 (m), later waypoints, and the shape of each move."""
+
     section = "reference"
     x: float = field(1.0, unit="m", doc="x set point from t = 0", limit=MAX_POSITION)
     y: float = field(0.0, unit="m", doc="y set point from t = 0", limit=MAX_POSITION)
@@ -172,6 +176,8 @@ class Reference(Section):
 
 @dataclasses.dataclass(frozen=True)
 class Initial(Section):
+    """The state at t = 0: positions (m), speeds (m/s), sway angles (deg) and rates (deg/s)."""
+
     section = "initial"
     x: float = field(0.0, unit="m", limit=MAX_POSITION)
     y: float = field(0.0, unit="m", limit=MAX_POSITION)
@@ -189,6 +195,8 @@ class Initial(Section):
 
 @dataclasses.dataclass(frozen=True)
 class Controller(Section):
+    """The feedback law on both axes, what its design assumes, and its options (each off means the law's own default)."""
+
     section = "controller"
     name: str = field("lqr", "str", choices=CONTROLLERS,
                       doc="the feedback law on both axes, or a user's factory: 'package.module:factory' or 'file.py:factory'")
@@ -291,6 +299,8 @@ class Controller(Section):
 
 @dataclasses.dataclass(frozen=True)
 class Disturbance(Section):
+    """A matched force added to the drive command (the thesis's input path) and a steady force on the payload."""
+
     section = "disturbance"
     kind: str = field("none", "str", choices=DISTURBANCE_KINDS,
                       doc="matched force added to the drive command: filtered white noise, band-limited white noise "
@@ -352,11 +362,15 @@ class Drive(Section):
 
 @dataclasses.dataclass(frozen=True)
 class DriveX(Drive):
+    """The bridge's drive (x); all off means the thesis's ideal force actuator."""
+
     section = "drive_x"
 
 
 @dataclasses.dataclass(frozen=True)
 class DriveY(Drive):
+    """The trolley's drive (y); all off means the thesis's ideal force actuator."""
+
     section = "drive_y"
 
 
@@ -373,6 +387,8 @@ class Friction(Section):
 
 @dataclasses.dataclass(frozen=True)
 class Hoist(Section):
+    """Hoisting during the run: the rope's target length and the hoist's plan and servo; off keeps the rope's length."""
+
     section = "hoist"
     target_length: float | None = field(None, unit="m", rule="pos",
                                         doc="setting it adds a hoist slide along the rope and its servo",
@@ -404,6 +420,8 @@ class Wind(Section):
 
 @dataclasses.dataclass(frozen=True)
 class Shaping(Section):
+    """An input shaper on the reference, tuned on the pendulum frequency of the planned rope."""
+
     section = "shaping"
     shaper: str = field("none", "str", choices=("none", "zv", "zvd", "ei"), doc="input shaper on the reference")
     vtol: float = field(0.05, rule="pos", doc="EI shaper's tolerated vibration")
