@@ -40,11 +40,11 @@ def test_a_value_lands_on_its_row():
     scales = charts.shared_scales([tr])
     # 5 % headroom over the largest |offset|: 105 mm at the panel's edges.
     assert scales.offset_mm == pytest.approx(105.0, rel=1e-6)
-    chart = charts.TileChart(tr, 400, 120, scales)
+    chart = charts.TileChart(tr, 400, 120, scales, titles=False)  # the titles' x and y sit inside the panels
     out = np.zeros((120, 400, 3), np.uint8)
     chart.draw(len(tr.t) - 1, out)  # the whole run revealed
-    a0, _ = chart.panel_rows
-    h = (chart.height - 2 * (max(9, 120 // 13) + 4) - 4) // 2  # the panel's height, as TileChart lays it out
+    (a0, a1), _ = chart.panels
+    h = a1 - a0  # the upper panel's height, as TileChart lays it out
     # y holds 40 mm: the blue rows of the upper panel sit where 40 mm maps,
     # top + (m - v) / (2 m) (h - 1), within the trace's 2 px thickness.
     rows, cols = _rows_of(out[a0:a0 + h], charts.Y_COLOR)

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 
 import numpy as np
 
@@ -77,9 +78,10 @@ def font(size: int):
 SWATCH = None
 
 
-def _text(image: np.ndarray, xy, parts, size: int) -> None:
+def _text(image: np.ndarray, xy, parts, size: int, outline: bool = False) -> None:
     """Write ``parts`` [(text, colour)] one after another at ``xy`` into
-    ``image`` (in place); a text of :data:`SWATCH` draws a bar of the colour."""
+    ``image`` (in place); a text of :data:`SWATCH` draws a bar of the colour.
+    ``outline``: a one-pixel dark outline, for text over traces."""
     from PIL import Image, ImageDraw
 
     pil = Image.fromarray(image)
@@ -90,7 +92,7 @@ def _text(image: np.ndarray, xy, parts, size: int) -> None:
             draw.rectangle((x, y + size // 4, x + 1.5 * size, y + 3 * size // 4), fill=colour)
             x += 2 * size
             continue
-        draw.text((x, y), text, fill=colour, font=face)
+        draw.text((x, y), text, fill=colour, font=face, stroke_width=1 if outline else 0, stroke_fill=BACKGROUND)
         x += draw.textlength(text, font=face)
     image[:] = np.asarray(pil)
 
@@ -117,11 +119,39 @@ def _trace(panel: np.ndarray, t, values, t0, t1, v_lo, v_hi, colour, thick: int 
     panel[(rows >= top[None, :]) & (rows <= bottom[None, :])] = colour
 
 
+def font_size(height: int) -> int:
+    """Text height (px) of a strip ``height`` px high: at least 11 px, the
+    smallest PIL's default face reads at in a video frame."""
+    return max(11, height // 12)
+
+
+def time_ticks(t0: float, t1: float, width: int, size: int) -> list[float]:
+    """Round times (s) between ``t0`` and ``t1`` for a time axis ``width``
+    px wide whose labels are ``size`` px high: steps of 1, 2 or 5 x 10^n,
+    as many as fit with a label's width of room between them."""
+    room = max(1, int(width // (4.5 * size)))  # a label such as "20 s" is about 2.5 text heights wide
+    span = max(t1 - t0, 1e-9)
+    for exponent in range(-3, 7):
+        for mantissa in (1, 2, 5):
+            step = mantissa * 10.0 ** exponent
+            if span / step <= room:
+                first = math.ceil(t0 / step - 1e-9) * step
+                return [first + i * step for i in range(int((t1 - first) / step + 1e-9) + 1)]
+    return [t0]
+
+
+def _label(value: float) -> str:
+    return f"{value:g} s"
+
+
 class TileChart:
     """The chart strip of one tile: ``height`` x ``width`` pixels under the 3D view.
 
-    ``draw(k, out)`` writes the strip at sample ``k`` of ``traj`` into ``out``
-    ((height, width, 3) uint8), revealing the traces up to the sample's time.
+    Two panels, the payload's offset from the trolley (mm) over the trolley's
+    position (m), their titles written inside them, over a time axis (s)
+    with round ticks; ``draw(k, out)`` writes the strip at sample ``k`` of
+    ``traj`` into ``out`` ((height, width, 3) uint8), revealing the traces up
+    to the sample's time. ``panels``: the panels' (first, last + 1) rows.
     """
 
     def __init__(self, traj, width: int, height: int, scales: Scales, *, trace: bool = False, titles: bool = True):
@@ -129,13 +159,13 @@ class TileChart:
         side = height if trace else 0
         cw = width - side
         self.chart_width = cw
-        font = max(9, height // 13)
-        gap = font + 4
-        ph = (height - 2 * gap - 4) // 2
+        font = self.font = font_size(height)
+        axis = font + 5  # the time axis: a tick mark and a label under the lower panel
+        ph = (height - axis - 3) // 2
         self.blank = np.empty((height, cw, 3), np.uint8)
         self.blank[:] = BACKGROUND
         self.left, self.right = 4, cw - 4
-        panels = ((gap, gap + ph), (2 * gap + ph + 2, 2 * gap + 2 * ph + 2))
+        panels = self.panels = ((1, 1 + ph), (3 + ph, 3 + 2 * ph))
         t, (t0, t1) = traj.t, scales.t
         w = self.right - self.left
         m = scales.offset_mm
@@ -143,12 +173,14 @@ class TileChart:
         for r0, r1 in panels:
             self.blank[r0:r1, self.left:self.right] = (34, 34, 40)
         self.blank[(a0 + a1) // 2, self.left:self.right] = GRID  # zero offset
+        for tick in time_ticks(t0, t1, w, font):
+            c = self.left + int(round((tick - t0) / (t1 - t0) * (w - 1)))
+            self.blank[a0:b1, c] = GRID
+            self.blank[b1:b1 + 3, c] = TEXT
+            text = _label(tick)
+            x = min(max(c - int(0.3 * font * len(text)), 0), cw - int(0.6 * font * len(text)))
+            _text(self.blank, (x, b1 + 3), [(text, TEXT)], font)
         lo, hi = scales.position
-        if titles:
-            _text(self.blank, (self.left, a0 - gap + 1), [(f"payload - trolley, mm (+/-{m:.0f})  ", TEXT),
-                                                          ("x ", X_COLOR), ("y", Y_COLOR)], font)
-            _text(self.blank, (self.left, b0 - gap + 1), [(f"trolley, m ({lo:.1f} to {hi:.1f}), ", TEXT),
-                                                          ("set point", REF_COLOR)], font)
         full = self.blank.copy()
         top, bottom = full[a0:a1, self.left:self.right], full[b0:b1, self.left:self.right]
         for col in ("ref_x", "ref_y"):
@@ -157,6 +189,12 @@ class TileChart:
             _trace(bottom, t, traj[col], t0, t1, lo, hi, colour, thick=2)
         for col, colour in (("payload_dy", Y_COLOR), ("payload_dx", X_COLOR)):
             _trace(top, t, traj[col] * 1e3, t0, t1, -m, m, colour, thick=2)
+        if titles:  # inside the panels, over the traces, outlined so that a trace under them leaves them legible
+            for image in (self.blank, full):
+                _text(image, (self.left + 2, a0), [(f"payload - trolley, mm (+/-{m:.0f})  ", TEXT),
+                                                   ("x ", X_COLOR), ("y", Y_COLOR)], font, outline=True)
+                _text(image, (self.left + 2, b0), [(f"trolley, m ({lo:.1f} to {hi:.1f}), ", TEXT),
+                                                   ("set point", REF_COLOR)], font, outline=True)
         self.full = full
         # The sample times as pixel columns of the strip (the cursor's place).
         self.columns = np.clip(self.left + np.floor((t - t0) / (t1 - t0) * w).astype(int), self.left, self.right - 1)
@@ -178,7 +216,7 @@ class TileChart:
             self.plan_blank[max(gy - 3, 0):gy + 4, gx] = REF_COLOR  # the destination, a cross
             self.plan_blank[gy, max(gx - 3, 0):gx + 4] = REF_COLOR
             if titles:
-                _text(self.plan_blank, (4, 2), [("path from above", TEXT)], font)
+                _text(self.plan_blank, (4, 2), [("path from above", TEXT)], font, outline=True)
             self.plan_image = self.plan_blank.copy()
             self.drawn = 0
 
@@ -210,7 +248,7 @@ def legend_tile(width: int, height: int, scales: Scales, *, trace: bool = False)
     """The shared legend, a (height, width, 3) image for a grid's empty tile."""
     image = np.empty((height, width, 3), np.uint8)
     image[:] = BACKGROUND
-    size = max(10, min(height // 20, width // 26))
+    size = max(11, min(height // 20, width // 26))
     line = int(size * 1.5)
     t0, t1 = scales.t
     lo, hi = scales.position

@@ -12,7 +12,8 @@ Each run is drawn with the model compiled for its own plant
 (``traj.plant``); frames are rendered only at video times (not every
 physics step). On software GL the expensive parts are switched off: shadows,
 reflections, multisampling (``offsamples = 0``) and the planes' lighting
-subdivision. The thread that drives the rasteriser only poses the model and
+subdivision; the rope is widened to :data:`MIN_ROPE_PX` on screen, so that
+it is drawn whole at any size without multisampling. The thread that drives the rasteriser only poses the model and
 renders into a preallocated frame; captions, charts, the grid and the
 encoder's pipe are on a worker thread (crane_mj.media.encode), so the
 rasteriser does not wait for them.
@@ -41,6 +42,11 @@ from .encode import SLOTS, EncodeError, FrameEncoder  # noqa: F401 - EncodeError
 
 #: Share of a tile's height the strip chart takes.
 CHART_SHARE = 0.3
+#: The rope is drawn at least this wide on screen (px). Its 8 cm are under a
+#: pixel in tiles of 640 px or less (0.7 px at 320 px from the follow
+#: camera), and with multisampling off a line under a pixel wide drops out
+#: wherever it falls between pixel centres: the container floated.
+MIN_ROPE_PX = 2.0
 
 CAMERAS = ("follow", "overview")
 FALLBACK_BACKENDS = ("egl", "osmesa")
@@ -146,6 +152,7 @@ class _Scene:
             raise _NoContext(_one_line(exc)) from exc
         self.tile = np.empty((tile_height, width, 3), dtype=np.uint8)  # for frame(); a video brings its own
         self.view_height = height  # the tile's leading rows: contiguous, the renderer writes there
+        self.rope = rope_objects(model)
 
     def new_tile(self) -> np.ndarray:
         """A buffer for one frame of this tile, (tile height, width, 3) uint8."""
@@ -169,6 +176,7 @@ class _Scene:
         self.renderer.update_scene(d, camera=self.camera)
         self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
         self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+        widen(self.renderer.scene, self.rope, self.view_height, MIN_ROPE_PX)
         self.renderer.render(out=tile[:self.view_height])
 
     def finish(self, k: int, tile: np.ndarray, caption: bool = True) -> np.ndarray:
@@ -187,6 +195,55 @@ class _Scene:
 
     def close(self) -> None:
         self.renderer.close()
+
+
+def rope_objects(model) -> set[tuple[int, int]]:
+    """(object type, id) of what draws the rope in ``model``'s scene: the
+    rope geom (a capsule, fixed rope) and the rope tendon (while hoisting)."""
+    import mujoco
+
+    found = set()
+    for objtype, kind in ((mujoco.mjtObj.mjOBJ_GEOM, "geom"), (mujoco.mjtObj.mjOBJ_TENDON, "tendon")):
+        i = mujoco.mj_name2id(model, objtype, "rope")
+        if i >= 0:
+            found.add((int(objtype), i))
+    return found
+
+
+def widen(scene, objects, height: int, min_px: float) -> None:
+    """Widen the capsules of ``objects`` in ``scene`` (after ``update_scene``)
+    to at least ``min_px`` pixels on an image ``height`` pixels high.
+
+    Parameters
+    ----------
+    scene : mujoco.MjvScene
+        The scene about to be rendered; its first camera is the view.
+    objects : set of (int, int)
+        (mjtObj, id) of the geoms to widen (:func:`rope_objects`).
+    height : int
+        The rendered image's height, px.
+    min_px : float
+        The least on-screen diameter, px, at the capsule's farther end (the
+        nearer end is then wider still).
+
+    Notes
+    -----
+    Only the scene's copy is changed, never the model: the physics and any
+    other renderer see the rope as it is (4 cm radius).
+    """
+    cam = scene.camera[0]
+    eye = np.asarray(cam.pos, dtype=float)
+    # Metres per pixel: at unit depth through a perspective frustum; flat for an orthographic one.
+    per_px = (cam.frustum_top - cam.frustum_bottom) / height / (1.0 if cam.orthographic else cam.frustum_near)
+    for i in range(scene.ngeom):
+        g = scene.geoms[i]
+        if (int(g.objtype), int(g.objid)) not in objects:
+            continue
+        axis = np.asarray(g.mat, dtype=float).reshape(3, 3)[:, 2] * g.size[2]
+        depth = 1.0 if cam.orthographic else max(np.linalg.norm(g.pos + s * axis - eye) for s in (-1.0, 1.0))
+        radius = 0.5 * min_px * per_px * depth
+        if radius > g.size[0]:
+            g.size[0] = g.size[1] = radius
 
 
 def _one_line(exc: BaseException) -> str:
