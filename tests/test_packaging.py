@@ -90,7 +90,8 @@ def wheel(tmp_path_factory) -> Path:
 def test_wheel_contents(wheel):
     names = set(zipfile.ZipFile(wheel).namelist())
     for required in ("crane_mj/assets/crane.xml", "crane_mj/assets/scene.xml", "crane_mj/assets/__init__.py",
-                     "crane_mj/controllers/__init__.py", "crane_mj/__init__.py", "crane_mj/cli.py"):
+                     "crane_mj/controllers/__init__.py", "crane_mj/__init__.py", "crane_mj/cli.py",
+                     "crane_mj/py.typed"):  # PEP 561 marker: type checkers read crane_mj's hints
         assert required in names, f"{required} missing from {wheel.name}"
     tops = {n.split("/", 1)[0] for n in names}
     assert "controllers" not in tops and "assets" not in tops, sorted(tops)
