@@ -123,3 +123,49 @@ def test_five_controllers_put_the_legend_in_the_sixth_tile(tmp_path):
     # Every other tile has its chart strip under the 3D view: dark, with orange traces.
     strip = frames[-1][176 - chart_height(176) + 12:176, :208].astype(int)  # below the strip's title
     assert strip.mean() < 80 and ((strip[..., 0] > 200) & (strip[..., 2] < 90)).sum() > 10
+
+
+def _ink_rows(image, colour, tol=40):
+    """Rows of ``image`` holding a pixel within ``tol`` of ``colour`` (text is antialiased)."""
+    return np.nonzero((np.abs(image.astype(int) - colour).max(axis=2) < tol).any(axis=1))[0]
+
+
+@pytest.mark.parametrize("tile_height", [240, 368])
+def test_the_strip_has_a_time_axis_with_round_ticks(tile_height):
+    tr = _traj(duration=10.0)
+    h = chart_height(tile_height)
+    chart = charts.TileChart(tr, 320, h, charts.shared_scales([tr]))
+    out = np.zeros((h, 320, 3), np.uint8)
+    chart.draw(len(tr.t) - 1, out)
+    _, (b0, b1) = chart.panels
+    w = chart.right - chart.left
+    ticks = charts.time_ticks(0.0, 10.0, w, chart.font)
+    assert ticks == [0.0, 2.0, 4.0, 6.0, 8.0, 10.0]  # 2 s steps: as many round ticks as fit 312 px at 11 px text
+    for tick in ticks:
+        c = chart.left + int(round(tick / 10.0 * (w - 1)))
+        assert np.all(out[b1:b1 + 3, c] == charts.TEXT), tick  # its mark under the lower panel
+    # The labels under the marks: text at least 8 px high (digits and "s" of an 11 px face; 7 px before).
+    rows = _ink_rows(out[b1 + 3:], charts.TEXT)
+    assert rows.max() - rows.min() + 1 >= 8
+
+
+def test_time_ticks_are_round_and_fit():
+    assert charts.time_ticks(0.0, 60.0, 312, 11) == [0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0]
+    assert charts.time_ticks(0.0, 8.5, 312, 11) == [0.0, 2.0, 4.0, 6.0, 8.0]
+    assert charts.time_ticks(0.0, 0.5, 312, 11) == pytest.approx([0.0, 0.1, 0.2, 0.3, 0.4, 0.5])
+    for span in (0.3, 7.0, 30.0, 90.0, 600.0):
+        ticks = charts.time_ticks(0.0, span, 150, 11)
+        assert 2 <= len(ticks) <= 150 // (4.5 * 11) + 1, span  # each label has room for its width
+
+
+def test_panel_titles_are_readable_at_tile_size():
+    tr = _traj()
+    h = chart_height(240)  # a 320 x 240 tile: a 72 px strip
+    chart = charts.TileChart(tr, 320, h, charts.shared_scales([tr]))
+    (a0, a1), _ = chart.panels
+    rows = _ink_rows(chart.blank[a0:a1], charts.TEXT)
+    # "payload - trolley, mm": cap height to the comma's tail, 10 px at the 11 px face (7 px before).
+    assert chart.font >= 11 and rows.max() - rows.min() + 1 >= 9
+    # Drawn over the traces, the title is the same text (outlined): the revealed strip keeps it legible.
+    full_rows = _ink_rows(chart.full[a0:a1, : 160], charts.TEXT)
+    assert full_rows.max() - full_rows.min() + 1 >= 9
