@@ -33,19 +33,7 @@ _EXPORTS = {
 
 __all__ = sorted([*_EXPORTS, "__version__", "design", "linearize", "simulate"])
 
-#: The version of an uninstalled source tree (no package metadata to read).
-UNKNOWN_VERSION = "0+unknown"
-
-
-def _release() -> str:
-    """The installed distribution's version (its metadata: pyproject.toml's
-    ``version``, the one source), or :data:`UNKNOWN_VERSION`."""
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("crane-mj")
-    except PackageNotFoundError:
-        return UNKNOWN_VERSION
+from .version import UNKNOWN_VERSION, release as _release  # noqa: E402
 
 
 def __getattr__(name):

@@ -497,7 +497,10 @@ def test_compare_command(tmp_path):
     pid = runs["lqr-pid/none"]["x"]
     assert pid["overshoot"] < 0.2 and pid["settling_time"] is not None
     report = (out / "report.md").read_text()
-    assert report.count(f"| {LABELS['servo']} |") == 2
+    # The results table has the servo's two rows (unshaped, shaped); the margins table after it has its own.
+    results = report.split("Margins of each design")[0]
+    assert results.count(f"| {LABELS['servo']} |") == 2
+    assert "Margins of each design" in report
 
 
 def test_coupled_shaping_frequency_depends_on_the_payload():

@@ -3,7 +3,7 @@
 Layers, lowest first (a module may import its own layer and the layers listed
 as allowed for it, nothing else from crane_mj):
 
-  base         crane_mj.errors, crane_mj.io, crane_mj.thesis, crane_mj.labels, crane_mj.progress
+  base         crane_mj.errors, crane_mj.io, crane_mj.thesis, crane_mj.labels, crane_mj.progress, crane_mj.version
   scenario     crane_mj.scenario.*
   controllers  crane_mj.controllers.*   (the repository's controllers/)
   plant        crane_mj.plant.*
@@ -36,7 +36,8 @@ PACKAGE = "crane_mj"
 # (pyproject.toml maps the top-level controllers/ to crane_mj.controllers).
 SOURCES = {ROOT / "crane_mj": "crane_mj", ROOT / "controllers": "crane_mj.controllers"}
 
-BASE = frozenset({"crane_mj.errors", "crane_mj.io", "crane_mj.thesis", "crane_mj.labels", "crane_mj.progress"})
+BASE = frozenset({"crane_mj.errors", "crane_mj.io", "crane_mj.thesis", "crane_mj.labels", "crane_mj.progress",
+                  "crane_mj.version"})
 TOP = frozenset({"crane_mj", "crane_mj.cli", "crane_mj.__main__", "crane_mj.gym"})
 SUBPACKAGE_LAYERS = ("scenario", "controllers", "plant", "sim", "analysis", "media")
 ALLOWED = {

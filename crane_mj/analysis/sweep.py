@@ -44,14 +44,15 @@ def project_version() -> str:
     cases are run afresh; the version alone stays 0.1.0 across edits)."""
     from importlib.resources import files
 
-    from .. import __version__ as release  # "0+unknown" for a source tree that was never installed
+    from ..version import release
+
     digest = hashlib.sha256()
     for package in ("crane_mj", "crane_mj.controllers", "crane_mj.assets"):
         root = files(package)
         for path in sorted(_sources(root), key=str):
             digest.update(str(path.relative_to(root) if hasattr(path, "relative_to") else path.name).encode())
             digest.update(path.read_bytes())
-    return f"{release}+{digest.hexdigest()[:16]}"
+    return f"{release()}+{digest.hexdigest()[:16]}"
 
 
 def _sources(folder):
