@@ -33,7 +33,32 @@ def drive_model(sc: Scenario, axis: str) -> mg.Drive:
 
 
 def control_period(sc: Scenario) -> float:
+    """The controller's tick, s (the physics step where none is set)."""
     return sc.sim.control_period or sc.sim.timestep
+
+
+def sampled_extra_delay(sc: Scenario, axis: str, *, delayed: bool | None = None) -> float:
+    """The delay, s, that the sampled MuJoCo loop adds to (or, negative,
+    takes from) :func:`drive_model`'s continuous one, to first order:
+
+    - the zero-order hold of the command over the control period T: T / 2;
+    - with a transport delay under RK4, the last of RK4's four stages (weight
+      1/6) reads MuJoCo's delay history one physics step dt later than the
+      other three, so the new command enters a step early at 1/6: - dt / 6;
+    - a first-order lag with ``actearly`` (crane_mj.plant.model: the force
+      uses the filter's next value): - dt.
+
+    The found stability limits of ``crane-mj analyze --confirm`` are compared
+    with the prediction with and without it (docs/analysis.md). ``delayed``:
+    whether the loop has a transport delay (None: the scenario's drive says).
+    """
+    d, dt = sc.drive(axis), sc.sim.timestep
+    extra = control_period(sc) / 2
+    if (d.delay > 0 if delayed is None else delayed) and sc.sim.integrator == "RK4":
+        extra -= dt / 6
+    if d.lag == "first":
+        extra -= dt
+    return extra
 
 
 def analyze(scenario=None, controller=None, *, axes=AXES, plots=None) -> dict:

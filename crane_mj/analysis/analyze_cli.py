@@ -38,7 +38,8 @@ def run_confirm(sc, result) -> dict:
     from .confirm import confirm
 
     out = {}
-    rows = ["| controller | axis | limit | predicted | found (bracket) | difference | runs |", "|---|---|---|---|---|---|---|"]
+    rows = ["| controller | axis | limit | predicted | found (bracket) | difference | with the hold | runs |",
+            "|---|---|---|---|---|---|---|---|"]
     for name, axes in result.items():
         for axis, r in axes.items():
             if r.get("law") is None or not r.get("stable"):
@@ -56,7 +57,9 @@ def run_confirm(sc, result) -> dict:
 
 def _row(name, axis, key, row) -> str:
     if row["found"] is None:
-        return f"| {name} | {axis} | {row['what']} | {row['predicted']:.4g} | no bracket | - | - |"
+        return f"| {name} | {axis} | {row['what']} | {row['predicted']:.4g} | no bracket | - | - | - |"
     lo, hi = row["bracket"]
+    held = row.get("difference_with_hold")
+    hold = "-" if held is None else f"{row['predicted_with_hold']:.4g}: {100 * held:+.1f} %"
     return (f"| {name} | {axis} | {row['what']} | {row['predicted']:.4g} | {row['found']:.4g} ({lo:.4g}-{hi:.4g}) | "
-            f"{100 * row['difference']:+.1f} % | {row['runs']} |")
+            f"{100 * row['difference']:+.1f} % | {hold} | {row['runs']} |")

@@ -161,7 +161,7 @@ def confirm(sc: Scenario, name: str, axis: str, predicted: dict, *, seconds: flo
     number of runs; ``found`` None where there was nothing to bisect.
     """
     from ..sim.run import controllers_for
-    from .analyze import control_period, drive_model
+    from .analyze import drive_model, sampled_extra_delay
 
     one = sc.with_controller(name)
     step = small_step(controllers_for(one)[axis])
@@ -177,10 +177,11 @@ def confirm(sc: Scenario, name: str, axis: str, predicted: dict, *, seconds: flo
         # MuJoCo keeps whole steps of delay: the bracket stops at one step.
         found = bisect_limit(delayed, base + 0.8 * dm, base + 1.2 * dm, atol=one.sim.timestep)
         out["delay"] = _row(target, found, f"drive_{axis}.delay s")
-        hold = control_period(one) / 2  # the zero-order hold's average lag: half a control period more delay
-        out["delay"]["predicted_with_hold"] = target - hold
+        extra = sampled_extra_delay(one, axis, delayed=True)  # the sampled loop's own delay: the limit is lower by as much
+        out["delay"]["predicted_with_hold"] = target - extra
         if found is not None:
-            out["delay"]["difference_with_hold"] = found[0] / (target - hold) - 1
+            out["delay"]["difference_with_hold"] = found[0] / (target - extra) - 1
+    with_hold = _margins_with_hold(one, axis)
     for key, wkey in (("gain_margin_up", "gain_margin_up_rad_s"), ("gain_margin_down", "gain_margin_down_rad_s")):
         k, wk = predicted.get(key), predicted.get(wkey)
         if k is None or wk is None or k == 0:
@@ -192,10 +193,37 @@ def confirm(sc: Scenario, name: str, axis: str, predicted: dict, *, seconds: flo
         # Unstable above the upper limit, below the lower one.
         found = (bisect_limit(scaled, k ** 0.9, k ** 1.1, log=True) if k > 1 else
                  _flip(bisect_limit(lambda g: scaled(1.0 / g), (1 / k) ** 0.9, (1 / k) ** 1.1, log=True)))
-        out[key.replace("_margin", "")] = _row(k, found, "gain factor")
+        row = out[key.replace("_margin", "")] = _row(k, found, "gain factor")
+        held = with_hold.get(key)
+        if held:  # the same loop with the hold's half period of delay more
+            row["predicted_with_hold"] = held
+            if found is not None:
+                row["difference_with_hold"] = found[0] / held - 1
         if log:
             log(f"{name} {axis} {key}: predicted {k:.4g}, found {out[key.replace('_margin', '')]['found']}")
     return out
+
+
+def _margins_with_hold(sc: Scenario, axis: str) -> dict:
+    """The loop margins of ``sc``'s controller on ``axis`` with the sampled
+    loop's own delay added (crane_mj.analysis.analyze.sampled_extra_delay:
+    the hold, RK4's read of the delay history, the lag's actearly)."""
+    import dataclasses
+
+    from ..plant.analytic import axis_matrices
+    from ..sim.run import controllers_for
+    from . import margins as mg
+    from .analyze import control_period, drive_model, sampled_extra_delay
+
+    period = control_period(sc)
+    try:
+        law = mg.linear_law(controllers_for(sc)[axis], sc.crane.rope_length, period)
+    except mg.NotLinear:
+        return {}
+    drive = drive_model(sc, axis)
+    drive = dataclasses.replace(drive, delay=drive.delay + sampled_extra_delay(sc, axis))
+    A, B = axis_matrices(sc.design_params(), axis)
+    return mg.loop_margins(A, B, law, drive)
 
 
 def _flip(found):
