@@ -25,6 +25,7 @@ _EXPORTS = {
     "Trajectory": "crane_mj.sim",
     "run_scenario": "crane_mj.sim",
     "Result": "crane_mj.analysis.simulate",
+    "analyze": "crane_mj.analysis.analyze",
     "Controller": "crane_mj.controllers.base",
     "CraneController": "crane_mj.controllers.base",
     "PerAxis": "crane_mj.controllers.base",

@@ -269,3 +269,13 @@ def test_the_sampled_loops_own_delay_has_its_three_terms():
     lagged = load_scenario(None, HELD_OUT)
     assert sampled_extra_delay(lagged, "x") == pytest.approx(dt / 2 - dt / 6 - dt)
     assert sampled_extra_delay(lagged, "y") == pytest.approx(dt / 2)
+
+
+def test_the_front_door_has_analyze_with_the_issues_hand_check():
+    import crane_mj as cm
+
+    r = cm.analyze(None, "lqr", axes=("x",))["lqr"]["x"]
+    # The thesis's LQR on x, broken at the plant input (the issue's hand check: 65.3 deg at 1.84 rad/s, 0.618 s).
+    assert r["phase_margin_deg"] == pytest.approx(65.3, abs=0.05)
+    assert r["crossover_rad_s"] == pytest.approx(1.84, abs=0.005)
+    assert r["delay_margin_s"] == pytest.approx(0.618, abs=0.0005)
