@@ -249,7 +249,7 @@ def test_confirm_on_mujoco_held_out_crane():
     assert abs(c["gain_up"]["difference"]) < 0.04
     # With the sampled loop's own delay (hold + T/2, RK4's late stage -dt/6, actearly -dt: -0.67 ms here) the
     # prediction is within the bisection's width: one physics step of delay (0.3 % of 0.36 s), 0.4 % of gain.
-    # Measured: -0.04 % and +0.003 %. Without the actearly or RK4 terms the gain would be off by 2.3 % or 0.8 %.
+    # Measured: -0.04 % and +0.003 %. Without the actearly or RK4 terms the gain would be off by 4.9 % or 0.8 %.
     assert abs(c["delay"]["difference_with_hold"]) < 0.003
     assert abs(c["gain_up"]["difference_with_hold"]) < 0.004
 
