@@ -183,6 +183,8 @@ class KalmanFilter:
         self._u = [0.0] * self.size
         self._z = [position] * self.size
         self._l = [self.key] * self.size
+        self._bx, self._bP = x[None], P[None]  # the branches: the estimate, then one per sample on its way
+        self._due = []  # the tick each pending branch's sample arrives at, in order
         self.k = 0
         self.rejected = self.accepted = self.reopened = self.streak = 0
 
@@ -192,11 +194,14 @@ class KalmanFilter:
         return self._x[self.k % self.size]
 
     def _predict_update(self, x, P, u, z):
-        x = self.Phi @ x + self.Gamma * u
+        """One tick of every branch at once: ``x`` (b, n) and ``P`` (b, n, n)
+        predicted with the force ``u`` N and updated with the encoder's ``z``
+        m (new arrays; one set of numpy calls whatever b is)."""
+        x = (x[:, None] @ self.PhiT)[:, 0] + self.Gamma * u
         P = self.Phi @ P @ self.PhiT + self.Qd
-        gain = P[:, 0] / (P[0, 0] + self.r_pos)
-        x += gain * (z - x[0])
-        P -= np.multiply.outer(gain, P[0])
+        gain = P[:, :, 0] / (P[:, :1, 0] + self.r_pos)
+        x += gain * (z - x[:, :1])
+        P -= gain[:, :, None] * P[:, None, 0]
         return x, P
 
     @staticmethod
@@ -208,35 +213,34 @@ class KalmanFilter:
 
     def step(self, u: float, position: float, rope_length: float | None = None) -> np.ndarray:
         """Advance one tick: predict with the force ``u`` N the drive applied
-        over the last tick, then fuse the encoder's ``position`` m."""
+        over the last tick, then fuse the encoder's ``position`` m (in the
+        estimate and in every branch of a sample on its way, see
+        :meth:`sample_angle`; a branch whose sample arrives now becomes the
+        estimate)."""
         if rope_length is not None and rope_length != self.design_length:
             self._schedule(rope_length)
-        i = self.k % self.size
         self.k += 1
         j = self.k % self.size
         self._u[j], self._z[j], self._l[j] = u, position, self.key
-        self._x[j], self._P[j] = self._predict_update(self._x[i], self._P[i], u, position)
-        return self._x[j]
+        x, P = self._predict_update(self._bx, self._bP, u, position)
+        due = self._due
+        if due and due[0] <= self.k:
+            arrived = sum(d <= self.k for d in due)
+            x, P, self._due = x[arrived:], P[arrived:], due[arrived:]
+        self._bx, self._bP = x, P
+        self._x[j], self._P[j] = x[0], P[0]
+        return x[0]
 
-    def fuse_angle(self, angle: float, ticks_ago: int) -> bool:
-        """Fuse a sway sample ``angle`` rad taken ``ticks_ago`` ticks before
-        now at that time, and carry the correction forward through the
-        inputs and encoder samples since. Returns False for a sample gated
-        out (or too old for the history)."""
-        if self.r_ang is None:
-            raise ValueError("this filter has no sway sensor")
-        if ticks_ago >= self.size - 1 or ticks_ago > self.k:
-            self.rejected += 1
-            return False
-        s = self.k - ticks_ago
-        i = s % self.size
-        x, P = self._x[i], self._P[i]
+    def _gated(self, x, P, angle):
+        """``P`` to fuse the sway sample ``angle`` rad with (the sway's
+        uncertainty reopened after :data:`MAX_REJECTED` gated out in a row),
+        or None for a sample gated out now; the counters told."""
         innovation = angle - x[ANGLE]
         if innovation * innovation > self.gate2 * (P[ANGLE, ANGLE] + self.r_ang):
             self.rejected += 1
             self.streak += 1
             if self.streak <= MAX_REJECTED:
-                return False
+                return None
             # So many in a row: the estimate is wrong, not the sensor (a gated-in
             # outlier, a push the model lacks). Forget the sway, take the sample.
             P = P.copy()
@@ -245,16 +249,66 @@ class KalmanFilter:
             self.reopened += 1
         self.streak = 0
         self.accepted += 1
+        return P
+
+    def sample_angle(self, angle: float, delay: int) -> bool:
+        """A sway sample ``angle`` rad taken now that reaches the filter
+        ``delay`` ticks later (a simulator knows it at once): what
+        :meth:`fuse_angle` would make of it on arrival, computed ahead.
+
+        The sample is gated and fused now in a branch of the estimate (on
+        top of the samples taken before it), the branch carried forward by
+        :meth:`step` with the estimate's inputs and encoder samples, in the
+        same numpy calls (the same arithmetic as the replay, without
+        replaying), and it becomes the estimate at the step ``delay`` ticks
+        on. Until then :attr:`state` is the estimate without it. Returns
+        False for a sample gated out. Not to be mixed with
+        :meth:`fuse_angle` while a branch is on its way."""
+        if self.r_ang is None:
+            raise ValueError("this filter has no sway sensor")
+        x, P = self._bx[-1], self._bP[-1]  # every sample taken before this one fused
+        P = self._gated(x, P, angle)
+        if P is None:
+            return False
+        x, P = self._update(x, P, ANGLE, angle, self.r_ang)
+        if delay <= 0:  # arrives now: the estimate (every earlier sample has arrived)
+            self._bx, self._bP, self._due = x[None], P[None], []
+            j = self.k % self.size
+            self._x[j], self._P[j] = x, P
+        else:
+            self._bx, self._bP = np.concatenate((self._bx, x[None])), np.concatenate((self._bP, P[None]))
+            self._due.append(self.k + int(delay))
+        return True
+
+    def fuse_angle(self, angle: float, ticks_ago: int) -> bool:
+        """Fuse a sway sample ``angle`` rad taken ``ticks_ago`` ticks before
+        now at that time, and carry the correction forward through the
+        inputs and encoder samples since (replayed). Returns False for a
+        sample gated out (or too old for the history)."""
+        if self.r_ang is None:
+            raise ValueError("this filter has no sway sensor")
+        if self._due:
+            raise ValueError("fuse_angle cannot follow sample_angle while a sample is on its way")
+        if ticks_ago >= self.size - 1 or ticks_ago > self.k:
+            self.rejected += 1
+            return False
+        s = self.k - ticks_ago
+        i = s % self.size
+        x, P = self._x[i], self._gated(self._x[i], self._P[i], angle)
+        if P is None:
+            return False
         self._x[i], self._P[i] = self._update(x, P, ANGLE, angle, self.r_ang)
         now = self.key, self.Phi, self.PhiT, self.Gamma, self.Qd
+        x, P = self._x[i][None], self._P[i][None]
         for step in range(s + 1, self.k + 1):
             j = step % self.size
             if self._l[j] != self.key:  # the design of that tick's rope length
                 self.key = self._l[j]
                 self.Phi, self.PhiT, self.Gamma, self.Qd = self._cache[self.key]
-            prev = (step - 1) % self.size
-            self._x[j], self._P[j] = self._predict_update(self._x[prev], self._P[prev], self._u[j], self._z[j])
+            x, P = self._predict_update(x, P, self._u[j], self._z[j])
+            self._x[j], self._P[j] = x[0], P[0]
         self.key, self.Phi, self.PhiT, self.Gamma, self.Qd = now
+        self._bx, self._bP = x, P
         return True
 
 

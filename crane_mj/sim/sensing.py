@@ -124,13 +124,11 @@ class Observer:
         l = _quantise(self.l0 + q[self.ih], s.hoist_resolution) if self.has_hoist else self.l0
         z = {a: _quantise(q[self.indices[a][0]], s.encoder_resolution) for a in AXES}
         fresh = {a: math.nan for a in AXES}
+        sample = None
         if self.sway and n % self.every == 0:
             sample = self._sway_sample(n)
             fresh = {a: math.nan if sample[a] is None else sample[a] for a in AXES}
             self.queue.append((n + self.latency, n, sample))
-        arrived = []
-        while self.queue and self.queue[0][0] <= n:
-            arrived.append(self.queue.popleft())
         states = {}
         if self.filters:
             force = self.data.actuator_force
@@ -140,12 +138,17 @@ class Observer:
                     f.reset(z[axis])
                 else:
                     f.step(float(force[self.actuators[i]]), z[axis], l)
-                for _, taken, sample in arrived:
-                    if sample[axis] is not None:
-                        f.fuse_angle(sample[axis], n - taken)
+                if sample is not None and sample[axis] is not None:
+                    # Fused on its way, the estimate at its arrival (the filter's
+                    # replay, computed ahead in the same numpy calls as the steps).
+                    f.sample_angle(sample[axis], self.queue[-1][0] - n)
                 x = f.state
-                states[axis] = (float(x[0]), float(x[1]), float(x[2]), float(x[3]))
+                states[axis] = tuple(x[:4].tolist())
+            self.queue.clear()  # the filters hold what is on its way
         elif s.estimator == "measured":
+            arrived = []
+            while self.queue and self.queue[0][0] <= n:
+                arrived.append(self.queue.popleft())
             for axis in AXES:
                 for _, _, sample in arrived:
                     if sample[axis] is not None:
