@@ -96,12 +96,21 @@ def run_scenario(sc: Scenario, *, model: mujoco.MjModel | None = None, data: muj
     OpenBLAS runs on one thread meanwhile: the designs' and the Kalman
     filter's matrices are 4x4 to 10x10, and on a busy machine its threads
     waiting for a core made one such matrix exponential take 10 ms instead of
-    0.02 ms (threadpoolctl; the setting is put back after the run).
+    0.02 ms (threadpoolctl; the setting is put back after the run). The
+    limit is set again before the closed loop, so that it reaches the BLAS
+    libraries loaded while the run was prepared too (scipy's own OpenBLAS
+    comes with the first design or filter that imports scipy.linalg).
     """
+    with _one_blas_thread():
+        return _run(sc, model, data, progress, controller)
+
+
+def _one_blas_thread():
+    """threadpoolctl's context limiting every BLAS loaded now to one thread
+    (and putting back what it found on exit)."""
     from threadpoolctl import threadpool_limits
 
-    with threadpool_limits(1, user_api="blas"):
-        return _run(sc, model, data, progress, controller)
+    return threadpool_limits(1, user_api="blas")
 
 
 def _run(sc, model, data, progress, controller) -> Trajectory:
@@ -125,7 +134,9 @@ def _run(sc, model, data, progress, controller) -> Trajectory:
     elif not (callable(controller) and callable(getattr(controller, "reset", None))):
         raise UsageError(f"controller must be a whole-crane controller (called as c(t, state_x, state_y, rope_length, "
                          f"reference_x, reference_y), with reset()) or {{'x': ..., 'y': ...}}, got {type(controller).__name__}")
-    tr = run_closed_loop(model, plant, controller, inputs, hook=hook, data=data, progress=progress, observer=observer)
+    with _one_blas_thread():  # what preparing the run loaded (scipy's OpenBLAS) runs on one thread too
+        tr = run_closed_loop(model, plant, controller, inputs, hook=hook, data=data, progress=progress,
+                             observer=observer)
     return _with_solve_times(tr, controller) if isinstance(controller, dict) else tr
 
 
