@@ -147,3 +147,44 @@ def test_the_length_check_sees_a_long_function(tmp_path, monkeypatch):
     (pkg / "m.py").write_text(f"def short():\n    pass\n\n\ndef long():\n{body}\n", encoding="utf-8")
     monkeypatch.setattr(__import__(__name__), "ROOT", tmp_path)
     assert _long_functions("pkg") == ["pkg/m.py:5 long (81 lines)"]
+
+
+def _model_values(model) -> dict:
+    """Every array and number of ``model`` and ``model.opt``, copied."""
+    out = {}
+    for obj, prefix in ((model, ""), (model.opt, "opt.")):
+        for name in dir(obj):
+            if name.startswith("_"):
+                continue
+            try:
+                value = getattr(obj, name)
+            except Exception:  # noqa: BLE001 - a property MuJoCo does not give for this model
+                continue
+            if isinstance(value, np.ndarray):
+                out[prefix + name] = value.copy()
+            elif isinstance(value, (int, float)):
+                out[prefix + name] = value
+    return out
+
+
+def test_the_callers_model_is_left_as_given_after_the_closed_loop():
+    # Issue #24: run_closed_loop switched opt.wind and opt.enableflags in the
+    # caller's model. The run here uses what a run may switch on (the gust
+    # through MuJoCo's fluid model, the speed governor's step hook, the
+    # hoist, the Kalman filter) on a model whose caller set wind and flags of
+    # its own; every array and number of the model and its options after it
+    # is as the caller gave it.
+    path = ROOT / "scripts" / "scenarios" / "realistic.toml"
+    sc = scn.load_scenario(path, ["sim.duration=1.5", "wind.gust_start=0.5", "sensing.estimator=kalman"])
+    plant, model, data, inputs, hook, observer = _parts(sc)
+    model.opt.wind[:] = [1.0, -2.0, 0.5]
+    model.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_ENERGY)
+    model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_WARMSTART)
+    given = _model_values(model)
+    assert inputs.wind is not None and hook is not None and observer is not None  # the features are on
+    tr = run_closed_loop(model, plant, controllers_for(sc), inputs, hook=hook, data=data, observer=observer)
+    assert np.ptp(tr["theta_y"]) > 0  # it ran
+    after = _model_values(model)
+    changed = [k for k in given if not np.array_equal(given[k], after[k], equal_nan=True)]
+    assert changed == [] and after.keys() == given.keys(), changed
+    assert model.opt.wind.tolist() == [1.0, -2.0, 0.5]
