@@ -136,7 +136,7 @@ class KalmanFilter:
             if len(_DESIGNS) > 8192:
                 _DESIGNS.clear()
             Phi, Gamma, Qd = discretize(Aa, Ba, G, Qc, self.period)
-            _DESIGNS[key] = Phi, Phi.T.copy(), Gamma[:, 0].copy(), Qd
+            _DESIGNS[key] = Phi, Phi.T.copy(), Gamma[:, 0].copy(), Qd, *_augmented(Phi, Gamma[:, 0], Qd)
         return _DESIGNS[key]
 
     def _schedule(self, rope_length):
@@ -152,9 +152,12 @@ class KalmanFilter:
             if len(self._cache) > 4096:
                 self._cache = {"start": self._cache["start"]}
             self._cache[key] = self._design(self.start_length if key == "start" else math.exp(key * step))
-        self.Phi, self.PhiT, self.Gamma, self.Qd = self._cache[key]
+        self._use(self._cache[key])
         self.key = key
         self.design_length = rope_length
+
+    def _use(self, design):
+        self.Phi, self.PhiT, self.Gamma, self.Qd, self._PhiTa, self._Qa, self._Ga = design
 
     def steady_state(self) -> np.ndarray:
         """The a-priori covariance of the steady-state filter with every
@@ -183,7 +186,7 @@ class KalmanFilter:
         self._u = [0.0] * self.size
         self._z = [position] * self.size
         self._l = [self.key] * self.size
-        self._bx, self._bP = x[None], P[None]  # the branches: the estimate, then one per sample on its way
+        self._S = _joined(x, P)[None]  # the branches: the estimate, then one per sample on its way
         self._due = []  # the tick each pending branch's sample arrives at, in order
         self.k = 0
         self.rejected = self.accepted = self.reopened = self.streak = 0
@@ -193,16 +196,17 @@ class KalmanFilter:
         """The current estimate [position, velocity, angle, rate(, force)]."""
         return self._x[self.k % self.size]
 
-    def _predict_update(self, x, P, u, z):
-        """One tick of every branch at once: ``x`` (b, n) and ``P`` (b, n, n)
-        predicted with the force ``u`` N and updated with the encoder's ``z``
-        m (new arrays; one set of numpy calls whatever b is)."""
-        x = (x[:, None] @ self.PhiT)[:, 0] + self.Gamma * u
-        P = self.Phi @ P @ self.PhiT + self.Qd
-        gain = P[:, :, 0] / (P[:, :1, 0] + self.r_pos)
-        x += gain * (z - x[:, :1])
-        P -= gain[:, :, None] * P[:, None, 0]
-        return x, P
+    def _predict_update(self, S, u, z):
+        """One tick of every branch at once: ``S`` (b, n, n + 1), each
+        branch's [P | x], predicted with the force ``u`` N and updated with
+        the encoder's ``z`` m (a new array; one set of numpy calls whatever b
+        is): P and x from one product, Phi [P | x] diag(Phi', 1) + [Qd | Gamma u],
+        then [P | x] -= gain ([P | x]'s first row - [0 | z])."""
+        S = self.Phi @ S @ self._PhiTa + (self._Qa + self._Ga * u)
+        column = S[:, :, :1]
+        gain = column / (column[:, :1] + self.r_pos)
+        S -= gain * (S[:, :1] - _LAST[self.n] * z)
+        return S
 
     @staticmethod
     def _update(x, P, i, z, r):
@@ -222,14 +226,15 @@ class KalmanFilter:
         self.k += 1
         j = self.k % self.size
         self._u[j], self._z[j], self._l[j] = u, position, self.key
-        x, P = self._predict_update(self._bx, self._bP, u, position)
+        S = self._predict_update(self._S, u, position)
         due = self._due
         if due and due[0] <= self.k:
             arrived = sum(d <= self.k for d in due)
-            x, P, self._due = x[arrived:], P[arrived:], due[arrived:]
-        self._bx, self._bP = x, P
-        self._x[j], self._P[j] = x[0], P[0]
-        return x[0]
+            S, self._due = S[arrived:], due[arrived:]
+        self._S = S
+        n = self.n
+        self._x[j], self._P[j] = S[0, :, n], S[0, :, :n]
+        return self._x[j]
 
     def _gated(self, x, P, angle):
         """``P`` to fuse the sway sample ``angle`` rad with (the sway's
@@ -266,17 +271,18 @@ class KalmanFilter:
         :meth:`fuse_angle` while a branch is on its way."""
         if self.r_ang is None:
             raise ValueError("this filter has no sway sensor")
-        x, P = self._bx[-1], self._bP[-1]  # every sample taken before this one fused
+        n = self.n
+        x, P = self._S[-1, :, n], self._S[-1, :, :n]  # every sample taken before this one fused
         P = self._gated(x, P, angle)
         if P is None:
             return False
         x, P = self._update(x, P, ANGLE, angle, self.r_ang)
         if delay <= 0:  # arrives now: the estimate (every earlier sample has arrived)
-            self._bx, self._bP, self._due = x[None], P[None], []
+            self._S, self._due = _joined(x, P)[None], []
             j = self.k % self.size
             self._x[j], self._P[j] = x, P
         else:
-            self._bx, self._bP = np.concatenate((self._bx, x[None])), np.concatenate((self._bP, P[None]))
+            self._S = np.concatenate((self._S, _joined(x, P)[None]))
             self._due.append(self.k + int(delay))
         return True
 
@@ -298,18 +304,40 @@ class KalmanFilter:
         if P is None:
             return False
         self._x[i], self._P[i] = self._update(x, P, ANGLE, angle, self.r_ang)
-        now = self.key, self.Phi, self.PhiT, self.Gamma, self.Qd
-        x, P = self._x[i][None], self._P[i][None]
+        now = self.key
+        S, n = _joined(self._x[i], self._P[i])[None], self.n
         for step in range(s + 1, self.k + 1):
             j = step % self.size
             if self._l[j] != self.key:  # the design of that tick's rope length
                 self.key = self._l[j]
-                self.Phi, self.PhiT, self.Gamma, self.Qd = self._cache[self.key]
-            x, P = self._predict_update(x, P, self._u[j], self._z[j])
-            self._x[j], self._P[j] = x[0], P[0]
-        self.key, self.Phi, self.PhiT, self.Gamma, self.Qd = now
-        self._bx, self._bP = x, P
+                self._use(self._cache[self.key])
+            S = self._predict_update(S, self._u[j], self._z[j])
+            self._x[j], self._P[j] = S[0, :, n], S[0, :, :n]
+        self.key = now
+        self._use(self._cache[now])
+        self._S = S
         return True
+
+
+#: [0, ..., 0, 1] of n + 1 numbers for an n-state filter: where the encoder's
+#: sample enters a branch's correction.
+_LAST = {n: np.eye(n + 1)[n] for n in (STATE_SIZE, STATE_SIZE + 1)}
+
+
+def _augmented(Phi, Gamma, Qd):
+    """diag(Phi', 1), [Qd | 0] and [0 | Gamma] of a design: what steps a
+    branch's [P | x] in one product (KalmanFilter._predict_update)."""
+    n = Phi.shape[0]
+    PhiTa = np.eye(n + 1)
+    PhiTa[:n, :n] = Phi.T
+    Qa, Ga = np.zeros((n, n + 1)), np.zeros((n, n + 1))
+    Qa[:, :n], Ga[:, n] = Qd, Gamma
+    return PhiTa, Qa, Ga
+
+
+def _joined(x, P):
+    """A branch's [P | x], (n, n + 1)."""
+    return np.concatenate((P, x[:, None]), axis=1)
 
 
 class FilteredDifferentiator:
