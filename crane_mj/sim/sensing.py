@@ -122,47 +122,61 @@ class Observer:
         s = self.sensing
         n = k // self.ratio
         l = _quantise(self.l0 + q[self.ih], s.hoist_resolution) if self.has_hoist else self.l0
-        z = {a: _quantise(q[self.indices[a][0]], s.encoder_resolution) for a in AXES}
-        fresh = {a: math.nan for a in AXES}
+        z = [_quantise(q[self.indices[a][0]], s.encoder_resolution) for a in AXES]
+        fresh = [math.nan, math.nan]
         sample = None
         if self.sway and n % self.every == 0:
             sample = self._sway_sample(n)
-            fresh = {a: math.nan if sample[a] is None else sample[a] for a in AXES}
+            fresh = [math.nan if sample[a] is None else sample[a] for a in AXES]
             self.queue.append((n + self.latency, n, sample))
-        states = {}
         if self.filters:
-            force = self.data.actuator_force
-            for i, axis in enumerate(AXES):
-                f = self.filters[axis]
-                if n == 0:
-                    f.reset(z[axis])
-                else:
-                    f.step(float(force[self.actuators[i]]), z[axis], l)
-                if sample is not None and sample[axis] is not None:
-                    # Fused on its way, the estimate at its arrival (the filter's
-                    # replay, computed ahead in the same numpy calls as the steps).
-                    f.sample_angle(sample[axis], self.queue[-1][0] - n)
-                x = f.state
-                states[axis] = tuple(x[:4].tolist())
-            self.queue.clear()  # the filters hold what is on its way
+            states = self._filtered(n, z, l, sample)
         elif s.estimator == "measured":
-            arrived = []
-            while self.queue and self.queue[0][0] <= n:
-                arrived.append(self.queue.popleft())
-            for axis in AXES:
-                for _, _, sample in arrived:
-                    if sample[axis] is not None:
-                        self.last[axis] = sample[axis]
-                dp, da = self.diff[axis]
-                if n == 0:
-                    dp.reset(z[axis])
-                    da.reset(self.last[axis])
-                states[axis] = (z[axis], dp(z[axis]), self.last[axis], da(self.last[axis]))
+            states = self._measured(n, z)
         else:  # pragma: no cover - the loop builds no observer for perfect sensing
             raise ValueError("perfect sensing needs no observer")
-        self.row = [*states["x"], *states["y"], z["x"], z["y"], fresh["x"], fresh["y"], l]
-        self.held = [*states["x"], *states["y"], z["x"], z["y"], math.nan, math.nan, l]  # the tick's later steps
-        return states["x"], states["y"], l
+        est = [*states[0], *states[1], *z]
+        self.row = est + [*fresh, l]
+        self.held = est + [math.nan, math.nan, l]  # the tick's later steps
+        return states[0], states[1], l
+
+    def _filtered(self, n: int, z: list, l: float, sample) -> list:
+        """Each axis's Kalman filter at tick ``n``: started or stepped with the
+        drive's force and the encoder's ``z`` m, a sway ``sample`` taken now
+        handed over with the tick it arrives at; its estimate (4 floats)."""
+        force = self.data.actuator_force.tolist()
+        states = []
+        for i, axis in enumerate(AXES):
+            f = self.filters[axis]
+            if n == 0:
+                f.reset(z[i])
+            else:
+                f.step(force[self.actuators[i]], z[i], l)
+            if sample is not None and sample[axis] is not None:
+                # Fused on its way, the estimate at its arrival (the filter's
+                # replay, computed ahead in the same numpy calls as the steps).
+                f.sample_angle(sample[axis], self.queue[-1][0] - n)
+            states.append(tuple(f.state[:4].tolist()))
+        self.queue.clear()  # the filters hold what is on its way
+        return states
+
+    def _measured(self, n: int, z: list) -> list:
+        """Each axis's raw samples (the latest sway sample that arrived) and
+        their filtered derivatives at tick ``n``."""
+        arrived = []
+        while self.queue and self.queue[0][0] <= n:
+            arrived.append(self.queue.popleft())
+        states = []
+        for i, axis in enumerate(AXES):
+            for _, _, sample in arrived:
+                if sample[axis] is not None:
+                    self.last[axis] = sample[axis]
+            dp, da = self.diff[axis]
+            if n == 0:
+                dp.reset(z[i])
+                da.reset(self.last[axis])
+            states.append((z[i], dp(z[i]), self.last[axis], da(self.last[axis])))
+        return states
 
 
 def build_observer(sc: Scenario, model, data, crane, *, has_hoist: bool) -> Observer | None:
