@@ -123,10 +123,13 @@ def test_estimates_on_the_encoder_equal_the_textbook_filter():
     assert (np.array(err) / scale).max() < 1e-4
 
 
-def test_late_sway_samples_give_the_textbook_estimate_at_every_tick():
+@pytest.mark.parametrize("ahead", [False, True], ids=["fused on arrival", "handed over when taken"])
+def test_late_sway_samples_give_the_textbook_estimate_at_every_tick(ahead):
     """A camera 60 ticks late, every 40th tick, 10 % of samples lost: at
     every tick the estimate equals the textbook filter that fused every
-    sample arrived so far at the tick it was taken (and re-ran from there)."""
+    sample arrived so far at the tick it was taken (and re-ran from there),
+    whether the filter replays on arrival (fuse_angle) or is handed the
+    sample when taken and fuses it on its way (sample_angle, the observer's)."""
     latency, every = 60, 40
     ref = Reference(r_ang=R_ANG, sway_std=math.radians(3.0))
     f = KalmanFilter(_model, DT, force_noise=FORCE_NOISE, payload_force_noise=PAYLOAD_NOISE, position_variance=R_POS,
@@ -144,9 +147,12 @@ def test_late_sway_samples_give_the_textbook_estimate_at_every_tick():
         if n:
             f.step(u[n], z[n])
             xs[n], Ps[n] = ref.tick(xs[n - 1], Ps[n - 1], u[n], z[n])
+        if ahead and n % every == 0 and not lost[n]:
+            assert f.sample_angle(angle[n], latency)
         k = n - latency
         if k >= 0 and k % every == 0 and not lost[k]:
-            assert f.fuse_angle(angle[k], n - k)
+            if not ahead:
+                assert f.fuse_angle(angle[k], n - k)
             xs[k], Ps[k] = ref.update(xs[k], Ps[k], 2, angle[k], R_ANG)
             for j in range(k + 1, n + 1):
                 xs[j], Ps[j] = ref.tick(xs[j - 1], Ps[j - 1], u[j], z[j])
@@ -231,3 +237,57 @@ def test_the_first_sway_sample_arrives_exactly_its_latency_late_and_is_taken(lat
     moved = np.nonzero(est != 0.0)[0]
     assert moved[0] == 60  # 60 ticks of 1 ms: not a tick earlier, not later
     assert abs(est[60] - true[60]) < 0.5  # the sample of tick 0 carried forward by the model
+
+
+def test_a_sample_fused_on_its_way_is_the_replay_on_arrival():
+    """sample_angle (the sample handed over when taken, fused in a branch
+    stepped with the estimate) against fuse_angle (replayed on arrival) on
+    one input sequence where everything the branches must follow happens:
+    the rope length rescheduled every few ticks (the hoist), outliers gated
+    out and, after MAX_REJECTED in a row, the sway reopened, a lost sample,
+    two samples on their way at once (every 40 ticks, 60 late). At every
+    tick the two estimates agree to rounding, and so do the gate's counts
+    as each sample arrives."""
+    from crane_mj.controllers.estimators import MAX_REJECTED
+
+    latency, every, ticks = 60, 40, 1200
+    make = lambda: KalmanFilter(_model, DT, force_noise=FORCE_NOISE, payload_force_noise=PAYLOAD_NOISE,  # noqa: E731
+                                position_variance=R_POS, angle_variance=R_ANG, history=latency + 1, gate=3.0,
+                                disturbance_drift=50.0)
+    replay, ahead = make(), make()
+    u, z, states = _plant_run(ticks, seed=5)
+    rng = np.random.default_rng(6)
+    angle = states[:, 2] + math.sqrt(R_ANG) * rng.standard_normal(ticks)
+    wrong = set(range(200, 200 + every * (MAX_REJECTED + 2), every)) | {600}  # a run of outliers: the reopening
+    rope = 10.0 - 4.0 * np.clip((np.arange(ticks) - 300) / 600, 0.0, 1.0)  # hoisted 10 m -> 6 m
+    replay.reset(z[0])
+    ahead.reset(z[0])
+    worst, scale, counts = 0.0, np.abs(states).max(axis=0), {}
+    for n in range(ticks):
+        if n:
+            replay.step(u[n], z[n], rope[n])
+            ahead.step(u[n], z[n], rope[n])
+        taken = n % every == 0 and n != 440  # one sample lost
+        a = angle[n] + (0.2 if n in wrong else 0.0)
+        if taken:
+            ahead.sample_angle(a, latency)
+            counts[n] = ahead.rejected, ahead.accepted, ahead.reopened
+        k = n - latency
+        if k >= 0 and k % every == 0 and k != 440:
+            replay.fuse_angle(angle[k] + (0.2 if k in wrong else 0.0), n - k)
+            # The gate's counts on arrival are those the sample made when taken.
+            assert (replay.rejected, replay.accepted, replay.reopened) == counts[k], k
+        worst = max(worst, np.abs((ahead.state[:4] - replay.state[:4]) / scale).max())
+    assert worst < 1e-10, worst  # achieved ~1e-16; a branch a tick late or gated on the wrong one errs by 1e-3
+    assert replay.reopened >= 1 and replay.rejected > MAX_REJECTED  # the gate and the reopening were exercised
+
+
+def test_fuse_angle_refuses_while_a_sample_is_on_its_way():
+    f = KalmanFilter(_model, DT, force_noise=FORCE_NOISE, position_variance=R_POS, angle_variance=R_ANG, history=10)
+    f.reset(0.0)
+    assert f.sample_angle(0.0, 5)
+    with pytest.raises(ValueError, match="on its way"):
+        f.fuse_angle(0.0, 0)
+    for _ in range(5):
+        f.step(0.0, 0.0)
+    assert f.fuse_angle(0.0, 1)  # arrived: the estimate is the filter's again
