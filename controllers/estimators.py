@@ -5,7 +5,9 @@ a slow and late sway sensor, the drive's own force) instead of read exactly.
 - :class:`KalmanFilter`: a discrete Kalman filter on the per-axis model
   x' = A(l) x + B u + G w at the control tick, the rope length l scheduled
   from the hoist's encoder, a late sway sample fused at its own time and its
-  correction carried forward through the inputs since (replayed), lost
+  correction carried forward through the inputs since (replayed on arrival,
+  :meth:`~KalmanFilter.fuse_angle`, or, handed over when taken, stepped in a
+  branch beside the estimate until it arrives, :meth:`~KalmanFilter.sample_angle`), lost
   samples skipped and samples far from the prediction gated out. Without a
   sway sensor it is the *sensorless* observer: the sway is observable from
   the cart's position alone through the coupling term m g / M of the cart's
