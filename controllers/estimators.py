@@ -259,20 +259,36 @@ class KalmanFilter:
         return P
 
     def sample_angle(self, angle: float, delay: int) -> bool:
-        """A sway sample ``angle`` rad taken now that reaches the filter
-        ``delay`` ticks later (a simulator knows it at once): what
-        :meth:`fuse_angle` would make of it on arrival, computed ahead.
+        """Hand over a sway sample when it is taken, to be fused as on its arrival.
 
-        The sample is gated and fused now in a branch of the estimate (on
-        top of the samples taken before it), the branch carried forward by
-        :meth:`step` with the estimate's inputs and encoder samples, in the
-        same numpy calls (the same arithmetic as the replay, without
-        replaying), and it becomes the estimate at the step ``delay`` ticks
-        on. Until then :attr:`state` is the estimate without it. Returns
-        False for a sample gated out. Not to be mixed with
-        :meth:`fuse_angle` while a branch is on its way."""
+        A simulator knows a late sample at once: this is what
+        :meth:`fuse_angle` would make of it ``delay`` ticks later, computed
+        ahead. The sample is gated and fused now in a branch of the estimate
+        (on top of every sample taken before it); :meth:`step` carries the
+        branch forward with the estimate's force and encoder samples in the
+        same numpy calls (the replay's arithmetic, without replaying), and
+        at the step ``delay`` ticks on the branch becomes the estimate. Until
+        then :attr:`state` is the estimate without it. Not to be mixed with
+        :meth:`fuse_angle` while a branch is on its way.
+
+        Parameters
+        ----------
+        angle : float
+            The sway sample, rad.
+        delay : int
+            Control ticks until it arrives (0: now); samples arrive in the
+            order they were taken.
+
+        Returns
+        -------
+        bool
+            False for a sample gated out.
+        """
         if self.r_ang is None:
             raise ValueError("this filter has no sway sensor")
+        if self._due and self.k + max(int(delay), 0) < self._due[-1]:
+            raise ValueError(f"a sway sample {delay} ticks late would arrive before one taken earlier "
+                             f"(at tick {self._due[-1]}); samples arrive in the order they were taken")
         n = self.n
         x, P = self._S[-1, :, n], self._S[-1, :, :n]  # every sample taken before this one fused
         P = self._gated(x, P, angle)

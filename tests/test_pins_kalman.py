@@ -291,3 +291,6 @@ def test_fuse_angle_refuses_while_a_sample_is_on_its_way():
     for _ in range(5):
         f.step(0.0, 0.0)
     assert f.fuse_angle(0.0, 1)  # arrived: the estimate is the filter's again
+    assert f.sample_angle(0.0, 4)
+    with pytest.raises(ValueError, match="before one taken earlier"):
+        f.sample_angle(0.0, 2)  # the branches follow the order samples were taken in
