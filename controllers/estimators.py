@@ -5,7 +5,9 @@ a slow and late sway sensor, the drive's own force) instead of read exactly.
 - :class:`KalmanFilter`: a discrete Kalman filter on the per-axis model
   x' = A(l) x + B u + G w at the control tick, the rope length l scheduled
   from the hoist's encoder, a late sway sample fused at its own time and its
-  correction carried forward through the inputs since (replayed), lost
+  correction carried forward through the inputs since (replayed on arrival,
+  :meth:`~KalmanFilter.fuse_angle`, or, handed over when taken, stepped in a
+  branch beside the estimate until it arrives, :meth:`~KalmanFilter.sample_angle`), lost
   samples skipped and samples far from the prediction gated out. Without a
   sway sensor it is the *sensorless* observer: the sway is observable from
   the cart's position alone through the coupling term m g / M of the cart's
@@ -136,7 +138,7 @@ class KalmanFilter:
             if len(_DESIGNS) > 8192:
                 _DESIGNS.clear()
             Phi, Gamma, Qd = discretize(Aa, Ba, G, Qc, self.period)
-            _DESIGNS[key] = Phi, Phi.T.copy(), Gamma[:, 0].copy(), Qd
+            _DESIGNS[key] = Phi, Phi.T.copy(), Gamma[:, 0].copy(), Qd, *_augmented(Phi, Gamma[:, 0], Qd)
         return _DESIGNS[key]
 
     def _schedule(self, rope_length):
@@ -152,9 +154,12 @@ class KalmanFilter:
             if len(self._cache) > 4096:
                 self._cache = {"start": self._cache["start"]}
             self._cache[key] = self._design(self.start_length if key == "start" else math.exp(key * step))
-        self.Phi, self.PhiT, self.Gamma, self.Qd = self._cache[key]
+        self._use(self._cache[key])
         self.key = key
         self.design_length = rope_length
+
+    def _use(self, design):
+        self.Phi, self.PhiT, self.Gamma, self.Qd, self._PhiTa, self._Qa, self._Ga = design
 
     def steady_state(self) -> np.ndarray:
         """The a-priori covariance of the steady-state filter with every
@@ -183,6 +188,8 @@ class KalmanFilter:
         self._u = [0.0] * self.size
         self._z = [position] * self.size
         self._l = [self.key] * self.size
+        self._S = _joined(x, P)[None]  # the branches: the estimate, then one per sample on its way
+        self._due = []  # the tick each pending branch's sample arrives at, in order
         self.k = 0
         self.rejected = self.accepted = self.reopened = self.streak = 0
 
@@ -191,13 +198,17 @@ class KalmanFilter:
         """The current estimate [position, velocity, angle, rate(, force)]."""
         return self._x[self.k % self.size]
 
-    def _predict_update(self, x, P, u, z):
-        x = self.Phi @ x + self.Gamma * u
-        P = self.Phi @ P @ self.PhiT + self.Qd
-        gain = P[:, 0] / (P[0, 0] + self.r_pos)
-        x += gain * (z - x[0])
-        P -= np.multiply.outer(gain, P[0])
-        return x, P
+    def _predict_update(self, S, u, z):
+        """One tick of every branch at once: ``S`` (b, n, n + 1), each
+        branch's [P | x], predicted with the force ``u`` N and updated with
+        the encoder's ``z`` m (a new array; one set of numpy calls whatever b
+        is): P and x from one product, Phi [P | x] diag(Phi', 1) + [Qd | Gamma u],
+        then [P | x] -= gain ([P | x]'s first row - [0 | z])."""
+        S = self.Phi @ S @ self._PhiTa + (self._Qa + self._Ga * u)
+        column = S[:, :, :1]
+        gain = column / (column[:, :1] + self.r_pos)
+        S -= gain * (S[:, :1] - _LAST[self.n] * z)
+        return S
 
     @staticmethod
     def _update(x, P, i, z, r):
@@ -208,35 +219,35 @@ class KalmanFilter:
 
     def step(self, u: float, position: float, rope_length: float | None = None) -> np.ndarray:
         """Advance one tick: predict with the force ``u`` N the drive applied
-        over the last tick, then fuse the encoder's ``position`` m."""
+        over the last tick, then fuse the encoder's ``position`` m (in the
+        estimate and in every branch of a sample on its way, see
+        :meth:`sample_angle`; a branch whose sample arrives now becomes the
+        estimate)."""
         if rope_length is not None and rope_length != self.design_length:
             self._schedule(rope_length)
-        i = self.k % self.size
         self.k += 1
         j = self.k % self.size
         self._u[j], self._z[j], self._l[j] = u, position, self.key
-        self._x[j], self._P[j] = self._predict_update(self._x[i], self._P[i], u, position)
+        S = self._predict_update(self._S, u, position)
+        due = self._due
+        if due and due[0] <= self.k:
+            arrived = sum(d <= self.k for d in due)
+            S, self._due = S[arrived:], due[arrived:]
+        self._S = S
+        n = self.n
+        self._x[j], self._P[j] = S[0, :, n], S[0, :, :n]
         return self._x[j]
 
-    def fuse_angle(self, angle: float, ticks_ago: int) -> bool:
-        """Fuse a sway sample ``angle`` rad taken ``ticks_ago`` ticks before
-        now at that time, and carry the correction forward through the
-        inputs and encoder samples since. Returns False for a sample gated
-        out (or too old for the history)."""
-        if self.r_ang is None:
-            raise ValueError("this filter has no sway sensor")
-        if ticks_ago >= self.size - 1 or ticks_ago > self.k:
-            self.rejected += 1
-            return False
-        s = self.k - ticks_ago
-        i = s % self.size
-        x, P = self._x[i], self._P[i]
+    def _gated(self, x, P, angle):
+        """``P`` to fuse the sway sample ``angle`` rad with (the sway's
+        uncertainty reopened after :data:`MAX_REJECTED` gated out in a row),
+        or None for a sample gated out now; the counters told."""
         innovation = angle - x[ANGLE]
         if innovation * innovation > self.gate2 * (P[ANGLE, ANGLE] + self.r_ang):
             self.rejected += 1
             self.streak += 1
             if self.streak <= MAX_REJECTED:
-                return False
+                return None
             # So many in a row: the estimate is wrong, not the sensor (a gated-in
             # outlier, a push the model lacks). Forget the sway, take the sample.
             P = P.copy()
@@ -245,17 +256,106 @@ class KalmanFilter:
             self.reopened += 1
         self.streak = 0
         self.accepted += 1
+        return P
+
+    def sample_angle(self, angle: float, delay: int) -> bool:
+        """Hand over a sway sample when it is taken, to be fused as on its arrival.
+
+        A simulator knows a late sample at once: this is what
+        :meth:`fuse_angle` would make of it ``delay`` ticks later, computed
+        ahead. The sample is gated and fused now in a branch of the estimate
+        (on top of every sample taken before it); :meth:`step` carries the
+        branch forward with the estimate's force and encoder samples in the
+        same numpy calls (the replay's arithmetic, without replaying), and
+        at the step ``delay`` ticks on the branch becomes the estimate. Until
+        then :attr:`state` is the estimate without it. Not to be mixed with
+        :meth:`fuse_angle` while a branch is on its way.
+
+        Parameters
+        ----------
+        angle : float
+            The sway sample, rad.
+        delay : int
+            Control ticks until it arrives (0: now); samples arrive in the
+            order they were taken.
+
+        Returns
+        -------
+        bool
+            False for a sample gated out.
+        """
+        if self.r_ang is None:
+            raise ValueError("this filter has no sway sensor")
+        if self._due and self.k + max(int(delay), 0) < self._due[-1]:
+            raise ValueError(f"a sway sample {delay} ticks late would arrive before one taken earlier "
+                             f"(at tick {self._due[-1]}); samples arrive in the order they were taken")
+        n = self.n
+        x, P = self._S[-1, :, n], self._S[-1, :, :n]  # every sample taken before this one fused
+        P = self._gated(x, P, angle)
+        if P is None:
+            return False
+        x, P = self._update(x, P, ANGLE, angle, self.r_ang)
+        if delay <= 0:  # arrives now: the estimate (every earlier sample has arrived)
+            self._S, self._due = _joined(x, P)[None], []
+            j = self.k % self.size
+            self._x[j], self._P[j] = x, P
+        else:
+            self._S = np.concatenate((self._S, _joined(x, P)[None]))
+            self._due.append(self.k + int(delay))
+        return True
+
+    def fuse_angle(self, angle: float, ticks_ago: int) -> bool:
+        """Fuse a sway sample ``angle`` rad taken ``ticks_ago`` ticks before
+        now at that time, and carry the correction forward through the
+        inputs and encoder samples since (replayed). Returns False for a
+        sample gated out (or too old for the history)."""
+        if self.r_ang is None:
+            raise ValueError("this filter has no sway sensor")
+        if self._due:
+            raise ValueError("fuse_angle cannot follow sample_angle while a sample is on its way")
+        if ticks_ago >= self.size - 1 or ticks_ago > self.k:
+            self.rejected += 1
+            return False
+        s = self.k - ticks_ago
+        i = s % self.size
+        x, P = self._x[i], self._gated(self._x[i], self._P[i], angle)
+        if P is None:
+            return False
         self._x[i], self._P[i] = self._update(x, P, ANGLE, angle, self.r_ang)
-        now = self.key, self.Phi, self.PhiT, self.Gamma, self.Qd
+        now = self.key
+        S, n = _joined(self._x[i], self._P[i])[None], self.n
         for step in range(s + 1, self.k + 1):
             j = step % self.size
             if self._l[j] != self.key:  # the design of that tick's rope length
                 self.key = self._l[j]
-                self.Phi, self.PhiT, self.Gamma, self.Qd = self._cache[self.key]
-            prev = (step - 1) % self.size
-            self._x[j], self._P[j] = self._predict_update(self._x[prev], self._P[prev], self._u[j], self._z[j])
-        self.key, self.Phi, self.PhiT, self.Gamma, self.Qd = now
+                self._use(self._cache[self.key])
+            S = self._predict_update(S, self._u[j], self._z[j])
+            self._x[j], self._P[j] = S[0, :, n], S[0, :, :n]
+        self.key = now
+        self._use(self._cache[now])
+        self._S = S
         return True
+
+
+#: [0, ..., 0, 1] of n + 1 numbers for an n-state filter: where the encoder's
+#: sample enters a branch's correction.
+_LAST = {n: np.eye(n + 1)[n] for n in (STATE_SIZE, STATE_SIZE + 1)}
+
+
+def _augmented(Phi, Gamma, Qd):
+    """diag(Phi', 1), [Qd | 0] and [0 | Gamma] of a design: what steps a
+    branch's [P | x] in one product (KalmanFilter._predict_update)."""
+    n = Phi.shape[0]
+    PhiTa = np.eye(n + 1)
+    PhiTa[:n, :n] = Phi.T
+    Qa, Ga = np.zeros((n, n + 1)), np.zeros((n, n + 1))
+    Qa[:, :n], Ga[:, n] = Qd, Gamma
+    return PhiTa, Qa, Ga
+
+
+def _joined(x, P):
+    """A branch's [P | x], (n, n + 1)."""
+    return np.concatenate((P, x[:, None]), axis=1)
 
 
 class FilteredDifferentiator:
