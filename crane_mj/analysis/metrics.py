@@ -19,6 +19,15 @@ METRIC_NAMES = (
 )
 
 
+#: The unit of each per-axis metric (the text tables', the sweep's and
+#: :func:`metrics_table`'s).
+METRIC_UNITS = {
+    "rise_time": "s", "settling_time": "s", "overshoot": "m", "undershoot": "m", "mse": "m^2", "peak": "m",
+    "max_sway_deg": "deg", "residual_sway_deg": "deg", "u_peak": "N", "u_rms": "N", "u_total_variation": "N/s",
+    "energy": "J",
+}
+
+
 def _none_or_float(v):
     return None if v is None else float(v)
 
@@ -138,6 +147,12 @@ def trajectory_metrics(traj) -> dict[str, dict]:
 #: The buyer's figures of :func:`payload_metrics`, in its order.
 PAYLOAD_METRIC_NAMES = ("time_to_50mm", "stop_time", "residual_sway_mm", "max_sway_mm")
 
+#: The unit of each payload metric.
+PAYLOAD_METRIC_UNITS = {"time_to_50mm": "s", "stop_time": "s", "residual_sway_mm": "mm", "max_sway_mm": "mm"}
+#: The estimation metrics (:func:`estimation_metrics`) and their units.
+ESTIMATION_METRIC_UNITS = {"angle_rms_deg": "deg", "angle_peak_deg": "deg", "offset_rms_mm": "mm", "offset_peak_mm": "mm",
+                           "position_rms_mm": "mm"}
+
 #: The tolerance crane buyers specify for positioning the payload (m).
 PAYLOAD_BAND = 0.05
 #: Below this trolley/bridge speed (m/s) the travel counts as stopped: the
@@ -206,3 +221,68 @@ def run_metrics(traj) -> dict:
     if estimation is not None:
         out["estimation"] = estimation
     return out
+
+
+#: The columns of :func:`metrics_table`, after ``part``: the per-axis
+#: metrics, the payload's, then the estimate's errors (prefixed ``est_``).
+TABLE_COLUMNS = (*METRIC_NAMES, *PAYLOAD_METRIC_NAMES, *(f"est_{n}" for n in ESTIMATION_METRIC_UNITS))
+
+
+def metrics_rows(metrics: dict) -> list[dict]:
+    """The nested metrics of :func:`run_metrics` as flat rows, one per axis
+    and one for the payload.
+
+    Parameters
+    ----------
+    metrics : dict
+        ``{"x": {...}, "y": {...}, "payload": {...}}`` and, for a run on
+        sensors, ``"estimation"`` ({"x": {...}, "y": {...}}).
+
+    Returns
+    -------
+    list of dict
+        ``[{"part": "x", "rise_time": s, ..., "time_to_50mm": None, ...},
+        {"part": "y", ...}, {"part": "payload", "rise_time": None, ...,
+        "time_to_50mm": s, ...}]``: every row has every column of
+        :data:`TABLE_COLUMNS`; a metric that does not belong to the row's
+        part, or never happened (a step never settled), is None. Units:
+        :data:`METRIC_UNITS`, :data:`PAYLOAD_METRIC_UNITS`,
+        :data:`ESTIMATION_METRIC_UNITS` (``est_`` columns).
+    """
+    rows = []
+    estimation = metrics.get("estimation") or {}
+    for part in ("x", "y", "payload"):
+        row = dict.fromkeys(("part", *TABLE_COLUMNS))
+        row["part"] = part
+        source = metrics.get(part, {})
+        names = PAYLOAD_METRIC_NAMES if part == "payload" else METRIC_NAMES
+        row.update({n: _none_or_float(source.get(n)) for n in names})
+        for n in ESTIMATION_METRIC_UNITS:
+            if part in estimation:
+                row[f"est_{n}"] = _none_or_float(estimation[part].get(n))
+        rows.append(row)
+    return rows
+
+
+def column_unit(name: str) -> str:
+    """The unit of a :func:`metrics_table` column ("" for none)."""
+    if name.startswith("est_"):
+        return ESTIMATION_METRIC_UNITS.get(name[4:], "")
+    return METRIC_UNITS.get(name) or PAYLOAD_METRIC_UNITS.get(name, "")
+
+
+def metrics_table(metrics: dict):
+    """:func:`metrics_rows` as a pyarrow Table: ``part`` (string: x, y,
+    payload) and one float64 column per metric (:data:`TABLE_COLUMNS`,
+    nulls where the row's part has no such metric), each field's unit in its
+    metadata (``field.metadata[b"unit"]``), the same schema for every run.
+
+    ``table.to_pandas()`` gives a DataFrame (pandas installed);
+    ``pyarrow.concat_tables`` joins the tables of several runs.
+    """
+    import pyarrow as pa
+
+    rows = metrics_rows(metrics)
+    schema = pa.schema([pa.field("part", pa.string(), nullable=False),
+                        *(pa.field(n, pa.float64(), metadata={"unit": column_unit(n)}) for n in TABLE_COLUMNS)])
+    return pa.Table.from_pylist(rows, schema=schema)

@@ -2,12 +2,9 @@
 
 from __future__ import annotations
 
-from .metrics import METRIC_NAMES
+from .metrics import METRIC_NAMES, METRIC_UNITS, PAYLOAD_METRIC_UNITS
 
-_UNITS = {
-    "rise_time": "s", "settling_time": "s", "overshoot": "m", "undershoot": "m", "mse": "m^2", "peak": "m", "max_sway_deg": "deg",
-    "residual_sway_deg": "deg", "u_peak": "N", "u_rms": "N", "u_total_variation": "N/s", "energy": "J",
-}
+_UNITS = METRIC_UNITS
 
 
 def fmt(value, digits=4) -> str:
@@ -25,7 +22,7 @@ def metrics_table(metrics: dict) -> str:
     lines = [f"{'metric':20s} {'unit':5s} {'x':>12s} {'y':>12s}"]
     for name in METRIC_NAMES:
         lines.append(f"{name:20s} {_UNITS[name]:5s} {fmt(metrics['x'][name]):>12s} {fmt(metrics['y'][name]):>12s}")
-    units = {"time_to_50mm": "s", "stop_time": "s", "residual_sway_mm": "mm", "max_sway_mm": "mm"}
+    units = PAYLOAD_METRIC_UNITS
     for name, value in metrics.get("payload", {}).items():
         lines.append(f"{'payload ' + name:20s} {units.get(name, ''):5s} {fmt(value):>12s}")
     for name, value in metrics.get("estimation", {}).get("x", {}).items():
