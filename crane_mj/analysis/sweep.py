@@ -267,24 +267,8 @@ def plan_sweep(source=None, sets=(), varies=(), *, controllers=None, method="gri
         built and validated, first as ``progress(0, total)`` once the count
         is known.
     """
-    if method not in METHODS:
-        raise UsageError(f"--method must be one of {', '.join(METHODS)}, got {show(method)}")
-    if method == "grid" and samples is not None:
-        raise UsageError("--samples is for --method random, sobol or lhs; a grid's size is the product of its counts")
-    if method != "grid" and (samples is None or isinstance(samples, bool) or not isinstance(samples, int) or samples < 1):
-        raise UsageError(f"--method {method} needs --samples N, a whole number of at least 1")
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise UsageError(f"--seed must be a non-negative integer, got {show(seed)}")
-    varies = tuple(v if isinstance(v, Vary) else parse_vary(v, method) for v in varies)
-    if not varies:
-        raise UsageError("nothing to sweep: give at least one --vary SECTION.KEY=VALUES")
-    seen = set()
-    for v in varies:
-        if v.key in seen:
-            raise UsageError(f"--vary {v.key} is given twice")
-        seen.add(v.key)
-    if method != "grid" and not any(v.bounds is not None for v in varies):
-        raise UsageError(f"--method {method} draws from ranges: give at least one --vary SECTION.KEY=LO:HI")
+    varies = _checked_varies(varies, method, samples, seed)
+    seen = {v.key for v in varies}
     base_layers = [] if source is None else [(load_toml(source), str(source))]
     base_layers.append((parse_overrides(sets), "--set"))
     base = resolve(*base_layers)
@@ -331,6 +315,30 @@ def plan_sweep(source=None, sets=(), varies=(), *, controllers=None, method="gri
     _warn_cases(cases)
     return Plan(None if source is None else str(source), tuple(sets), varies, names, method, samples, seed, tuple(cases),
                 version)
+
+
+def _checked_varies(varies, method, samples, seed) -> tuple:
+    """The sweep's ``--vary`` specs parsed, with its method, samples and
+    seed checked (UsageError, one line)."""
+    if method not in METHODS:
+        raise UsageError(f"--method must be one of {', '.join(METHODS)}, got {show(method)}")
+    if method == "grid" and samples is not None:
+        raise UsageError("--samples is for --method random, sobol or lhs; a grid's size is the product of its counts")
+    if method != "grid" and (samples is None or isinstance(samples, bool) or not isinstance(samples, int) or samples < 1):
+        raise UsageError(f"--method {method} needs --samples N, a whole number of at least 1")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise UsageError(f"--seed must be a non-negative integer, got {show(seed)}")
+    varies = tuple(v if isinstance(v, Vary) else parse_vary(v, method) for v in varies)
+    if not varies:
+        raise UsageError("nothing to sweep: give at least one --vary SECTION.KEY=VALUES")
+    seen = set()
+    for v in varies:
+        if v.key in seen:
+            raise UsageError(f"--vary {v.key} is given twice")
+        seen.add(v.key)
+    if method != "grid" and not any(v.bounds is not None for v in varies):
+        raise UsageError(f"--method {method} draws from ranges: give at least one --vary SECTION.KEY=LO:HI")
+    return varies
 
 
 def _warn_cases(cases) -> None:
