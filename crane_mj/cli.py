@@ -213,6 +213,9 @@ def _add_run(sub):
     _add_scenario_args(p)
     p.add_argument("--json", metavar="PATH", help="write the resolved scenario and the metrics")
     p.add_argument("--csv", metavar="PATH", help="write the trajectory, one row per recorded sample (every physics step unless sim.record_every)")
+    p.add_argument("--parquet", metavar="PATH", help="write the trajectory as Parquet (float64 columns, units in the "
+                   "field metadata); with --csv or --parquet and no --rrd/--video the run is streamed: any length in "
+                   "bounded memory")
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
     _add_controller_arg(p)
     _add_media_args(p)
@@ -276,10 +279,7 @@ def _label(name: str) -> str:
 
 def _cmd_run(args) -> int:
     _check_media_args(args)  # first: before MuJoCo is imported, so that a video renders in this process
-    check_outputs(args.json, args.csv, args.rrd, args.video)
-    import numpy as np
-
-    from .analysis.simulate import simulate
+    check_outputs(args.json, args.csv, args.parquet, args.rrd, args.video)
     from .analysis.tables import metrics_table
     from .io import naming, output_set, write_json
 
@@ -290,19 +290,25 @@ def _cmd_run(args) -> int:
         sc = with_factory(sc, args.controller, "--controller")
     from .progress import Progress
 
-    result = simulate(sc, progress=None if args.quiet else Progress("run"))
+    progress = None if args.quiet else Progress("run")
+    # Streamed when what is written is the samples alone (media need the whole trajectory).
+    streamed = (args.csv or args.parquet) and not (args.rrd or args.video)
+    result = None if streamed else _run_in_memory(sc, progress)
     name = sc.controller.name
     # The run's outputs are one set: written to temporary names, renamed together.
-    with output_set(args.csv, args.json, args.rrd, args.video) as (csv, js, rrd, video):
-        if csv:
-            header, table = result.trajectory.table()
-            with naming(args.csv):  # a full disk names the output, not a hidden temporary file
-                np.savetxt(csv, table, delimiter=",", header=",".join(header), comments="", fmt="%.10g")
+    with output_set(args.csv, args.parquet, args.json, args.rrd, args.video) as (csv, parquet, js, rrd, video):
+        if streamed:
+            from .analysis.simulate import simulate_streamed
+
+            result = simulate_streamed(sc, parquet=parquet, csv=csv, progress=progress)
+        else:
+            _write_samples(result.trajectory, args, csv, parquet)
         if js:
             with naming(args.json):
                 write_json(js, result.to_json())
-        _write_media(args, [("", _label(name), result.trajectory)], rrd=rrd, video=video, quiet=args.quiet)
-    _wrote((args.csv, args.json, args.rrd, args.video), args.quiet)
+        if not streamed:
+            _write_media(args, [("", _label(name), result.trajectory)], rrd=rrd, video=video, quiet=args.quiet)
+    _wrote((args.csv, args.parquet, args.json, args.rrd, args.video), args.quiet)
     if not args.quiet:
         c = sc.controller
         # With an output on standard output the summary goes to stderr, so a pipe gets the output alone.
@@ -311,6 +317,29 @@ def _cmd_run(args) -> int:
               f"disturbance {sc.disturbance.kind}, {sc.sim.duration:g} s", file=out)
         print(metrics_table(result.metrics), file=out)
     return 0
+
+
+def _run_in_memory(sc, progress):
+    from .analysis.simulate import simulate
+
+    return simulate(sc, progress=progress)
+
+
+def _write_samples(trajectory, args, csv, parquet) -> None:
+    """An in-memory run's --csv and --parquet (to their temporary names)."""
+    import numpy as np
+
+    from .io import naming
+
+    if csv:
+        header, table = trajectory.table()
+        with naming(args.csv):  # a full disk names the output, not a hidden temporary file
+            np.savetxt(csv, table, delimiter=",", header=",".join(header), comments="", fmt="%.10g")
+    if parquet:
+        import pyarrow.parquet as pq
+
+        with naming(args.parquet):
+            pq.write_table(trajectory.to_arrow(), parquet)
 
 
 def _positive(kind):

@@ -34,3 +34,43 @@ def simulate(sc: Scenario, *, model: mujoco.MjModel | None = None, progress=None
     """Run a scenario (``model``: one compiled for its plant, to reuse) and measure it."""
     traj = run_scenario(sc, model=model, progress=progress)
     return Result(sc, traj, run_metrics(traj))
+
+
+def simulate_streamed(sc: Scenario, *, parquet=None, csv=None, model: mujoco.MjModel | None = None, progress=None,
+                      controller=None) -> Result:
+    """Run a scenario of any length in bounded memory: its recorded samples
+    streamed, block by block, to a Parquet file and/or a CSV file, its
+    metrics computed on the fly.
+
+    Parameters
+    ----------
+    sc : the scenario.
+    parquet, csv : paths (either or both, or neither for the metrics alone),
+        each written to a temporary name beside it and renamed when the run
+        is complete (``-``: standard output); the Parquet file has
+        :meth:`crane_mj.sim.trajectory.Trajectory.to_arrow`'s schema, the CSV
+        ``crane-mj run --csv``'s text.
+    model, progress, controller : as :func:`crane_mj.sim.run.run_scenario`.
+
+    Returns
+    -------
+    Result : ``trajectory`` None (the samples are in the files), ``metrics``
+        as :func:`simulate`'s (the sums and means to rounding:
+        crane_mj.analysis.metrics_stream).
+    """
+    from ..io import naming, output_set
+    from ..sim.stream import CsvSink, ParquetSink, Tee
+    from ..sim.streamed import InputSource
+    from .metrics_stream import StreamingMetrics
+
+    from ..plant import plant_from_scenario
+
+    measure = StreamingMetrics(InputSource(sc, plant_from_scenario(sc)).final_reference())
+    with output_set(parquet, csv) as (pq_tmp, csv_tmp):
+        sinks = Tee(ParquetSink(pq_tmp) if pq_tmp else None, CsvSink(csv_tmp) if csv_tmp else None, measure)
+        with naming(parquet or csv or "-"):  # a full disk names the output, not its temporary name
+            try:
+                run_scenario(sc, model=model, progress=progress, controller=controller, sink=sinks)
+            finally:
+                sinks.close()  # (a failed run's temporary files are removed by output_set)
+    return Result(sc, None, measure.result())

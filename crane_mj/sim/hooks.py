@@ -145,6 +145,16 @@ def build_hook(sc: Scenario, plant: Plant, inputs: Inputs, model: mujoco.MjModel
                                        act_index=int(model.actuator_actadr[motor.id]) if lagged else None))
         if chain:
             filters[axis] = chain
+    source = getattr(inputs, "source", None)  # inputs computed per block (crane_mj.sim.streamed)
+    writers = _writers(inputs, plant, model, data) if source is None else _block_writers(source, plant, model, data)
+    if not filters and not writers and not speed:
+        return None
+    return StepHook(filters, writers, speed)
+
+
+
+def _writers(inputs: Inputs, plant: Plant, model: mujoco.MjModel, data: mujoco.MjData) -> list:
+    """The open-loop inputs' writers, ``w(k)`` per step, of the run's whole arrays."""
     writers = []
     if inputs.hoist_ctrl is not None:
         writers.append(_writer(data.ctrl, model.actuator("drive_hoist").id, inputs.hoist_ctrl.tolist()))
@@ -154,10 +164,41 @@ def build_hook(sc: Scenario, plant: Plant, inputs: Inputs, model: mujoco.MjModel
         body = model.body("load").id if plant.hoist is not None else model.body("payload").id
         xfrc = data.xfrc_applied[body]
         writers += [_changes(xfrc, i, inputs.payload_force[:, i].tolist()) for i in range(3)]
-    if not filters and not writers and not speed:
-        return None
-    return StepHook(filters, writers, speed)
+    return writers
 
+
+def _block_writers(source, plant: Plant, model: mujoco.MjModel, data: mujoco.MjData) -> list:
+    """The writers of inputs computed per block: ``w(k)`` reads sample ``k``
+    of the block the source holds (the loop loads each block before its steps)."""
+    writers = []
+    if source.plant.hoist is not None:
+        ctrl, index = data.ctrl, model.actuator("drive_hoist").id
+
+        def hoist(k):
+            ctrl[index] = source.hoist[k - source.start]
+        writers.append(hoist)
+    if not source.sc.wind.is_calm():
+        wind, last = model.opt.wind, [math.nan, math.nan]
+
+        def blow(k):
+            i = k - source.start
+            x, y = source.wind_x[i], source.wind_y[i]
+            if x != last[0] or y != last[1]:
+                wind[0], wind[1] = last[0], last[1] = x, y
+        writers.append(blow)
+    d = source.sc.disturbance
+    if d.payload_force_x != 0 or d.payload_force_y != 0:
+        body = model.body("load").id if plant.hoist is not None else model.body("payload").id
+        xfrc, last = data.xfrc_applied[body], [math.nan] * 3
+
+        def push(k):
+            i = k - source.start
+            for j, values in enumerate(source.force):
+                v = values[i]
+                if v != last[j]:
+                    xfrc[j] = last[j] = v
+        writers.append(push)
+    return writers
 
 def _writer(target, index: int, values: list):
     def write(k):

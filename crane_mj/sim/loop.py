@@ -39,7 +39,7 @@ FREE_CHECK_EVERY = 250
 
 
 def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers, inputs: Inputs, *, hook=None,
-                    data: mujoco.MjData | None = None, progress=None, observer=None) -> Trajectory:
+                    data: mujoco.MjData | None = None, progress=None, observer=None, sink=None) -> Trajectory | None:
     """Run the crane in closed loop over ``inputs``.
 
     Parameters
@@ -61,10 +61,14 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers, inputs: In
         controllers its estimate and the measured rope length.
     progress : called as ``progress(samples_done, samples)`` once per block of
         steps (keep it cheap), or None.
+    sink : None to keep the record in memory; else each block's recorded
+        samples are handed to it as they are made (:class:`Recorder`; e.g.
+        crane_mj.sim.stream.ParquetSink), and nothing of the run is kept.
 
     Returns
     -------
-    Trajectory : every ``inputs.record_every``-th sample and the last.
+    Trajectory : every ``inputs.record_every``-th sample and the last; None
+        with a ``sink`` (the samples went to it).
 
     Raises
     ------
@@ -74,7 +78,7 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers, inputs: In
     """
     prep = prepare(model, plant, controllers, inputs, hook=hook, data=data, observer=observer,
                    check_every=CHECK_EVERY, free_check_every=FREE_CHECK_EVERY)
-    recorder = Recorder(prep)
+    recorder = Recorder(prep, sink)
     with prep.model_settings(), capture_warnings(prep.data) as caught:
         start(prep)
         limits = _Limits(prep.names, inputs.max_sway, prep.travel,
@@ -82,7 +86,7 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers, inputs: In
         limits.energy = prep.energy
         tick = make_tick(prep, recorder.put, recorder.append)
         drive(prep, tick, recorder, lambda block, first: _check(prep, block, first, limits, caught), progress)
-    return recorder.trajectory()
+    return recorder.trajectory() if sink is None else None
 
 
 def drive(prep: Prepared, tick, recorder, check, progress=None) -> None:
@@ -111,18 +115,24 @@ def drive(prep: Prepared, tick, recorder, check, progress=None) -> None:
 
 
 class Recorder:
-    """The in-memory record of a run: per block the flat buffer of doubles
-    the tick filled (``put``: the loop's columns as a list, ``append``:
-    MuJoCo's sensors as bytes), of which the kept samples (every
-    ``record_every``-th and the last) are copied into one array."""
+    """The record of a run: per block the flat buffer of doubles the tick
+    filled (``put``: the loop's columns as a list, ``append``: MuJoCo's
+    sensors as bytes), of which the kept samples (every ``record_every``-th
+    and the last) are, without a ``sink``, copied into one array of the
+    run's (:meth:`trajectory`), or, with one, handed to it block by block
+    (``sink.write(t, columns)``: the samples' times, s, and the trajectory's
+    columns, as :class:`Trajectory` has them; ``sink.begin(names, plant,
+    pivot)`` before the first block). With a sink nothing outlives a block:
+    the buffer is emptied after each, and no array of the run's length is made."""
 
-    def __init__(self, prep: Prepared):
-        self.prep = prep
+    def __init__(self, prep: Prepared, sink=None):
+        self.prep, self.sink = prep, sink
         n = prep.inputs.steps
-        kept = np.arange(0, n + 1, prep.inputs.record_every)  # (np.unique would import numpy.ma: 20 ms)
-        self.kept = kept if kept[-1] == n else np.append(kept, n)
         self.width = len(prep.names)
-        self.record = np.empty((len(self.kept), self.width))
+        if sink is None:
+            kept = np.arange(0, n + 1, prep.inputs.record_every)  # (np.unique would import numpy.ma: 20 ms)
+            self.kept = kept if kept[-1] == n else np.append(kept, n)
+            self.record = np.empty((len(self.kept), self.width))
         self.buf = array.array("d")
         self.put, self.append = self.buf.fromlist, self.buf.frombytes
         self.row = 0
@@ -133,12 +143,39 @@ class Recorder:
 
     def flush(self, first: int) -> None:
         """Keep the block's kept samples (its first sample is ``first``) and empty the buffer."""
+        if self.sink is not None:
+            self._hand(first)
+            del self.buf[:]
+            return
         count = len(self.buf) // self.width
         rows = self.kept[self.row:self.row + count]
         rows = rows[rows < first + count] - first
         self.record[self.row:self.row + len(rows)] = self.block()[rows]
         self.row += len(rows)
         del self.buf[:]
+
+    def _hand(self, first: int) -> None:
+        """The block's kept samples to the sink, with their set points and
+        disturbances (the window's: the block's inputs are still held)."""
+        prep = self.prep
+        n, every = prep.inputs.steps, prep.inputs.record_every
+        count = len(self.buf) // self.width
+        kept = np.arange(first + (-first % every), first + count, every)
+        if first <= n < first + count and n % every:
+            kept = np.append(kept, n)
+        rows = kept - first
+        values = self.block()[rows]
+        columns = {name: values[:, j] for j, name in enumerate(prep.names)}
+        window = prep.window
+        at = rows + (first - window.start)
+        for axis, r, w in zip(("x", "y"), window.lists[:2], window.lists[2:]):
+            columns[f"ref_{axis}"], columns[f"w_{axis}"] = np.array(r)[at], np.array(w)[at]
+        columns = derived_columns(columns, prep.plant, prep.pivot)
+        if self.row == 0:
+            self.sink.begin(list(columns), prep.plant, prep.pivot)
+        inputs = prep.inputs
+        self.sink.write(inputs.t[kept] if inputs.t is not None else kept * inputs.source.dt, columns)
+        self.row += len(rows)
 
     def trajectory(self) -> Trajectory:
         """The recorded run, with its set points and disturbances."""

@@ -19,6 +19,7 @@ from .inputs import hoist_plan, inputs_from_scenario
 from .loop import run_closed_loop
 from .planner import PLAN_BAND, plan_axes
 from .sensing import build_observer
+from .streamed import streamed_inputs
 from .trajectory import Trajectory
 
 
@@ -82,7 +83,7 @@ def _planning(sc: Scenario, limits):
 
 
 def run_scenario(sc: Scenario, *, model: mujoco.MjModel | None = None, data: mujoco.MjData | None = None,
-                 progress=None, controller=None) -> Trajectory:
+                 progress=None, controller=None, sink=None) -> Trajectory | None:
     """The trajectory of a scenario (``model``: one compiled for its plant, to
     reuse; ``progress``: see crane_mj.sim.loop.run_closed_loop).
 
@@ -93,6 +94,12 @@ def run_scenario(sc: Scenario, *, model: mujoco.MjModel | None = None, data: muj
     None for the one ``sc.controller`` names. Its commands go to the drives
     as they are (a force in N, or a speed in m/s on a speed drive).
 
+    ``sink``: None to return the trajectory; else the run is streamed: its
+    inputs computed per block (crane_mj.sim.streamed), each block's
+    recorded samples handed to the sink (crane_mj.sim.stream), nothing of
+    the run's length kept, and None returned (the MPC's solve-time columns
+    are not among the streamed ones).
+
     OpenBLAS runs on one thread meanwhile: the designs' and the Kalman
     filter's matrices are 4x4 to 10x10, and on a busy machine its threads
     waiting for a core made one such matrix exponential take 10 ms instead of
@@ -101,10 +108,10 @@ def run_scenario(sc: Scenario, *, model: mujoco.MjModel | None = None, data: muj
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(1, user_api="blas"):
-        return _run(sc, model, data, progress, controller)
+        return _run(sc, model, data, progress, controller, sink)
 
 
-def _run(sc, model, data, progress, controller) -> Trajectory:
+def _run(sc, model, data, progress, controller, sink=None) -> Trajectory | None:
     plant = plant_from_scenario(sc)
     if model is None:
         model = build_model(plant)
@@ -112,7 +119,7 @@ def _run(sc, model, data, progress, controller) -> Trajectory:
         raise ValueError(f"the model was compiled for another plant than this scenario's ({plant.variant()}); "
                          "build it with crane_mj.plant.build_model(plant_from_scenario(scenario))")
     data = data if data is not None else mujoco.MjData(model)
-    inputs = inputs_from_scenario(sc, plant)
+    inputs = inputs_from_scenario(sc, plant) if sink is None else streamed_inputs(sc, plant)
     _check_travel(inputs, travel_limits(model))
     hook = build_hook(sc, plant, inputs, model, data)
     observer = build_observer(sc, model, data, CraneState(model, data), has_hoist=plant.hoist is not None)
@@ -125,7 +132,10 @@ def _run(sc, model, data, progress, controller) -> Trajectory:
     elif not (callable(controller) and callable(getattr(controller, "reset", None))):
         raise UsageError(f"controller must be a whole-crane controller (called as c(t, state_x, state_y, rope_length, "
                          f"reference_x, reference_y), with reset()) or {{'x': ..., 'y': ...}}, got {type(controller).__name__}")
-    tr = run_closed_loop(model, plant, controller, inputs, hook=hook, data=data, progress=progress, observer=observer)
+    tr = run_closed_loop(model, plant, controller, inputs, hook=hook, data=data, progress=progress, observer=observer,
+                         sink=sink)
+    if sink is not None:
+        return None
     return _with_solve_times(tr, controller) if isinstance(controller, dict) else tr
 
 
@@ -180,8 +190,10 @@ def _check_travel(inputs, limits) -> None:
         start = inputs.initial[k]
         if not low <= start <= high:
             raise UsageError(f"initial.{axis} = {start:g} m is beyond {where}, [{low:g}, {high:g}] m")
-        r = inputs.reference[axis]
-        if len(r) and not (low <= r.min() and r.max() <= high):
-            far = r.max() if r.max() > high else r.min()
+        source = getattr(inputs, "source", None)  # streamed inputs: scanned in blocks
+        lo, hi = source.reference_range(axis) if source is not None else (inputs.reference[axis].min(),
+                                                                            inputs.reference[axis].max())
+        if not (low <= lo and hi <= high):
+            far = hi if hi > high else lo
             raise UsageError(f"the set point {axis} = {far:g} m (reference or waypoints) is beyond {where}, "
                              f"[{low:g}, {high:g}] m")

@@ -226,15 +226,25 @@ class Window:
     lists all run, and index them with ``k - start``."""
 
     def __init__(self, inputs: Inputs):
-        zeros = np.zeros(inputs.steps + 1)
-        self.arrays = [per_axis(source, a, zeros) for source in (inputs.reference, inputs.matched) for a in ("x", "y")]
+        # Inputs streamed per block (crane_mj.sim.streamed) have no whole-run arrays: the source computes each block.
+        self.source = getattr(inputs, "source", None)
+        if self.source is None:
+            zeros = np.zeros(inputs.steps + 1)
+            self.arrays = [per_axis(source, a, zeros) for source in (inputs.reference, inputs.matched) for a in ("x", "y")]
+        else:
+            self.arrays = None
         self.rx, self.ry, self.wx, self.wy = self.lists = [[], [], [], []]
         self.start = self.stop = 0
 
     def load(self, start: int, stop: int) -> None:
         """Hold samples ``start .. stop - 1``."""
-        for target, source in zip(self.lists, self.arrays):
-            target[:] = source[start:stop].tolist()
+        if self.source is None:
+            arrays = [source[start:stop] for source in self.arrays]
+        else:
+            self.source.block(start, stop)
+            arrays = [*self.source.ref, *self.source.matched]
+        for target, source in zip(self.lists, arrays):
+            target[:] = source.tolist()
         self.start, self.stop = start, stop
 
 

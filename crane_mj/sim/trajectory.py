@@ -101,11 +101,54 @@ class Trajectory:
         """(n, 2) horizontal position of the payload relative to the trolley's pivot, m."""
         return np.column_stack([self.columns["payload_dx"], self.columns["payload_dy"]])
 
+    def to_arrow(self):
+        """The trajectory as a pyarrow Table: ``t`` then every column, all
+        float64, each field's unit in its metadata (``field.metadata[b"unit"]``,
+        :func:`column_unit`), the rope's pivot (m) in the schema's metadata
+        (``b"pivot"``, JSON): :func:`arrow_schema`, the schema of ``crane-mj
+        run --parquet``'s file."""
+        import pyarrow as pa
+
+        names = ["t", *self.columns]
+        return pa.Table.from_arrays([np.asarray(self.t, dtype=float), *(np.asarray(c, dtype=float) for c in self.columns.values())],
+                                    schema=arrow_schema(names, self.pivot))
+
+    def to_pandas(self):
+        """The trajectory as a pandas DataFrame (``t`` a column, in s; units
+        in :data:`UNITS`); needs pandas (``pip install pandas``)."""
+        try:
+            import pandas  # noqa: F401
+        except ImportError:
+            raise ImportError("Trajectory.to_pandas needs pandas: pip install pandas "
+                              "(or use to_arrow(), which needs pyarrow only)") from None
+        return self.to_arrow().to_pandas()
+
     def table(self) -> tuple[list[str], np.ndarray]:
         """(header names with units, (n, k) array) of every column, t first."""
         names = ["t", *self.columns]
         header = [f"{n} [{UNITS[n]}]" if UNITS.get(n) else n for n in names]
         return header, np.column_stack([self.t, *self.columns.values()])
+
+
+def column_unit(name: str) -> str:
+    """The unit of a trajectory column ("" for none): :data:`UNITS`, and the
+    MPC's solve times (``solve_ms_x``, ms; ``solve_held_x``, a 0/1 flag)."""
+    if name.startswith("solve_ms_"):
+        return "ms"
+    return UNITS.get(name, "")
+
+
+def arrow_schema(names, pivot=(0.0, 0.0, 0.0)):
+    """The pyarrow schema of a trajectory with columns ``names`` (``t``
+    first): float64 fields, not nullable (a missing value is NaN), each with
+    its unit in the field metadata (``b"unit"``); the pivot (m) as JSON in
+    the schema's metadata (``b"pivot"``)."""
+    import json
+
+    import pyarrow as pa
+
+    return pa.schema([pa.field(n, pa.float64(), nullable=False, metadata={"unit": column_unit(n)}) for n in names],
+                     metadata={"pivot": json.dumps([float(v) for v in pivot])})
 
 
 def derived_columns(columns: dict, plant: Plant, pivot) -> dict:
@@ -118,4 +161,4 @@ def derived_columns(columns: dict, plant: Plant, pivot) -> dict:
     return out
 
 
-__all__ = ["AXES", "AXIS_STATE", "Trajectory", "UNITS", "derived_columns"]
+__all__ = ["AXES", "AXIS_STATE", "Trajectory", "UNITS", "arrow_schema", "column_unit", "derived_columns"]
