@@ -326,3 +326,30 @@ def test_to_arrow_and_to_pandas(short_result, monkeypatch):
     monkeypatch.setitem(sys.modules, "pandas", None)  # pandas is optional: one line naming it
     with pytest.raises(ImportError, match="^Trajectory.to_pandas needs pandas: pip install pandas"):
         tr.to_pandas()
+
+
+# -- the sweep's table ---------------------------------------------------------
+
+def test_sweep_tables_have_one_explicit_schema_and_concatenate(tmp_path):
+    from crane_mj.analysis import sweep_report
+
+    a, b = tmp_path / "a", tmp_path / "b"
+    # a: no case diverges (diverged_time, cause are all None), the drive has no limit (force_limit
+    # None); b: every case diverges (the 1 m step swings the payload past 0.5 deg), so every metric is None.
+    assert main(["sweep", "--set", "sim.duration=3", "--quiet", "--out", str(a), "--vary", "crane.payload_mass=1000,2000"]) == 0
+    assert main(["sweep", "--set", "sim.duration=3", "--set", "sim.max_sway_deg=0.5", "--quiet", "--out", str(b),
+                 "--vary", "crane.payload_mass=1000,100000"]) == 0
+    ta, tb = pq.read_table(a / "results.parquet"), pq.read_table(b / "results.parquet")
+    for t in (ta, tb):
+        assert not [f.name for f in t.schema if pa.types.is_null(f.type)]
+    assert ta.column("diverged_time").null_count == 2 and ta.column("x.force_limit").null_count == 2
+    assert ta.column("x.overshoot").null_count == 0
+    assert tb.column("diverged_time").null_count == 0 and tb.column("x.overshoot").null_count == 2
+    assert ta.schema == tb.schema  # types and units alike, whatever is null
+    both = pa.concat_tables([ta, tb])
+    assert both.num_rows == 4 and both.column("crane.payload_mass").to_pylist() == [1000.0, 2000.0, 1000.0, 100000.0]
+    units = {f.name: f.metadata[b"unit"].decode() for f in ta.schema}
+    assert units["crane.payload_mass"] == "kg" and units["x.settling_time"] == "s" and units["x.u_peak"] == "N"
+    assert units["payload.residual_sway_mm"] == "mm" and units["x.force_limit"] == "N" and units["wall_s"] == "s"
+    assert ta.schema.field("case").type == pa.int64() and ta.schema.field("meets_50mm").type == pa.bool_()
+    assert ta.schema == sweep_report.table_schema(ta.to_pylist())

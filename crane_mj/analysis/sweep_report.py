@@ -108,6 +108,17 @@ def _derived(r: dict, name: str):
 
 # -- files -------------------------------------------------------------------------
 
+def _arrow_value(value, kind):
+    """A row's value as its column's type takes it (an int in a float64 column a float)."""
+    import pyarrow as pa
+
+    if value is None:
+        return None
+    if pa.types.is_floating(kind) and isinstance(value, numbers.Real) and not isinstance(value, bool):
+        return float(value)
+    return value
+
+
 def _cell(value):
     if value is None:
         return ""
@@ -118,15 +129,91 @@ def _cell(value):
     return str(value).lower() if isinstance(value, bool) else str(value)
 
 
+#: The table's columns of fixed type and unit (the metric columns are float64
+#: with their metric's unit; a varied key's column has its scenario field's).
+_FIXED = {"case": ("int64", ""), "controller": ("string", ""), "status": ("string", ""),
+          "diverged_time": ("float64", "s"), "cause": ("string", ""), "meets_50mm": ("bool_", ""),
+          "failure": ("string", ""), "wall_s": ("float64", "s")}
+
+
+def _column_type(name: str, values):
+    """(pyarrow type, unit) of a column: fixed for the outcome's columns and
+    the metrics, the scenario field's kind for a varied key, else from the
+    values; never Arrow's ``null`` type (a column of Nones is float64, or
+    its known type), so that two sweeps' tables concatenate."""
+    import pyarrow as pa
+
+    from ..scenario.docs import key_unit
+    from .metrics import METRIC_UNITS, PAYLOAD_METRIC_UNITS, column_unit
+
+    if name in _FIXED:
+        kind, unit = _FIXED[name]
+        return getattr(pa, kind)(), unit
+    group, _, metric = name.partition(".")
+    if group in ("x", "y", "payload"):
+        if metric in ("force_demand_peak", "force_limit"):
+            return pa.float64(), "N"
+        if metric in METRIC_UNITS or metric in PAYLOAD_METRIC_UNITS:
+            return pa.float64(), column_unit(metric)
+    present = [v for v in values if v is not None]
+    if group == "estimation":  # {"angle_rms_deg": .., ..} per axis
+        from .metrics import ESTIMATION_METRIC_UNITS
+
+        return pa.struct([pa.field(k, pa.float64(), metadata={"unit": u}) for k, u in ESTIMATION_METRIC_UNITS.items()]), ""
+    kind = _field_kind(name)
+    unit = key_unit(name)
+    if kind in ("num", "int"):
+        return (pa.float64() if kind == "num" else pa.int64()), unit
+    if kind == "bool" or (present and all(isinstance(v, bool) for v in present)):
+        return pa.bool_(), unit
+    if kind == "str" or (present and all(isinstance(v, str) for v in present)):
+        return pa.string(), unit
+    if present and all(isinstance(v, (list, tuple)) for v in present):
+        inner = pa.string() if all(isinstance(x, str) for v in present for x in v) else pa.float64()
+        return pa.list_(inner), unit
+    return pa.float64(), unit
+
+
+def _field_kind(key: str) -> str | None:
+    """The scenario field's kind ("num", "int", "bool", "str", ...) of ``SECTION.KEY``, None if it is not one."""
+    import dataclasses
+
+    from ..scenario.fields import edge_key
+    from ..scenario.schema import SECTIONS
+
+    section, _, name = key.partition(".")
+    cls = SECTIONS.get(section)
+    for f in dataclasses.fields(cls) if cls is not None else ():
+        if edge_key(f) == name:
+            return f.metadata["kind"]
+    return None
+
+
+def table_schema(rows):
+    """The explicit pyarrow schema of a sweep's table (:func:`columns`'
+    order): each field's type fixed by what the column is, its unit in the
+    field metadata (``b"unit"``)."""
+    import pyarrow as pa
+
+    fields = []
+    for n in columns(rows):
+        kind, unit = _column_type(n, [r.get(n) for r in rows])
+        fields.append(pa.field(n, kind, nullable=n not in ("case", "controller", "status", "meets_50mm", "wall_s"),
+                               metadata={"unit": unit}))
+    return pa.schema(fields)
+
+
 def write_table(parquet_path, csv_path, rows) -> None:
-    """The rows as Parquet (pyarrow, nulls where a value is None) and CSV (empty cells)."""
+    """The rows as Parquet (pyarrow, :func:`table_schema`, nulls where a
+    value is None) and CSV (empty cells)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     names = columns(rows)
-    data = {n: [r.get(n) for r in rows] for n in names}
+    schema = table_schema(rows)
+    data = {n: [_arrow_value(r.get(n), schema.field(n).type) for r in rows] for n in names}
     with atomic_path(parquet_path) as tmp:
-        pq.write_table(pa.Table.from_pydict(data), tmp)
+        pq.write_table(pa.Table.from_pydict(data, schema=schema), tmp)
     with atomic_path(csv_path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         w.writerow(names)
