@@ -48,3 +48,16 @@ def test_bench_reproduce_counts_the_runs_reproduce_makes():
     assert bench_reproduce.MATRIX_RUNS == 30
     assert bench_reproduce.noise_runs(0) == 0 and bench_reproduce.noise_runs(1) == 0
     assert bench_reproduce.MATRIX_RUNS + bench_reproduce.noise_runs(8) == 72
+
+
+def test_bench_memory_prints_the_peaks_and_the_throughput_ratio():
+    out = subprocess.run([sys.executable, str(ROOT / "scripts" / "bench_memory.py"), "--seconds", "1", "--long", "3",
+                          "--speed-seconds", "1", "--repeats", "1"],
+                         capture_output=True, text=True, check=True, cwd=ROOT).stdout
+    runs = [line.split() for line in out.splitlines() if "peak RSS" in line and line.startswith("  ")]
+    assert [(r[0], r[3]) for r in runs] == [("in", "1"), ("streamed", "1"), ("streamed", "3")]
+    peaks = [float(r[r.index("RSS") + 1]) for r in runs]
+    assert all(20 < p < 2000 for p in peaks)  # MiB: a Python process with MuJoCo, not KiB or bytes
+    ratios = {line.split(":")[0]: float(line.rsplit(" ", 1)[1]) for line in out.splitlines() if line.startswith("peak RSS,")}
+    assert ratios["peak RSS, 3 s streamed / 1 s streamed"] == pytest.approx(peaks[2] / peaks[1], abs=1e-3)
+    assert "ratio streamed / in memory" in out.splitlines()[-2]

@@ -18,8 +18,8 @@ import numpy as np
 from .trajectory import UNITS, arrow_schema
 
 #: Rows per Parquet row group: the sink holds up to this many samples
-#: (x ~45 columns x 8 B = 12 MB) before it writes them.
-ROW_GROUP = 32768
+#: (x ~45 columns x 8 B = 6 MB) before it writes them.
+ROW_GROUP = 16384
 
 
 class ParquetSink:
@@ -37,7 +37,9 @@ class ParquetSink:
         import pyarrow.parquet as pq
 
         self.schema = arrow_schema(["t", *names], pivot)
-        self.writer = pq.ParquetWriter(self.path, self.schema)
+        # No dictionary encoding: floats seldom repeat, and its per-column
+        # dictionaries took 10 MB more of a 30 s run's peak (and made a larger file).
+        self.writer = pq.ParquetWriter(self.path, self.schema, use_dictionary=False)
 
     def write(self, t, columns: dict) -> None:
         self.pending.append([t, *columns.values()])
