@@ -161,7 +161,8 @@ def check_memory(sc: Scenario) -> None:
         sim = sc.sim
         raise UsageError(f"sim.duration = {sim.duration:g} s at sim.timestep = {sim.timestep:g} s is {sim.steps:.3g} steps, "
                          f"about {need / 2**30:.3g} GiB to record; {free / 2**30:.3g} GiB of memory is free: "
-                         f"shorten sim.duration, lengthen sim.timestep or record fewer samples (sim.record_every)")
+                         f"stream it to a file (crane-mj run --parquet PATH or --csv PATH), shorten sim.duration, "
+                         "lengthen sim.timestep or record fewer samples (sim.record_every)")
 
 
 def inputs_from_scenario(sc: Scenario, plant: Plant) -> Inputs:
