@@ -76,6 +76,8 @@ def run_closed_loop(model: mujoco.MjModel, plant: Plant, controllers, inputs: In
         became non-finite, or a sway angle passed ``inputs.max_sway``; with
         the time of the first bad sample and the cause.
     """
+    if sink is None and getattr(inputs, "source", None) is not None:
+        raise ValueError("inputs computed per block (crane_mj.sim.streamed) are for a streamed run: give a sink")
     prep = prepare(model, plant, controllers, inputs, hook=hook, data=data, observer=observer,
                    check_every=CHECK_EVERY, free_check_every=FREE_CHECK_EVERY)
     recorder = Recorder(prep, sink)
