@@ -10,12 +10,13 @@ Linux), so that no run's peak hides another's:
 
 Throughput: in one process, the same ``--speed-seconds`` run (60 s) in
 memory (``simulate``) and streamed to Parquet (``simulate_streamed``),
-alternated, best of ``--repeats``; the ratio streamed / in-memory of the
-steps per second is printed beside them (above 1: streaming is faster).
+and in memory with its Parquet written afterwards, alternated, best of
+``--repeats``; the ratios of the steps per second, streamed / in memory,
+are printed beside them (above 1: streaming is faster).
 
 The machine may be shared: the load average is printed; compare figures
 taken at a low one. Run: python scripts/bench_memory.py [--long 3600]
-[--seconds 30] [--speed-seconds 60] [--repeats 3] [--scenario FILE]
+[--seconds 30] [--speed-seconds 60] [--repeats 3] [--scenario FILE] [--no-rss]
 """
 
 from __future__ import annotations
@@ -43,25 +44,32 @@ def _peak_rss(args: list[str]) -> tuple[float, float, float]:
     return usage.ru_maxrss / 1024.0, wall, usage.ru_utime + usage.ru_stime
 
 
-def _throughput(sets: list[str], source, repeats: int) -> tuple[float, float, int]:
-    """(in-memory s, streamed s, steps): best of ``repeats``, alternated in this process."""
+def _throughput(sets: list[str], source, repeats: int) -> tuple[float, float, float, int]:
+    """(in-memory s, in-memory and its Parquet written s, streamed s, steps):
+    best of ``repeats``, alternated in this process."""
+    import pyarrow.parquet as pq
+
     import crane_mj as cm
     from crane_mj.analysis.simulate import simulate_streamed
 
     sc = cm.load_scenario(source, sets)
-    best = [float("inf"), float("inf")]
+    best = [float("inf")] * 3
     with tempfile.TemporaryDirectory() as tmp:
         warm = cm.load_scenario(source, [*sets, "sim.duration=1"])
         cm.simulate(warm)  # imports, designs and the Parquet writer's first use, once
         simulate_streamed(warm, parquet=Path(tmp) / "run.parquet")
         for _ in range(repeats):
             t0 = time.perf_counter()
-            cm.simulate(sc)
+            result = cm.simulate(sc)
             t1 = time.perf_counter()
-            simulate_streamed(sc, parquet=Path(tmp) / "run.parquet")
+            pq.write_table(result.trajectory.to_arrow(), Path(tmp) / "mem.parquet", use_dictionary=False)
             t2 = time.perf_counter()
-            best = [min(best[0], t1 - t0), min(best[1], t2 - t1)]
-    return best[0], best[1], sc.sim.steps
+            del result
+            t3 = time.perf_counter()
+            simulate_streamed(sc, parquet=Path(tmp) / "run.parquet")
+            t4 = time.perf_counter()
+            best = [min(best[0], t1 - t0), min(best[1], t2 - t0), min(best[2], t4 - t3)]
+    return (*best, sc.sim.steps)
 
 
 def main() -> None:
@@ -71,9 +79,21 @@ def main() -> None:
     ap.add_argument("--speed-seconds", type=float, default=60.0, help="the throughput run's sim.duration (s)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--scenario", default=None, help="a scenario file (default: the thesis's crane)")
+    ap.add_argument("--no-rss", dest="rss", action="store_false", help="the throughput alone")
     args = ap.parse_args()
     scenario = [args.scenario] if args.scenario else []
     print(f"load average {os.getloadavg()[0]:.2f} (cores {os.cpu_count()})")
+    if args.rss:
+        _peaks(args, scenario)
+    mem, written, streamed, steps = _throughput([f"sim.duration={args.speed_seconds:g}"], args.scenario, args.repeats)
+    print(f"throughput ({args.speed_seconds:g} s, {steps} steps, best of {args.repeats}, steps/s): in memory "
+          f"{steps / mem:,.0f}, in memory then written to Parquet {steps / written:,.0f}, streamed to Parquet "
+          f"{steps / streamed:,.0f}")
+    print(f"ratio streamed / in memory {mem / streamed:.3f}, streamed / in memory then written {written / streamed:.3f}")
+    print(f"load average {os.getloadavg()[0]:.2f}")
+
+
+def _peaks(args, scenario) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         rows = []
         for label, seconds, out in (("in memory (--json)", args.seconds, ["--json", f"{tmp}/m.json"]),
@@ -88,11 +108,6 @@ def main() -> None:
     short, long = rows[1][2], rows[2][2]
     print(f"peak RSS, {args.long:g} s streamed / {args.seconds:g} s streamed: {long / short:.3f}")
     print(f"peak RSS, {args.long:g} s streamed / {args.seconds:g} s in memory: {long / rows[0][2]:.3f}")
-    mem, streamed, steps = _throughput([f"sim.duration={args.speed_seconds:g}"], args.scenario, args.repeats)
-    print(f"throughput ({args.speed_seconds:g} s, {steps} steps, best of {args.repeats}): in memory "
-          f"{steps / mem:,.0f} steps/s, streamed to Parquet {steps / streamed:,.0f} steps/s, "
-          f"ratio streamed / in memory {mem / streamed:.3f}")
-    print(f"load average {os.getloadavg()[0]:.2f}")
 
 
 if __name__ == "__main__":

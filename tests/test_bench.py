@@ -60,4 +60,4 @@ def test_bench_memory_prints_the_peaks_and_the_throughput_ratio():
     assert all(20 < p < 2000 for p in peaks)  # MiB: a Python process with MuJoCo, not KiB or bytes
     ratios = {line.split(":")[0]: float(line.rsplit(" ", 1)[1]) for line in out.splitlines() if line.startswith("peak RSS,")}
     assert ratios["peak RSS, 3 s streamed / 1 s streamed"] == pytest.approx(peaks[2] / peaks[1], abs=1e-3)
-    assert "ratio streamed / in memory" in out.splitlines()[-2]
+    assert out.splitlines()[-2].startswith("ratio streamed / in memory ")

@@ -63,17 +63,15 @@ class _Effort:
 
     def update(self, t, u, v) -> None:
         power = np.abs(u * v)
-        if self.last is not None:
-            t0, u0, p0 = self.last
-            t, u, power = np.concatenate([[t0], t]), np.concatenate([[u0], u]), np.concatenate([[p0], power])
-            first = 1
-        else:
-            first = 0
-        self.peak = max(self.peak, float(np.abs(u[first:]).max(initial=0.0)))
-        self.squares += float(np.sum(u[first:] ** 2))
+        self.peak = max(self.peak, float(np.abs(u).max()))
+        self.squares += float(np.dot(u, u))
         self.variation += float(np.abs(np.diff(u)).sum())
-        self.energy += float((np.diff(t) * (power[1:] + power[:-1]) / 2.0).sum())
-        self.last = (t[-1], u[-1], power[-1])
+        self.energy += float((np.diff(t) * (power[1:] + power[:-1])).sum()) / 2.0
+        if self.last is not None:  # the interval from the last block's last sample to this one's first
+            t0, u0, p0 = self.last
+            self.variation += abs(float(u[0]) - u0)
+            self.energy += (float(t[0]) - t0) * (float(power[0]) + p0) / 2.0
+        self.last = (float(t[-1]), float(u[-1]), float(power[-1]))
 
 
 class _Axis:
