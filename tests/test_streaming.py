@@ -353,3 +353,28 @@ def test_sweep_tables_have_one_explicit_schema_and_concatenate(tmp_path):
     assert units["payload.residual_sway_mm"] == "mm" and units["x.force_limit"] == "N" and units["wall_s"] == "s"
     assert ta.schema.field("case").type == pa.int64() and ta.schema.field("meets_50mm").type == pa.bool_()
     assert ta.schema == sweep_report.table_schema(ta.to_pylist())
+
+
+def test_streamed_csv_to_stdout_is_the_in_memory_text(capsys):
+    sets = ["sim.duration=0.3", "sim.record_every=4"]
+    assert main(["run", "--quiet", "--csv", "-", *sum((["--set", s] for s in sets), [])]) == 0
+    header, rows = cm.simulate(cm.load_scenario(None, sets)).trajectory.table()
+    text = io.StringIO()
+    np.savetxt(text, rows, delimiter=",", header=",".join(header), comments="", fmt="%.10g")
+    assert capsys.readouterr().out == text.getvalue()
+
+
+@pytest.mark.parametrize("error", [KeyboardInterrupt, RuntimeError])
+def test_an_interrupted_streamed_run_leaves_the_old_files(tmp_path, error):
+    (tmp_path / "run.parquet").write_bytes(b"old parquet")
+    (tmp_path / "run.csv").write_text("old csv")
+
+    def stop(done, total):
+        if done > 1000:  # after the first block was written to the temporary files
+            raise error("stop")
+
+    with pytest.raises(error):
+        simulate_streamed(cm.load_scenario(None, ["sim.duration=3"]), parquet=tmp_path / "run.parquet",
+                          csv=tmp_path / "run.csv", progress=stop)
+    assert (tmp_path / "run.parquet").read_bytes() == b"old parquet" and (tmp_path / "run.csv").read_text() == "old csv"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.csv", "run.parquet"]
