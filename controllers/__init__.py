@@ -12,6 +12,7 @@ from .base import Controller
 from .lqr import LQR, THESIS_Q, THESIS_R, lqr, lqr_gain
 from .pid import LQRPID, PIDGains, THESIS_PID, lqr_pid
 from .mpc import MPC, mpc
+from .nmpc import NMPC, nmpc
 from .rope import RopePlan
 from .planned import TRACKING_Q, AxisPlan, IntegralLQR, PlannedTracker, integral_lqr, planned
 from .schedule import GainScheduled
@@ -40,9 +41,10 @@ DESIGNS = {
     # Plan-following designs: crane_mj.sim.design gives them the scenario's planner (and the MPC its model and limits).
     "planned": planned,
     "mpc": mpc,
+    "nmpc": nmpc,
 }
 #: Designs that follow a plan made from the scenario (start, goal, limits, hoist).
-PLANNED = ("planned", "mpc")
+PLANNED = ("planned", "mpc", "nmpc")
 
 
 def design_options(name: str) -> tuple[str, ...]:
@@ -63,7 +65,7 @@ def design(name: str, A, B, **options) -> Controller:
 
 
 __all__ = [
-    "AxisPlan", "IntegralLQR", "MPC", "PLANNED", "PlannedTracker", "THESIS_Q", "THESIS_R", "TRACKING_Q", "integral_lqr", "mpc",
+    "AxisPlan", "IntegralLQR", "MPC", "NMPC", "PLANNED", "PlannedTracker", "THESIS_Q", "THESIS_R", "TRACKING_Q", "integral_lqr", "mpc", "nmpc",
     "planned", "RopePlan",
     "BoundaryLayerSMC", "Controller", "DESIGNS", "ForceToSpeed", "SpeedServo", "speed_command", "GainScheduled", "PositionServo", "servo", "LQR", "LQRPID", "PIDGains", "SlidingMode", "SuperTwistingSMC",
     "THESIS_PID", "design", "design_options", "lqr", "lqr_gain", "lqr_pid", "lqr_smc", "regular_form",

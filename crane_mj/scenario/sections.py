@@ -27,6 +27,8 @@ CONTROLLER_OPTIONS = {
     "planned": ("Q", "R", "plan_force_fraction", "plan_speed_fraction", "plan_objective", "plan_band"),
     "mpc": ("Q", "R", "plan_force_fraction", "plan_speed_fraction", "mpc_rate", "mpc_horizon", "mpc_max_sway",
             "mpc_realtime"),
+    "nmpc": ("Q", "R", "plan_force_fraction", "plan_speed_fraction", "mpc_rate", "mpc_horizon", "mpc_max_sway",
+             "mpc_realtime", "nmpc_iterations"),
 }
 CONTROLLERS = tuple(CONTROLLER_OPTIONS)
 DISTURBANCE_KINDS = ("none", "white", "bandlimited", "sine", "step")
@@ -235,23 +237,25 @@ class Controller(Section):
     eni: str | None = field(None, "str", choices=("force", "position", "latch", "off"),
                             doc="LQR-PID: the adaptive integrator's rule (docs/pid_search.md)")
 
-    plan_force_fraction: float | None = field(None, rule="pos", doc="planned, mpc: share of the drive's force limit "
+    plan_force_fraction: float | None = field(None, rule="pos", doc="planned, mpc, nmpc: share of the drive's force limit "
                                               "the plan uses (0.85; the rest is the feedback's)", limit=1.0)
-    plan_speed_fraction: float | None = field(None, rule="pos", doc="planned, mpc: share of the drive's speed limit "
+    plan_speed_fraction: float | None = field(None, rule="pos", doc="planned, mpc, nmpc: share of the drive's speed limit "
                                               "the plan uses (0.97)", limit=1.0)
     plan_objective: str | None = field(None, "str", choices=("rest", "band"),
                                        doc='planned: what the plan minimises: "rest" the time to rest at the goal, '
                                            '"band" the time after which the payload stays within plan_band of it (rest)')
     plan_band: float | None = field(None, unit="m", rule="pos", doc='planned: the band of plan_objective = "band" (0.05)',
                                     limit=1e3)
-    mpc_rate: float | None = field(None, unit="Hz", rule="pos", doc="mpc: solves per second (20)", minimum=1.0,
+    mpc_rate: float | None = field(None, unit="Hz", rule="pos", doc="mpc, nmpc: solves per second (mpc 20, nmpc 10)", minimum=1.0,
                                    limit=1000.0)
-    mpc_horizon: float | None = field(None, unit="s", rule="pos", doc="mpc: prediction horizon (3)", minimum=0.01,
+    mpc_horizon: float | None = field(None, unit="s", rule="pos", doc="mpc, nmpc: prediction horizon (3)", minimum=0.01,
                                       limit=60.0)
     mpc_max_sway: float | None = field(None, unit="rad", rule="pos", degrees=True,
-                                       doc="mpc: sway-angle constraint, soft (5 deg)", limit=math.pi / 4)
-    mpc_realtime: bool | None = field(None, "bool", doc="mpc: drop a solve slower than its period (wall clock: the run "
+                                       doc="mpc, nmpc: sway-angle constraint, soft (5 deg)", limit=math.pi / 4)
+    mpc_realtime: bool | None = field(None, "bool", doc="mpc, nmpc: drop a solve slower than its period (wall clock: the run "
                                       "then depends on the machine's load); off: such solves are counted and used (false)")
+    nmpc_iterations: int | None = field(None, "int", rule="pos", doc="nmpc: cap on the SQP iterations per solve "
+                                        "(1: the real-time iteration)", limit=100)
 
     def __post_init__(self):
         # A user's factory ("package.module:factory", "file.py:factory") is

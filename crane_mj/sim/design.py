@@ -192,6 +192,12 @@ def _design_planned(name, params, design_axis, axes, options, schedule_lengths, 
                 return axis_matrices(params.replace(rope_length=length), axis)
 
             out[axis] = ctl.mpc(A, B, planners[axis], model, drive_limits[axis], rope, **options)
+        elif name == "nmpc":
+            def model(length, axis=model_axis):
+                return axis_matrices(params.replace(rope_length=length), axis)
+
+            physics = (params.driven_mass(model_axis), params.payload_mass, params.gravity)
+            out[axis] = ctl.nmpc(A, B, planners[axis], model, drive_limits[axis], rope, physics, **options)
         elif schedule_lengths:
             # The integral LQR designed on each grid length, blended, acting on the error.
             one = ctl.planned(A, B, planners[axis], **options)

@@ -59,8 +59,8 @@ def _planning(sc: Scenario, limits):
                            sc.drive(axis).speed_limit) for axis in ("x", "y")}
     for axis, (force, speed) in drive_limits.items():
         moves = getattr(sc.reference, axis) != getattr(sc.initial, axis)
-        if sc.controller.name == "mpc" and (force is None or speed is None) and moves:
-            raise UsageError(f"controller.name = 'mpc' needs drive_{axis}.speed_limit and drive_{axis}.accel_limit "
+        if sc.controller.name in ("mpc", "nmpc") and (force is None or speed is None) and moves:
+            raise UsageError(f"controller.name = {sc.controller.name!r} needs drive_{axis}.speed_limit and drive_{axis}.accel_limit "
                              "(or force_limit): it plans and constrains within them")
         if force is None or speed is None:  # an axis that stays: nothing to constrain but its own state
             drive_limits[axis] = (force or 1e6, speed or 1.0)
@@ -151,7 +151,7 @@ def _with_solve_times(tr: Trajectory, controllers: dict) -> Trajectory:
             # The run says so (one line per axis), and goes on.
             held = (f"{int(missed.sum())} were dropped and the last plan held"
                     + (f" (the last solver error: {c.last_error})" if getattr(c, "last_error", None) else ""))
-            warn(f"mpc {axis}: {int(slow.sum())} of {len(times)} solves took longer than the "
+            warn(f"{getattr(c, 'name', 'mpc')} {axis}: {int(slow.sum())} of {len(times)} solves took longer than the "
                  f"{1e3 * c.period:g} ms control period (wall clock); {held}")
     if not extra:
         return tr
