@@ -48,6 +48,11 @@ COLD_ITERATIONS = 10
 #: An SQP iteration that changes no input by more than this (in units of the
 #: force limit) ends the solve: the iterate has converged.
 STEP_TOLERANCE = 1e-4
+#: OSQP's polishing (an active-set refinement of its ADMM answer): without it
+#: the QP's input is accurate to about 1e-3 of the force limit only, so the SQP
+#: iterations wander at that level instead of converging (with it, from 1e-5 to
+#: 1e-14 in one iteration), and a binding force bound is met to rounding.
+POLISH = True
 
 
 def pendulum_functions(M: float, m: float, g: float, period: float, substeps: int, force_limit: float, steps: int):
@@ -231,7 +236,7 @@ class NMPC(Controller):
         if self._solver is None:
             self._solver = osqp.OSQP()
             self._solver.setup(self._P, q, self._A, l, u, warm_starting=True, verbose=False, eps_abs=EPS,
-                               eps_rel=EPS, polishing=False, max_iter=4000)
+                               eps_rel=EPS, polishing=POLISH, max_iter=4000)
         else:
             self._solver.update(q=q, l=l, u=u, Px=self._P.data, Ax=self._A.data)
         res = self._solver.solve(raise_error=False)
