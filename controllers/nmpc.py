@@ -146,6 +146,8 @@ class NMPC(Controller):
         self.solve_times = []  # (t s, seconds the solve took, accepted)
         self.iteration_counts = []  # SQP iterations per solve
         self.misses = 0
+        self.qp_failures = 0
+        self.fresh_starts = 0  # QPs a warm OSQP failed and a fresh one was set up for  # QPs of a second or later iteration that failed (that solve kept the one before)
         self._next = 0.0
         self._u = None
         self.planned_force = None  # the last accepted solve's input sequence, N, before any clipping
@@ -214,8 +216,6 @@ class NMPC(Controller):
 
     def _qp_step(self, X, U, W, w, rope, P):
         """One Gauss-Newton SQP step from the iterate (X, U): the QP's (X, U), or None."""
-        import osqp
-
         N = self.steps
         nx, nu, _ = self._n
         Xn, Ak, Bk = (np.asarray(v) for v in self._lin(X[:N].T, U[None, :], self._d, rope))
@@ -233,17 +233,33 @@ class NMPC(Controller):
         l, u = self._l.copy(), self._u_bound.copy()
         l[:4] = u[:4] = X[0]
         l[4:nx] = u[4:nx] = c.reshape(-1)
-        if self._solver is None:
-            self._solver = osqp.OSQP()
-            self._solver.setup(self._P, q, self._A, l, u, warm_starting=True, verbose=False, eps_abs=EPS,
-                               eps_rel=EPS, polishing=POLISH, max_iter=4000)
-        else:
-            self._solver.update(q=q, l=l, u=u, Px=self._P.data, Ax=self._A.data)
-        res = self._solver.solve(raise_error=False)
-        self.last_info = res.info
-        if res.info.status_val not in (1, 2) or res.x is None or not np.all(np.isfinite(res.x)):
+        x = self._osqp(q, l, u)
+        if x is None:
             return None
-        return res.x[:nx].reshape(N + 1, 4), res.x[nx:nx + nu]
+        return x[:nx].reshape(N + 1, 4), x[nx:nx + nu]
+
+    def _osqp(self, q, l, u):
+        """The QP with the current matrices by OSQP, warm-started: its solution, or None.
+        A warm solver that fails (its step size adapted to another QP: it
+        can stall at its iteration budget where a fresh one converges) is
+        set up afresh and tried once more."""
+        import osqp
+
+        for fresh in (self._solver is None, True):
+            if fresh:
+                self._solver = osqp.OSQP()
+                self._solver.setup(self._P, q, self._A, l, u, warm_starting=True, verbose=False, eps_abs=EPS,
+                                   eps_rel=EPS, polishing=POLISH, max_iter=4000)
+            else:
+                self._solver.update(q=q, l=l, u=u, Px=self._P.data, Ax=self._A.data)
+            res = self._solver.solve(raise_error=False)
+            self.last_info = res.info
+            if res.info.status_val in (1, 2) and res.x is not None and np.all(np.isfinite(res.x)):
+                return res.x
+            if fresh:
+                return None
+            self.fresh_starts += 1
+        return None
 
     def _solve(self, t, state, length):
         """The nonlinear MPC at ``t`` from ``state``: the input sequence (N), or None."""
@@ -266,10 +282,14 @@ class NMPC(Controller):
         X = X.copy()
         X[0] = state
         done = 0
-        for done in range(1, cap + 1):
+        while done < cap:
             out = self._qp_step(X, U, W, w, rope, lm.P)
-            if out is None:
-                return None
+            if out is None:  # OSQP failed: the solve fails, or after an iteration keeps that one's answer
+                if not done:
+                    return None
+                self.qp_failures += 1
+                break
+            done += 1
             change = np.abs(out[1] - U).max()
             X, U = out
             if change < STEP_TOLERANCE:
