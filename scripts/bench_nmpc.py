@@ -114,7 +114,8 @@ def _one(table: dict, overrides: list[str], name: str) -> dict:
 
 
 def _fmt(v, spec):
-    return "-" if v is None else format(v, spec)
+    """``v`` formatted, or "-" as wide (None: it never happened)."""
+    return format("-", ">" + spec.split(".")[0]) if v is None else format(v, spec)
 
 
 def compare(cases, duration: float) -> None:
