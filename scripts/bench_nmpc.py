@@ -23,7 +23,8 @@ Cases:
 
 With --loop, last, the closed loop's cost per step against a bare mj_step
 loop on realistic.toml's compiled model (scripts/bench.py's two loops,
-interleaved, best of --repeats): the linear and the nonlinear MPC.
+interleaved, best of --repeats): realistic.toml's own scheduled LQR (the
+loop's floor without a solver), the linear and the nonlinear MPC.
 Run: python scripts/bench_nmpc.py [--cases realistic,held-out,large-angle] [--duration 30] [--loop] [--repeats 3]
 """
 
@@ -143,7 +144,7 @@ def loop_cost(seconds: float, repeats: int) -> None:
     from crane_mj.scenario import load_scenario
 
     scs = {name: load_scenario(REALISTIC, [f"sim.duration={seconds}", f"controller.name={name}"])
-           for name in ("mpc", "nmpc")}
+           for name in ("lqr", "mpc", "nmpc")}
     model = build_model(plant_from_scenario(scs["mpc"]))
     data = mujoco.MjData(model)
     n = scs["mpc"].sim.steps
