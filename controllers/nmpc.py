@@ -19,8 +19,9 @@ bounds with the same slack penalties) over the nonlinear model by
 sequential quadratic programming in the Gauss-Newton form: the dynamics
 are linearised along the last solution shifted by one period (CasADi's
 algorithmic derivatives, all intervals in one call), the QP of that
-linearisation is solved by OSQP (warm-started), and its solution is the new
-iterate. ``iterations`` = 1 is the real-time iteration (Diehl et al., 2005:
+linearisation is solved by OSQP (warm-started and polished; a warm solver
+that stalls is set up afresh and tried once more), and its solution is the
+new iterate. ``iterations`` = 1 is the real-time iteration (Diehl et al., 2005:
 one QP per sample, the iterate converging over the samples as the problem
 moves); more, up to the cap, stop early where the input changes by less
 than 1e-4 of the force limit. The first solve, before the crane moves,
@@ -112,6 +113,13 @@ class NMPC(Controller):
         Cap on the SQP iterations per solve (1: the real-time iteration).
     substeps : int
         RK4 steps per control period in the prediction.
+
+    Attributes (per run, after :meth:`reset`): ``solve_times`` ((t s, seconds,
+    accepted) per solve), ``iteration_counts`` (SQP iterations per solve),
+    ``misses`` (solves dropped: the last plan held), ``qp_failures`` (a later
+    iteration's QP failed: that solve kept the iteration before),
+    ``fresh_starts`` (QPs retried on a fresh OSQP), ``planned_force`` (the
+    last solve's input sequence, N, before clipping).
     """
 
     name = "nmpc"
