@@ -246,3 +246,32 @@ def test_realistic_with_its_gust_arrives():
     final = r.trajectory.columns
     assert abs(final["x"][-1] - 20.0) < 0.05 and abs(final["y"][-1] - 8.0) < 0.05
     assert np.isfinite(final["solve_ms_x"]).sum() == 251  # every 0.1 s, both ends
+
+
+def _bench():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "scripts" / "bench_nmpc.py"
+    spec = importlib.util.spec_from_file_location("bench_nmpc", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.slow
+def test_the_benchmark_prints_both_mpcs_side_by_side(capsys):
+    # Slow: seven designs, each with its planner's optimal-control solve. No timing is asserted (the script measures): the rows, their columns, and a bad case refused.
+    bench = _bench()
+    assert bench.main(["--cases", "realistic", "--duration", "1", "--loop", "--loop-seconds", "0.05",
+                       "--repeats", "1"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    rows = [line.split() for line in lines if line.startswith("realistic (gust)")]
+    assert [r[2] for r in rows] == ["mpc", "nmpc"] and all(len(r) == 12 for r in rows)
+    assert all(r[3] == r[4] == "-" for r in rows)  # 1 s: not arrived, not stopped
+    loops = {line[:26].strip(): line.split()[-2] for line in lines if line.startswith("  ")}
+    assert set(loops) == {"bare mj_step", "closed loop lqr", "closed loop mpc", "closed loop nmpc"}
+    assert loops["bare mj_step"] == "1.00x"
+    with pytest.raises(SystemExit) as exc:
+        bench.main(["--cases", "nowhere"])
+    assert exc.value.code == 2 and "unknown nowhere" in capsys.readouterr().err
