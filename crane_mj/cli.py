@@ -347,6 +347,7 @@ def _add_reproduce(sub):
                         "reproduce stays near 30 s on 2 cores)")
     p.add_argument("--duration", type=_positive(float), default=30.0, metavar="S", help="seconds per run (default 30, the thesis's)")
     _add_media_args(p)
+    _add_format_arg(p)
     p.set_defaults(func=_cmd_reproduce)
 
 
@@ -376,7 +377,7 @@ def _cmd_reproduce(args) -> int:
                     white_power=scn.WHITE_POWER if args.white_power is None else args.white_power,
                     white_sample_time=sample_time, white_std=scn.WHITE_STD if args.white_std is None else args.white_std,
                     white_bandwidth=bandwidth, seed=args.seed, noise_seeds=args.noise_seeds, duration=args.duration,
-                    keep_trajectories=bool(args.rrd or args.video))
+                    keep_trajectories=bool(args.rrd or args.video), fig_format=args.fig_format)
     if args.rrd or args.video:
         from .io import naming, output_set
         from .labels import LABELS
@@ -401,6 +402,13 @@ def _cmd_reproduce(args) -> int:
     return 0
 
 
+def _add_format_arg(p):
+    from .media.figures import FORMATS
+
+    p.add_argument("--format", dest="fig_format", choices=FORMATS, default="png",
+                   help="figure format: png (200 dpi, the default), svg or pdf")
+
+
 def _add_compare(sub):
     p = sub.add_parser("compare", help="every controller on one scenario, with and without input shaping")
     p.add_argument("scenario", metavar="SCENARIO.toml", help="scenario file or shipped name (crane-mj scenarios)")
@@ -410,6 +418,7 @@ def _add_compare(sub):
     p.add_argument("--jobs", type=_positive(int), default=None, metavar="N", help="parallel processes (default: all cores)")
     p.add_argument("--sensing", default="", metavar="EST,...",
                    help="also run every feedback controller on these estimates (kalman, sensorless, measured, perfect)")
+    _add_format_arg(p)
     p.set_defaults(func=_cmd_compare, preset=None)
 
 
@@ -418,7 +427,7 @@ def _cmd_compare(args) -> int:
 
     check_outputs(folders=(args.out,))
     sensing = [e.strip() for e in args.sensing.split(",") if e.strip()]
-    compare(resolve_scenario(args), args.out, jobs=args.jobs, shaper=args.shaper, sensing=sensing)
+    compare(resolve_scenario(args), args.out, jobs=args.jobs, shaper=args.shaper, sensing=sensing, fig_format=args.fig_format)
     return 0
 
 
@@ -442,6 +451,7 @@ def _add_sweep(sub):
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument("--max-cases", type=_positive(int), default=None, metavar="N",
                    help="refuse a sweep of more cases than N (default 100000)")
+    _add_format_arg(p)
     p.set_defaults(func=_cmd_sweep)
 
 
@@ -457,7 +467,8 @@ def _cmd_sweep(args) -> int:
                       seed=args.seed, max_cases=args.max_cases or MAX_CASES,
                       progress=None if args.quiet else _PlanProgress())
     heatmap_axes(plan, args.axes)
-    run_sweep(plan, args.out, jobs=args.jobs, engine=args.engine, address=args.address, axes=args.axes, quiet=args.quiet)
+    run_sweep(plan, args.out, jobs=args.jobs, engine=args.engine, address=args.address, axes=args.axes, quiet=args.quiet,
+              fig_format=args.fig_format)
     return 0
 
 

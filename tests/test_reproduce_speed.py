@@ -53,7 +53,7 @@ def _compare(every, decimated):
 def test_decimated_case_figure_is_the_undecimated_one_up_to_antialiasing(tmp_path):
     every = _pixels(tmp_path, "every", decimate=False)
     decimated = _pixels(tmp_path, "m4")
-    assert every.shape == decimated.shape == (900, 1170, 3)
+    assert every.shape == decimated.shape == (1500, 2000, 3)  # 10 x 7.5 in at 200 dpi
     diff, ink_changed, near, rows, cols = _compare(every, decimated)
     assert len(rows)  # decimated: not the same picture to the bit
     h, w = diff.shape
@@ -61,8 +61,8 @@ def test_decimated_case_figure_is_the_undecimated_one_up_to_antialiasing(tmp_pat
     assert rows.min() > 2 * h // 3 and cols.max() < w // 2
     # The differences are the antialiased edges of the 1.25 px strokes: M4 keeps each
     # quarter-pixel column's extent, not the sub-pixel places of every vertex near it.
-    # Achieved on these signals: 36 of 1.05e6 pixels change side of the half-coverage mark
-    # (whole-pixel columns: 316), the largest difference is 132/255, and every pixel off
+    # Achieved on these signals at 200 dpi: 43 of 3e6 pixels change side of the half-coverage
+    # mark (at 90 dpi 36 of 1.05e6), the largest difference is 113/255, and every pixel off
     # by more than 64/255 lies within a pixel of an ink edge of the undecimated figure.
     assert ink_changed.sum() <= 50
     assert not (diff > 64 / 255)[~near].any()
@@ -71,7 +71,7 @@ def test_decimated_case_figure_is_the_undecimated_one_up_to_antialiasing(tmp_pat
 
 def test_the_pixel_check_sees_a_decimation_that_drops_extremes(tmp_path, monkeypatch):
     # The same check against a plain stride that keeps as many samples as M4 does here
-    # (every 5th): the chattering band loses its extremes, 1604 pixels change side of the
+    # (every 5th): the chattering band loses its extremes, 3731 pixels change side of the
     # mark, so the tolerances above tell a right decimation from a wrong one.
     every = _pixels(tmp_path, "every", decimate=False)
     monkeypatch.setattr(plots, "m4_indices", lambda column, y: np.arange(0, len(y), 5))

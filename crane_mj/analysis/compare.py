@@ -159,7 +159,7 @@ def _optimum(sc):
 OUTPUTS = ("report.md", "metrics.json", "compare.png", "sensing.png")
 
 
-def compare(sc, out_dir, *, jobs=None, shaper=None, progress=True, sensing=()) -> dict:
+def compare(sc, out_dir, *, jobs=None, shaper=None, progress=True, sensing=(), fig_format="png") -> dict:
     """Write report.md, metrics.json and compare.png into ``out_dir``, as a
     set: they replace the folder's old ones only once all are written.
 
@@ -167,6 +167,9 @@ def compare(sc, out_dir, *, jobs=None, shaper=None, progress=True, sensing=()) -
     feedback controller on as well, unshaped, beside the exact state; the
     report adds their estimation errors and each one's cost against the
     exact state."""
+    from ..media.figures import check_format
+
+    fig_format = check_format(fig_format)  # png, svg or pdf: the figures' format, linked by the report
     shaped = shaper or (sc.shaping.shaper if sc.shaping.shaper != "none" else "zvd")
     tasks = [(sc, name, s, None) for name, s in _runs(sc, shaped)]
     estimators = _estimators(sc, sensing)
@@ -180,7 +183,7 @@ def compare(sc, out_dir, *, jobs=None, shaper=None, progress=True, sensing=()) -
         print(f"crane-mj: {note}", file=sys.stderr)
     metrics, signals = {}, {}
     t0 = time.perf_counter()
-    with sigterm_as_interrupt(), staged_folder(out_dir, names=OUTPUTS) as stage:
+    with sigterm_as_interrupt(), staged_folder(out_dir, names=[n.replace(".png", f".{fig_format}") for n in OUTPUTS]) as stage:
         with WorkerPool(jobs) as pool:
             for done, (_, (key, m, sig, sec)) in enumerate(pool.run(calls), 1):
                 metrics[key] = m
@@ -193,9 +196,9 @@ def compare(sc, out_dir, *, jobs=None, shaper=None, progress=True, sensing=()) -
                     print(f"[{done:2d}/{len(calls)}] {what}: {sec:.1f} s{failed}", file=sys.stderr, flush=True)
         optimum = metrics.pop(("T_opt",), None)
         metrics = {key: metrics[key] for key in keys}  # task order: the same scenario gives the same bytes
-        _plot(stage / "compare.png", signals, shaped)
+        _plot(stage / f"compare.{fig_format}", signals, shaped)
         if estimators:
-            _plot_sensing(stage / "sensing.png", signals, sc.sensing.estimator, estimators)
+            _plot_sensing(stage / f"sensing.{fig_format}", signals, sc.sensing.estimator, estimators)
         flat = {"/".join(key): m for key, m in metrics.items()}
         extra = {} if optimum is None else {"plan_optimum_s": optimum}
         write_json(stage / "metrics.json", {"scenario": sc.to_json(), "runs": flat, **extra})
@@ -203,10 +206,10 @@ def compare(sc, out_dir, *, jobs=None, shaper=None, progress=True, sensing=()) -
         text = text.replace("Scenario (resolved):", _margins_report(sc) + "\n\nScenario (resolved):")
         if estimators:
             text = text.replace("Scenario (resolved):", _sensing_report(sc, metrics, estimators)
-                                + "\n\n![sensing](sensing.png)\n\nScenario (resolved):")
-        write_text(stage / "report.md", text)
+                                + f"\n\n![sensing](sensing.{fig_format})\n\nScenario (resolved):")
+        write_text(stage / "report.md", text.replace("![comparison](compare.png)", f"![comparison](compare.{fig_format})"))
     if progress:
-        print(f"wrote {out_dir}/report.md, metrics.json, compare.png in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+        print(f"wrote {out_dir}/report.md, metrics.json, compare.{fig_format} in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
     return flat
 
 
@@ -330,9 +333,10 @@ def _plot(path, signals, shaped):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..io import atomic_path
+    from ..labels import LINESTYLES, MARKERS
+    from ..media.figures import KILO, save
 
-    fig, axes = plt.subplots(4, 2, figsize=(13, 12), constrained_layout=True, sharex=True)
+    fig, axes = plt.subplots(4, 2, figsize=(11, 10), constrained_layout=True, sharex=True)
     for col, s in enumerate(("none", shaped)):
         for name in COMPARED:
             if (name, s) not in signals:  # the planners run unshaped only, where they can run
@@ -341,24 +345,26 @@ def _plot(path, signals, shaped):
             # Classic SMC's chattering force would hide the others: draw it underneath.
             kw = {"color": COLORS.get(name, "tab:gray"), "lw": 1.0, "label": LABELS.get(name, name),
                   "zorder": 1 if name == "lqr-smc" else 2}
+            if name in MARKERS:  # the sliding-mode laws lie on one another: hollow markers tell them apart
+                kw.update(marker=MARKERS[name], markevery=(0.05 * list(MARKERS).index(name), 0.1), ms=4, mfc="none")
             axes[0, col].plot(sig["t"], sig["x"], **kw)
             axes[0, col].plot(sig["t"], sig["y"], ls="--", **{**kw, "label": None})
-            axes[1, col].plot(sig["t"], sig["sway_mm"], **kw)
-            axes[2, col].plot(sig["t"], sig["fx"], **kw)
-            axes[3, col].plot(sig["t"], sig["fy"], **kw)
+            styled = {**kw, "ls": LINESTYLES.get(name, "-")}  # and dashes or dots where a dash means nothing
+            axes[1, col].plot(sig["t"], sig["sway_mm"], **styled)
+            axes[2, col].plot(sig["t"], sig["fx"] / KILO, **styled)
+            axes[3, col].plot(sig["t"], sig["fy"] / KILO, **styled)
         axes[0, col].set_title(f"shaper: {s}")
         axes[1, col].axhline(50, color="k", lw=0.6, ls=":")
-    for row, label in enumerate(("x (solid), y (dashed) [m]", "payload offset from trolley [mm]", "drive force x [N]", "drive force y [N]")):
+    for row, label in enumerate(("x (solid), y (dashed) [m]", "payload offset from trolley [mm]", "drive force x [kN]", "drive force y [kN]")):
         axes[row, 0].set_ylabel(label)
         for col in range(2):
             axes[row, col].grid(alpha=0.3)
     axes[1, 0].set_yscale("symlog", linthresh=50)
     axes[1, 1].set_yscale("symlog", linthresh=50)
-    axes[0, 0].legend(fontsize=8)
+    axes[1, 0].legend(fontsize=8)  # the sway panel's: it shows each law's line style and marker
     for col in range(2):
         axes[3, col].set_xlabel("t [s]")
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=80)
+    save(fig, path)
     plt.close(fig)
 
 
@@ -370,12 +376,12 @@ def _plot_sensing(path, signals, own, estimators):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..io import atomic_path
+    from ..media.figures import save
 
     runs = [(e, signals[("lqr", "none")] if e == own else signals[("lqr", "none", e)])
             for e in dict.fromkeys([own, *estimators])]
     runs = [(e, sig) for e, sig in runs if "est_theta_x" in sig]
-    fig, axes = plt.subplots(2, len(runs), figsize=(6.5 * len(runs), 7), constrained_layout=True, sharex=True,
+    fig, axes = plt.subplots(2, len(runs), figsize=(5.5 * len(runs), 6), constrained_layout=True, sharex=True,
                              squeeze=False)
     for col, (e, sig) in enumerate(runs):
         for row, axis in enumerate(("x", "y")):
@@ -390,7 +396,6 @@ def _plot_sensing(path, signals, own, estimators):
             ax.grid(alpha=0.3)
         axes[0, col].legend(fontsize=8)
         axes[1, col].set_xlabel("t [s]")
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=80)
+    save(fig, path)
     plt.close(fig)
 

@@ -96,15 +96,16 @@ def percentile_of(values, x) -> float:
     return float(100.0 * (np.mean(v < x) + 0.5 * np.mean(v == x)))
 
 
-def kinematic_check(out_dir: Path, seconds: float = KINEMATIC_SECONDS) -> dict:
-    """The thesis's kinematic check (figures 3.2/3.3): its figures into ``out_dir`` and its figures of merit."""
+def kinematic_check(out_dir: Path, seconds: float = KINEMATIC_SECONDS, fig_format: str = "png") -> dict:
+    """The thesis's kinematic check (figures 3.2/3.3): its figures into
+    ``out_dir`` (as ``fig_format``: png, svg or pdf) and its figures of merit."""
     plant = Plant()
     t, ax, ay, track = mujoco_angles(plant, seconds)
     lx, ly = linear_angles(plant.crane, t)
     from ..media.plots import kinematic_figure
 
-    kinematic_figure(out_dir / "kinematic_theta_x.png", t, lx, ax, "theta_x")
-    kinematic_figure(out_dir / "kinematic_theta_y.png", t, ly, ay, "theta_y")
+    kinematic_figure(out_dir / f"kinematic_theta_x.{fig_format}", t, lx, ax, "theta_x")
+    kinematic_figure(out_dir / f"kinematic_theta_y.{fig_format}", t, ly, ay, "theta_y")
     part = np.nonzero(np.abs(np.degrees(ay - ly)) > 1.0)[0]
     return {"seconds": seconds, "max_abs_diff_theta_x_deg": float(np.degrees(np.abs(ax - lx).max())),
             "max_abs_diff_theta_y_deg": float(np.degrees(np.abs(ay - ly).max())),
@@ -121,7 +122,7 @@ def _figure(args):
     return path
 
 
-def _run_all(pool, tasks, noise_tasks, names, stage, duration, results, noise, show, ran):
+def _run_all(pool, tasks, noise_tasks, names, stage, duration, results, noise, show, ran, fig_format="png"):
     """Every run, each case's figure and the kinematic check on ``pool``;
     the check's figures of merit. Fills ``results`` {(controller, axis, case):
     (key, metrics, signals, trajectory, s)} and ``noise`` {(controller, axis,
@@ -138,7 +139,7 @@ def _run_all(pool, tasks, noise_tasks, names, stage, duration, results, noise, s
     calls = {}
     for i, t in enumerate(tasks):
         if i == last:
-            calls[pool.submit(kinematic_check, stage, min(KINEMATIC_SECONDS, duration))] = "check"
+            calls[pool.submit(kinematic_check, stage, min(KINEMATIC_SECONDS, duration), fig_format)] = "check"
         calls[pool.submit(run_matrix_entry, t)] = "matrix"
     calls.update({pool.submit(run_noise_entry, t): "noise" for t in noise_tasks})
     total = len(tasks) + len(noise_tasks)
@@ -163,16 +164,16 @@ def _run_all(pool, tasks, noise_tasks, names, stage, duration, results, noise, s
             if not missing[(case, axis)]:
                 runs = {c: results[(c, axis, case)][2] for c in names}
                 title = f"{CASE_TITLES[case]}: {axis} axis (controllers designed on the x-axis model)"
-                pool.submit(_figure, (stage / f"{case}_{axis}.png", runs, axis, title), priority=True)
+                pool.submit(_figure, (stage / f"{case}_{axis}.{fig_format}", runs, axis, title), priority=True)
         if kind in ("matrix", "noise") and done == total:
             ran(pool.pending())
     return kinematic
 
 
-def output_names() -> list[str]:
-    """The files a reproduce run writes into its folder."""
-    return ["report.md", "metrics.json", "kinematic_theta_x.png", "kinematic_theta_y.png",
-            *(f"{case}_{axis}.png" for case in scn.THESIS_CASES for axis in ("x", "y"))]
+def output_names(fig_format: str = "png") -> list[str]:
+    """The files a reproduce run writes into its folder, its figures as ``fig_format``."""
+    return ["report.md", "metrics.json", f"kinematic_theta_x.{fig_format}", f"kinematic_theta_y.{fig_format}",
+            *(f"{case}_{axis}.{fig_format}" for case in scn.THESIS_CASES for axis in ("x", "y"))]
 
 
 class _Progress:
@@ -201,8 +202,11 @@ class _Progress:
 def reproduce(out_dir, *, jobs=None, white_model="bandlimited", white_power=presets.WHITE_POWER,
               white_sample_time=presets.WHITE_SAMPLE_TIME, white_std=scn.WHITE_STD, white_bandwidth=scn.WHITE_BANDWIDTH,
               seed=0, noise_seeds=NOISE_SEEDS, duration=30.0, controllers=None, progress=True,
-              keep_trajectories=False) -> dict:
-    """Run the matrix and write report.md, metrics.json and PNGs into ``out_dir``.
+              keep_trajectories=False, fig_format="png") -> dict:
+    """Run the matrix and write report.md, metrics.json and figures into ``out_dir``.
+
+    ``fig_format``: the figures' format, png (at crane_mj.media.figures.DPI),
+    svg or pdf; report.md links them. The report and metrics do not depend on it.
 
     The white-noise case runs ``white_model``'s noise (crane_mj.scenario.presets)
     from ``seed`` in the matrix, and again for seeds 0 to ``noise_seeds`` - 1
@@ -211,6 +215,9 @@ def reproduce(out_dir, *, jobs=None, white_model="bandlimited", white_power=pres
     ``out_dir`` only once all of them are there: a run that fails or is
     interrupted leaves the previous results as they were.
     """
+    from ..media.figures import check_format
+
+    fig_format = check_format(fig_format)
     names = controllers or (*scn.THESIS_CONTROLLERS, *scn.EXTRA_CONTROLLERS)
     opts = {"white_model": white_model, "white_power": white_power, "white_sample_time": white_sample_time,
             "white_std": white_std, "white_bandwidth": white_bandwidth, "seed": seed, "duration": duration,
@@ -232,10 +239,11 @@ def reproduce(out_dir, *, jobs=None, white_model="bandlimited", white_power=pres
         show(f"ran {len(tasks) + len(noise_tasks)} runs in {time.perf_counter() - t0:.1f} s with {jobs} "
              f"process{'es' * (jobs != 1)}" + ("; plotting" if left else ""), final=True)
 
-    with sigterm_as_interrupt(), staged_folder(out_dir, names=output_names()) as stage:
+    with sigterm_as_interrupt(), staged_folder(out_dir, names=output_names(fig_format)) as stage:
         try:
             with WorkerPool(jobs) as pool:
-                kinematic = _run_all(pool, tasks, noise_tasks, names, stage, duration, results, noise, show, ran)
+                kinematic = _run_all(pool, tasks, noise_tasks, names, stage, duration, results, noise, show, ran,
+                                     fig_format)
         finally:
             show.close()
         # Task order, not completion order: the same settings give the same bytes.
@@ -251,7 +259,8 @@ def reproduce(out_dir, *, jobs=None, white_model="bandlimited", white_power=pres
                                             "kinematic_check": kinematic, "settings": opts})
         from .reproduce_report import render_report
 
-        write_text(stage / "report.md", render_report(metrics, names, kinematic, opts, spread_stats))
+        write_text(stage / "report.md", render_report(metrics, names, kinematic, opts, spread_stats,
+                                                               fig_format=fig_format))
     trajectories = {key: results[key][3] for key in keys if results[key][3] is not None}
     if progress:
         print(f"wrote {out_dir}/report.md, metrics.json and {len(output_names()) - 2} plots in {time.perf_counter() - t0:.1f} s",

@@ -93,7 +93,7 @@ def _white_ordering(m, have) -> str:
     return f"; here that ordering holds on {' and '.join(held) or 'neither axis'}"
 
 
-def render_report(metrics, names, kinematic, opts, spread=None) -> str:
+def render_report(metrics, names, kinematic, opts, spread=None, *, fig_format: str = "png") -> str:
     design = _design_facts()
     m = lambda c, a, case, k: metrics[(c, a, case)][k]  # noqa: E731
     have = lambda c: c in names  # noqa: E731
@@ -197,7 +197,7 @@ def render_report(metrics, names, kinematic, opts, spread=None) -> str:
                if kinematic["theta_y_parts_1deg_at_s"] is not None else
                "MuJoCo stay within 1 deg of each other in this short check; ")
             + f"over {kinematic['seconds']:g} s the largest difference is {kinematic['max_abs_diff_theta_y_deg']:.1f} deg.", "",
-            "![theta_x](kinematic_theta_x.png)", "![theta_y](kinematic_theta_y.png)", ""]
+            f"![theta_x](kinematic_theta_x.{fig_format})", f"![theta_y](kinematic_theta_y.{fig_format})", ""]
 
     from .analyze import reproduce_margins_section
 
@@ -205,7 +205,7 @@ def render_report(metrics, names, kinematic, opts, spread=None) -> str:
     out += ["## Plots", ""]
     for case in ("none", "white", "sine"):
         for axis in ("x", "y"):
-            out.append(f"![{case} {axis}]({case}_{axis}.png)")
+            out.append(f"![{case} {axis}]({case}_{axis}.{fig_format})")
     out.append("")
     return "\n".join(out)
 

@@ -439,10 +439,12 @@ class SweepProgress:
         print(("\r" if tty else "") + text, end=end, file=self.stream, flush=True)
 
 
-def run_sweep(plan: Plan, out_dir, *, jobs=None, engine="local", address=None, axes=None, quiet=False) -> dict:
+def run_sweep(plan: Plan, out_dir, *, jobs=None, engine="local", address=None, axes=None, quiet=False,
+              fig_format="png") -> dict:
     """Run the cases of ``plan`` not stored in ``out_dir/cases`` yet, then
     write results.parquet, results.csv, report.md and the heat maps into
     ``out_dir`` as one set. Returns {"rows", "ran", "reused", "run_s", "write_s"}."""
+    from ..media.figures import check_format
     from . import sweep_engines, sweep_report
 
     if engine not in ENGINES:
@@ -451,6 +453,7 @@ def run_sweep(plan: Plan, out_dir, *, jobs=None, engine="local", address=None, a
         raise UsageError("--address is the dask scheduler's: use it with --engine dask")
     sweep_engines.check_engine(engine)
     axes = sweep_report.heatmap_axes(plan, axes)
+    fig_format = check_format(fig_format)  # the heat maps': png, svg or pdf
     out_dir = Path(out_dir)
     folder = out_dir / CASES_DIR
     outcomes: dict[int, dict] = {}
@@ -471,7 +474,7 @@ def run_sweep(plan: Plan, out_dir, *, jobs=None, engine="local", address=None, a
     run_s = time.perf_counter() - t0
     rows = [sweep_report.row(case, outcomes[case.index]) for case in plan.cases]
     t1 = time.perf_counter()
-    sweep_report.write_outputs(out_dir, plan, rows, axes=axes, ran=len(todo), run_s=run_s)
+    sweep_report.write_outputs(out_dir, plan, rows, axes=axes, ran=len(todo), run_s=run_s, fig_format=fig_format)
     write_s = time.perf_counter() - t1
     if not quiet:
         print(f"wrote {out_dir}/results.parquet, results.csv, report.md{' and heat maps' if axes else ''} "

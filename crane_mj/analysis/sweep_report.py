@@ -106,6 +106,10 @@ def _derived(r: dict, name: str):
     return None if None in values else max(values)
 
 
+def _scaled(value, factor: float):
+    return None if value is None else value * factor
+
+
 # -- files -------------------------------------------------------------------------
 
 def _cell(value):
@@ -134,16 +138,22 @@ def write_table(parquet_path, csv_path, rows) -> None:
             w.writerow([_cell(r.get(n)) for n in names])
 
 
-def write_outputs(out_dir, plan, rows, *, axes, ran: int, run_s: float) -> None:
-    """results.parquet, results.csv, report.md and the heat maps, into ``out_dir`` as one set."""
-    with staged_folder(out_dir, names=OUTPUTS) as stage:
+def write_outputs(out_dir, plan, rows, *, axes, ran: int, run_s: float, fig_format: str = "png") -> None:
+    """results.parquet, results.csv, report.md and the heat maps (as
+    ``fig_format``: png, svg or pdf), into ``out_dir`` as one set."""
+    names = [n.replace(".png", f".{fig_format}") for n in OUTPUTS]
+    with staged_folder(out_dir, names=names) as stage:
         write_table(stage / "results.parquet", stage / "results.csv", rows)
         drawn = []
         if axes is not None:
             from .sweep_plots import heatmap
 
             for name, title, unit, file in HEATMAPS:
-                heatmap(stage / file, plan, rows, axes, lambda r, n=name: _derived(r, n), f"{title} [{unit}]", FAILURES)
+                file = file.replace(".png", f".{fig_format}")
+                # Forces drawn in kN (the table keeps N).
+                scale, unit = (1e-3, "k" + unit) if unit.startswith("N") else (1.0, unit)
+                heatmap(stage / file, plan, rows, axes, lambda r, n=name, s=scale: _scaled(_derived(r, n), s),
+                        f"{title} [{unit}]", FAILURES)
                 drawn.append((title, file))
         write_text(stage / "report.md", report(plan, rows, axes=axes, drawn=drawn, ran=ran, run_s=run_s))
 
