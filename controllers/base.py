@@ -11,13 +11,23 @@ class Controller:
     """A single-axis controller designed from a linear model (A, B).
 
     Called once per control tick as
-    ``force = controller(t, state, reference, rope_length)`` with ``t`` in s,
-    ``state`` = [position m, velocity m/s, angle rad, angular velocity
-    rad/s], ``reference`` the position set point in m and ``rope_length`` the
-    current rope length in m (None where it is not known); returns the drive
-    force in N. Controllers with ``has_sliding_variable``
-    keep the last sliding variable in ``sigma``. Stateful controllers clear their
-    memory in :meth:`reset`.
+    ``force = controller(t, state, reference, rope_length)`` (see
+    :meth:`__call__`). Stateful controllers clear their memory in
+    :meth:`reset`.
+
+    Attributes
+    ----------
+    name : str
+        The design's name (``"lqr"``, ``"lqr-smc"``, ...).
+    has_sliding_variable : bool
+        True for controllers that keep their last sliding variable in
+        ``sigma``.
+    stateful : bool
+        True for controllers whose output depends on earlier calls
+        (integrators, filters): a gain schedule must call them every tick.
+    sigma : float or None
+        The last sliding variable, sigma = S (x - x_ref) in the units the
+        design's surface S gives it; None for the others.
     """
 
     name = "controller"
@@ -29,6 +39,24 @@ class Controller:
     sigma = None
 
     def __call__(self, t: float, state, reference: float, rope_length: float | None = None) -> float:  # pragma: no cover - interface
+        """The drive force for one control tick.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        state : array_like, shape (4,)
+            [position m, velocity m/s, angle rad, angular velocity rad/s].
+        reference : float
+            The position set point, m.
+        rope_length : float or None
+            The current rope length, m (None where it is not known).
+
+        Returns
+        -------
+        float
+            The drive force, N.
+        """
         raise NotImplementedError
 
     def reset(self) -> None:
@@ -81,19 +109,18 @@ def check_positive(value, name: str, *, allow_zero: bool = False) -> float:
 class CraneController:
     """A controller of the whole crane: both drives (and optionally the hoist) at once.
 
-    Called once per control tick as
-    ``commands = controller(t, state_x, state_y, rope_length, reference_x, reference_y)``
-    with ``t`` in s, each axis's state = [position m, velocity m/s, angle rad,
-    angular velocity rad/s] (measured, or the observer's estimate where the
-    scenario senses the crane), ``rope_length`` in m and the position set
-    points in m; returns the two drive commands ``(u_x, u_y)`` (the force in N
-    for a force drive, the speed set point in m/s for a ``drive_*.mode =
-    "speed"`` drive), or ``(u_x, u_y, hoist)`` where ``hoist`` replaces the hoist servo's
-    planned target (its ctrl, m of slide) for a controller that hoists.
+    Called once per control tick (see :meth:`__call__`). A coupled law (an
+    MPC, a learned policy) subclasses this, or is any object with this
+    ``__call__`` and a ``reset()``; the per-axis designs are wrapped by
+    :class:`PerAxis`.
 
-    A coupled law (an MPC, a learned policy) subclasses this, or is any
-    object with this ``__call__`` and a ``reset()``; the per-axis designs
-    are wrapped by :class:`PerAxis`.
+    Attributes
+    ----------
+    name : str
+        Its name in reports.
+    commands_hoist : bool
+        True for controllers whose output has a third element, the hoist's
+        command.
     """
 
     name = "crane-controller"
@@ -102,6 +129,30 @@ class CraneController:
 
     def __call__(self, t: float, state_x, state_y, rope_length: float, reference_x: float,
                  reference_y: float):  # pragma: no cover - interface
+        """The drives' commands for one control tick.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        state_x, state_y : array_like, shape (4,)
+            Each axis's [position m, velocity m/s, angle rad, angular
+            velocity rad/s]: measured, or the observer's estimate where the
+            scenario senses the crane.
+        rope_length : float
+            The rope length, m.
+        reference_x, reference_y : float
+            The position set points, m.
+
+        Returns
+        -------
+        tuple of float
+            ``(u_x, u_y)``: the force in N for a force drive, the speed set
+            point in m/s for a ``drive_*.mode = "speed"`` drive; or
+            ``(u_x, u_y, hoist)`` where ``hoist`` replaces the hoist servo's
+            planned target (its ctrl, m of slide) for a controller that
+            hoists (``commands_hoist``).
+        """
         raise NotImplementedError
 
     def reset(self) -> None:
@@ -111,10 +162,27 @@ class CraneController:
 class PerAxis(CraneController):
     """Per-axis :class:`Controller` objects as one whole-crane controller.
 
-    ``controllers``: {"x": Controller or None, "y": ...}; an axis without one
-    gets no command (0 N). The closed loop calls built-in designs per axis
-    directly (one call fewer per tick); this wrapper is for code that wants
-    one interface for every controller (the Gymnasium policy, user code).
+    The closed loop calls built-in designs per axis directly (one call fewer
+    per tick); this wrapper is for code that wants one interface for every
+    controller (the Gymnasium policy, user code).
+
+    Parameters
+    ----------
+    controllers : dict
+        ``{"x": Controller or None, "y": Controller or None}``; an axis
+        without one gets no command (0 N).
+
+    Attributes
+    ----------
+    axes : dict
+        ``{"x": Controller or None, "y": ...}``.
+    name : str
+        The designs' names joined by "+", "none" for neither.
+
+    Raises
+    ------
+    ValueError
+        For an axis other than x and y.
     """
 
     def __init__(self, controllers: dict):
@@ -125,11 +193,13 @@ class PerAxis(CraneController):
         self.name = "+".join(sorted({c.name for c in self.axes.values() if c is not None})) or "none"
 
     def __call__(self, t, state_x, state_y, rope_length, reference_x, reference_y):
+        """Each axis's force, N, from its controller (see :meth:`CraneController.__call__`)."""
         cx, cy = self.axes["x"], self.axes["y"]
         return (0.0 if cx is None else cx(t, state_x, reference_x, rope_length),
                 0.0 if cy is None else cy(t, state_y, reference_y, rope_length))
 
     def reset(self) -> None:
+        """Reset both axes' controllers."""
         for c in self.axes.values():
             if c is not None:
                 c.reset()

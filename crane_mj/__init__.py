@@ -16,6 +16,20 @@ and pass it as ``cm.simulate(sc, controller=...)``; or name its factory in
 the scenario, ``controller.name = "package.module:factory"``.
 """
 
+from __future__ import annotations
+
+import os
+from typing import TYPE_CHECKING, Callable
+
+if TYPE_CHECKING:  # the hints' names; at run time each is imported on first use
+    import mujoco
+    import numpy as np
+
+    from .analysis.simulate import Result
+    from .controllers.base import Controller, CraneController
+    from .plant import Plant
+    from .scenario import CraneParams, Scenario
+
 _EXPORTS = {
     "Scenario": "crane_mj.scenario",
     "load_scenario": "crane_mj.scenario",
@@ -47,28 +61,53 @@ def __getattr__(name):
     raise AttributeError(f"module 'crane_mj' has no attribute {name!r}")
 
 
-def simulate(scenario, *, controller=None, model=None, progress=None):
+def simulate(scenario: Scenario | str | os.PathLike | dict | None, *,
+             controller: CraneController | dict | Callable | None = None, model: mujoco.MjModel | None = None,
+             progress: Callable[[int, int], object] | None = None) -> Result:
     """Run a scenario in closed loop and measure it.
 
     Parameters
     ----------
-    scenario : crane_mj.scenario.Scenario, or what :func:`load_scenario`
-        takes (a path to a TOML file, a mapping, None for the default).
-    controller : None for the scenario's own ``controller.name``; else a
-        whole-crane controller (:class:`CraneController`, or any object
-        called per control tick as ``c(t, state_x, state_y, rope_length,
-        reference_x, reference_y)`` with t in s, each state [m, m/s, rad,
-        rad/s], the rope length and set points in m, returning the drive
-        commands (u_x, u_y) in N, with a ``reset()``), or per-axis
-        controllers {"x": Controller, "y": Controller}.
-    model : mujoco.MjModel compiled for the scenario's plant, to reuse, or None.
-    progress : called as ``progress(samples_done, samples)``, or None.
+    scenario : Scenario, str, os.PathLike, dict or None
+        The scenario, or what :func:`load_scenario` takes: a TOML file's
+        path, a shipped scenario's name (``"realistic"``), a mapping
+        ``{"crane": {"payload_mass": 30000.0}}`` (SI units), or None for the
+        defaults (the thesis's 1 m x-axis LQR step, 30 s).
+    controller : CraneController, dict or None, optional
+        None for the scenario's own ``controller.name``. Else a whole-crane
+        controller (:class:`CraneController`, or any object called per
+        control tick as ``c(t, state_x, state_y, rope_length, reference_x,
+        reference_y)`` with t in s, each state [m, m/s, rad, rad/s], the
+        rope length and set points in m, returning the drive commands
+        ``(u_x, u_y)`` in N (m/s on a speed drive), with a ``reset()``), or
+        per-axis controllers ``{"x": Controller, "y": Controller}``.
+    model : mujoco.MjModel or None, optional
+        A model compiled for the scenario's plant
+        (``build_model(plant_from_scenario(sc))``), to reuse across runs;
+        None compiles one.
+    progress : callable or None, optional
+        Called as ``progress(samples_done, samples)`` during the run.
 
     Returns
     -------
-    crane_mj.analysis.simulate.Result : ``.trajectory`` (named columns:
-        ``result.trajectory["payload_x"]``, m; ``.t``, s), ``.metrics`` (the
-        payload's and the axes' figures: overshoot, settling, residual sway).
+    Result
+        ``.trajectory`` (:class:`Trajectory`: named columns,
+        ``result.trajectory["payload_x"]`` in m, ``.t`` in s), ``.metrics``
+        (the payload's and each axis's figures: overshoot, settling time s,
+        residual sway mm, peak force N, ...) and ``.scenario``.
+
+    Raises
+    ------
+    crane_mj.errors.UsageError
+        For a scenario that does not validate (one line naming the key) or a
+        controller of the wrong shape.
+
+    Examples
+    --------
+    >>> import crane_mj as cm
+    >>> r = cm.simulate(cm.load_scenario(None, ["sim.duration=2"]))
+    >>> round(float(r.trajectory["x"][-1]), 2) > 0
+    True
     """
     from .analysis.metrics import run_metrics
     from .analysis.simulate import Result
@@ -80,21 +119,34 @@ def simulate(scenario, *, controller=None, model=None, progress=None):
     return Result(sc, traj, run_metrics(traj))
 
 
-def linearize(crane, axis: str = "x", *, source: str = "analytic"):
+def linearize(crane: Scenario | CraneParams | Plant, axis: str = "x", *,
+              source: str = "analytic") -> tuple[np.ndarray, np.ndarray]:
     """The crane's linear model about rest along one axis.
 
     Parameters
     ----------
-    crane : a Scenario (its ``design_params()``: the crane the designer
-        believes in), CraneParams, or Plant.
-    axis : "x" (bridge: M = bridge + trolley) or "y" (trolley).
-    source : "analytic" (the thesis's eq. 3.6) or "mujoco" (central
-        differences of the compiled MuJoCo model, crane_mj.plant.linearize).
+    crane : Scenario, CraneParams or Plant
+        A scenario (its ``design_params()``: the crane the designer believes
+        in, payload and rope mismatch included), the crane's parameters, or a
+        plant.
+    axis : {"x", "y"}
+        "x": the bridge (moving mass bridge + trolley); "y": the trolley.
+    source : {"analytic", "mujoco"}
+        "analytic": the thesis's eq. 3.6; "mujoco": central differences of
+        the compiled MuJoCo model (crane_mj.plant.linearize).
 
     Returns
     -------
-    (A, B) : 4x4 and 4x1 arrays for the state [x m, x_dot m/s, theta rad,
-        theta_dot rad/s] and the drive force in N.
+    A : numpy.ndarray, shape (4, 4)
+        State matrix for the state [x m, x_dot m/s, theta rad, theta_dot
+        rad/s], 1/s.
+    B : numpy.ndarray, shape (4, 1)
+        Input matrix for the drive force in N.
+
+    Raises
+    ------
+    crane_mj.errors.UsageError
+        For another axis, source or type of ``crane``.
     """
     from .errors import UsageError
     from .plant import Plant, build_model
@@ -119,15 +171,34 @@ def linearize(crane, axis: str = "x", *, source: str = "analytic"):
     return linearize_model(build_model(plant))[axis]
 
 
-def design(name: str, A, B, **options):
-    """Design the built-in per-axis controller ``name`` (one of
-    :data:`DESIGNS`: lqr, lqr-pid, lqr-smc, smc-boundary, smc-twisting,
-    servo) on the linear model (A 4x4, B 4x1; see :func:`linearize`).
+def design(name: str, A: np.ndarray, B: np.ndarray, **options) -> Controller:
+    """Design a built-in per-axis controller on a linear model.
 
-    ``options``: the design's keyword options (``Q``, ``R`` for LQR, ...).
-    Returns a :class:`Controller`, called per tick as
-    ``force = c(t, state, reference, rope_length)`` (N; s, [m, m/s, rad,
-    rad/s], m, m). ValueError for an unknown name or option.
+    Parameters
+    ----------
+    name : str
+        One of :data:`DESIGNS`: ``"lqr"``, ``"lqr-pid"``, ``"lqr-smc"``,
+        ``"smc-boundary"``, ``"smc-twisting"``, ``"servo"``.
+    A : array_like, shape (4, 4)
+        State matrix, 1/s, for the state [m, m/s, rad, rad/s] (see
+        :func:`linearize`).
+    B : array_like, shape (4, 1)
+        Input matrix for the drive force, N.
+    **options
+        The design's keyword options (``Q``, ``R`` for LQR; the sliding-mode
+        gains; see docs/controllers.md).
+
+    Returns
+    -------
+    Controller
+        Called per control tick as ``force = c(t, state, reference,
+        rope_length)``: t in s, state [m, m/s, rad, rad/s], the set point in
+        m, the rope length in m; the drive force in N.
+
+    Raises
+    ------
+    ValueError
+        For an unknown name or option, or an uncontrollable (A, B).
     """
     from . import controllers
 

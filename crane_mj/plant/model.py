@@ -177,7 +177,21 @@ def build_spec(plant: Plant | None = None) -> mujoco.MjSpec:
 
 
 def build_model(plant: Plant | None = None) -> mujoco.MjModel:
-    """Compile the crane for ``plant`` (the thesis's crane when None)."""
+    """Compile the crane's MuJoCo model.
+
+    Parameters
+    ----------
+    plant : Plant or None
+        What to compile (:func:`crane_mj.plant.plant_from_scenario`); None
+        for the thesis's crane.
+
+    Returns
+    -------
+    mujoco.MjModel
+        The model (assets/crane.xml with the plant's masses, rope, motors,
+        hoist and wind applied), to pass to :func:`crane_mj.simulate` as
+        ``model=`` for many runs on one plant.
+    """
     return build_spec(plant).compile()
 
 

@@ -63,7 +63,34 @@ class FluidDrag:
 
 @dataclasses.dataclass(frozen=True)
 class Plant:
-    """The crane's parameters, the numerics, and what the model compiles in."""
+    """The crane's parameters, the numerics, and what the model compiles in.
+
+    Built from a scenario by :func:`plant_from_scenario`; compiled by
+    :func:`crane_mj.plant.build_model`. The defaults are the thesis's ideal
+    crane.
+
+    Attributes
+    ----------
+    crane : CraneParams
+        Masses (kg), rope length (m) and gravity (m/s^2).
+    timestep : float
+        The physics step, s.
+    integrator : str
+        MuJoCo's integrator (``"RK4"``, ``"Euler"``, ...).
+    motor_x, motor_y : Motor
+        Each drive as compiled: force limit N, first-order lag s, delay s,
+        viscous (N s/m) and Coulomb (N) friction; None or 0 for ideal.
+    hoist : HoistServo or None
+        The hoist's position servo, None for a fixed rope.
+    wind : FluidDrag or None
+        Drag on the payload, None in calm air.
+
+    Raises
+    ------
+    ValueError
+        For a timestep that is not a positive number or an unknown
+        integrator.
+    """
 
     crane: CraneParams = dataclasses.field(default_factory=CraneParams)
     timestep: float = Sim.timestep
@@ -80,6 +107,7 @@ class Plant:
             raise ValueError(f"Plant.integrator must be one of {', '.join(INTEGRATORS)}, got {self.integrator!r}")
 
     def motor(self, axis: str) -> Motor:
+        """The :class:`Motor` of ``axis`` ("x" or "y")."""
         check_axis(axis)
         return self.motor_x if axis == "x" else self.motor_y
 
@@ -100,7 +128,21 @@ class Plant:
 
 
 def plant_from_scenario(sc: Scenario) -> Plant:
-    """The plant a scenario asks for."""
+    """The plant a scenario asks for.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario: its crane, drives (the tighter of ``force_limit`` and
+        ``accel_limit`` times the moved mass, N), friction, hoist and wind.
+
+    Returns
+    -------
+    Plant
+        What :func:`crane_mj.plant.build_model` compiles. A drive delay
+        longer than the run is cut to one step past it (no command reaches
+        either).
+    """
     c = sc.crane
     # MuJoCo keeps delay / timestep samples of each delayed command. One
     # longer than the run cannot act (Scenario.warnings says so): it is cut to

@@ -146,7 +146,8 @@ def resolve(*layers: tuple[dict, str]) -> Scenario:
     return Scenario.from_mapping(merge(*layers))
 
 
-def load_scenario(source=None, overrides=(), *, preset: str | None = None, label: str = "override") -> Scenario:
+def load_scenario(source: str | os.PathLike | dict | None = None, overrides: Iterable[str] | str | dict = (), *,
+                  preset: str | None = None, label: str = "override") -> Scenario:
     """A validated scenario: the defaults, then a thesis preset, a TOML file
     or a mapping, then overrides.
 

@@ -23,8 +23,50 @@ from .sections import (  # noqa: F401 - the schema re-exports its sections
 
 @dataclasses.dataclass(frozen=True)
 class Scenario:
-    """Everything one simulation needs. Build it with :meth:`from_mapping`
-    (scenario files and ``--set``), or from its sections in Python."""
+    """Everything one simulation needs, validated.
+
+    Build it with :func:`crane_mj.load_scenario` (files, shipped names,
+    overrides), :meth:`from_mapping`, or from its sections in Python; every
+    key, its unit and range is listed in docs/scenarios.md. Values are SI
+    inside (angles in rad; scenario files give some keys in degrees, as
+    their names say).
+
+    Attributes
+    ----------
+    crane : CraneParams
+        Masses kg, rope length m, gravity m/s^2.
+    sim : Sim
+        Duration s, timestep s, integrator, control period s.
+    reference : Reference
+        The set points, m: a step, waypoints, a speed profile.
+    initial : Initial
+        The initial state: positions m, speeds m/s, sway angles and rates.
+    controller : Controller
+        The control law by name and its design options.
+    disturbance : Disturbance
+        Forces on the drives (matched) or the payload, N: steps, sines,
+        white noise.
+    drive_x, drive_y : DriveX, DriveY
+        Each drive: force mode (N) or speed mode (m/s), limits, lag s,
+        delay s.
+    friction : Friction
+        Viscous N s/m and Coulomb N friction per axis.
+    hoist : Hoist
+        Hoisting: target rope length m, start s, speed and acceleration
+        limits, servo bandwidth rad/s, force limit N.
+    wind : Wind
+        Wind speed m/s and direction, a gust, drag coefficient, area m^2,
+        air density kg/m^3.
+    shaping : Shaping
+        The input shaper of the set point.
+    sensing : Sensing
+        Sensors and the estimator (noise, latency s, rates Hz).
+
+    Raises
+    ------
+    crane_mj.errors.UsageError
+        For a value out of its range, in one line naming the key.
+    """
 
     crane: CraneParams = dataclasses.field(default_factory=CraneParams)
     sim: Sim = dataclasses.field(default_factory=Sim)
@@ -69,9 +111,11 @@ class Scenario:
         return dataclasses.asdict(self)
 
     def replace(self, **changes) -> "Scenario":
+        """A copy with whole sections replaced (``sc.replace(sim=Sim(duration=5.0))``), validated."""
         return dataclasses.replace(self, **changes)
 
     def drive(self, axis: str) -> Drive:
+        """The drive section of ``axis`` ("x" or "y")."""
         check_axis(axis)
         return self.drive_x if axis == "x" else self.drive_y
 

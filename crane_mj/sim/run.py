@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -20,6 +22,9 @@ from .loop import run_closed_loop
 from .planner import PLAN_BAND, plan_axes
 from .sensing import build_observer
 from .trajectory import Trajectory
+
+if TYPE_CHECKING:
+    from ..controllers.base import CraneController
 
 
 def controllers_for(sc: Scenario, limits=None):
@@ -82,17 +87,44 @@ def _planning(sc: Scenario, limits):
 
 
 def run_scenario(sc: Scenario, *, model: mujoco.MjModel | None = None, data: mujoco.MjData | None = None,
-                 progress=None, controller=None) -> Trajectory:
-    """The trajectory of a scenario (``model``: one compiled for its plant, to
-    reuse; ``progress``: see crane_mj.sim.loop.run_closed_loop).
+                 progress: Callable[[int, int], object] | None = None,
+                 controller: CraneController | dict | Callable | None = None) -> Trajectory:
+    """Run a scenario in closed loop: its trajectory, without the metrics.
 
-    ``controller``: in place of the scenario's, a whole-crane controller
-    (crane_mj.controllers.base.CraneController, or any object called as
-    ``c(t, state_x, state_y, rope_length, reference_x, reference_y)`` with a
-    ``reset()``), or per-axis controllers {"x": Controller, "y": Controller};
-    None for the one ``sc.controller`` names. Its commands go to the drives
-    as they are (a force in N, or a speed in m/s on a speed drive).
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario.
+    model : mujoco.MjModel or None
+        One compiled for its plant, to reuse; None compiles one.
+    data : mujoco.MjData or None
+        Data for ``model`` to run in; None makes one.
+    progress : callable or None
+        Called as ``progress(samples_done, samples)`` (see
+        crane_mj.sim.loop.run_closed_loop).
+    controller : CraneController, dict or None
+        In place of the scenario's: a whole-crane controller
+        (crane_mj.controllers.base.CraneController, or any object called as
+        ``c(t, state_x, state_y, rope_length, reference_x, reference_y)``
+        with a ``reset()``), or per-axis controllers ``{"x": Controller,
+        "y": Controller}``; None for the one ``sc.controller`` names. Its
+        commands go to the drives as they are (a force in N, or a speed in
+        m/s on a speed drive).
 
+    Returns
+    -------
+    Trajectory
+        The recorded columns (SI units).
+
+    Raises
+    ------
+    ValueError
+        For a model compiled for another plant.
+    crane_mj.errors.UsageError
+        For a controller of the wrong shape or set points beyond the travel.
+
+    Notes
+    -----
     OpenBLAS runs on one thread meanwhile: the designs' and the Kalman
     filter's matrices are 4x4 to 10x10, and on a busy machine its threads
     waiting for a core made one such matrix exponential take 10 ms instead of

@@ -34,10 +34,31 @@ AXIS_STATE = {"x": ("x", "x_dot", "theta_x", "theta_x_dot"), "y": ("y", "y_dot",
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class Trajectory:
-    """Columns (n samples each, t = 0 included) and the plant of the run.
+    """A recorded run: named columns (n samples each, t = 0 included) and its plant.
 
-    ``pivot``: world position of the rope's pivot with the slides at zero (m),
-    so that the payload's offset from the trolley is payload - slides - pivot.
+    ``traj["payload_x"]`` reads a column; :data:`UNITS` gives each one's
+    unit (SI: m, m/s, rad, rad/s, N).
+
+    Attributes
+    ----------
+    t : numpy.ndarray, shape (n,)
+        Sample times, s.
+    columns : dict
+        Column name -> (n,) array: the state (``x``, ``x_dot``,
+        ``theta_x``, ...), the payload (``payload_x`` m, ...), the set points
+        (``ref_x`` m), the commands and applied forces (``u_cmd_x``,
+        ``u_x`` N), the disturbances (``w_x`` N), the rope length m, and the
+        estimates and measurements of a run on sensors.
+    plant : Plant
+        The plant it ran on.
+    pivot : tuple of float
+        World position of the rope's pivot with the slides at zero, m: the
+        payload's offset from the trolley is payload - slides - pivot.
+
+    Raises
+    ------
+    ValueError
+        Where a column's length is not t's.
     """
 
     t: np.ndarray
@@ -65,10 +86,12 @@ class Trajectory:
 
     @property
     def names(self) -> tuple[str, ...]:
+        """The columns' names, in order."""
         return tuple(self.columns)
 
     @property
     def hoisting(self) -> bool:
+        """Whether the plant has a hoist (the rope length changes)."""
         return self.plant.hoist is not None
 
     def axis(self, axis: str) -> dict[str, np.ndarray]:
