@@ -7,8 +7,12 @@ trajectory (and on hand-made signals in the tests).
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from ..sim.trajectory import Trajectory
 
 #: Settling band, a fraction of the step (thesis: 2 %).
 SETTLING_BAND = 0.02
@@ -23,10 +27,22 @@ def _none_or_float(v):
     return None if v is None else float(v)
 
 
-def rise_time(t, position, reference):
-    """First time the position reaches the (final) reference, 0-100 % (s).
+def rise_time(t: np.ndarray, position: np.ndarray, reference: np.ndarray) -> float | None:
+    """First time the position reaches the final reference (0-100 % rise).
 
-    None if it never does or there is no step.
+    Parameters
+    ----------
+    t : array_like, shape (n,)
+        Sample times, s.
+    position : numpy.ndarray, shape (n,)
+        The axis's position, m.
+    reference : numpy.ndarray, shape (n,)
+        Its set point, m; the last value is the step's target.
+
+    Returns
+    -------
+    float or None
+        The time, s; None if it never reaches it or there is no step.
     """
     r, x0 = reference[-1], position[0]
     step = r - x0
@@ -36,11 +52,27 @@ def rise_time(t, position, reference):
     return _none_or_float(t[reached[0]]) if len(reached) else None
 
 
-def settling_time(t, position, reference, band=SETTLING_BAND):
-    """Time of the last entry into the +/- band * |step| tube around the reference (s).
+def settling_time(t: np.ndarray, position: np.ndarray, reference: np.ndarray,
+                  band: float = SETTLING_BAND) -> float | None:
+    """Time of the last entry into the tube +/- ``band`` * |step| around the final reference.
 
-    0 if the position never leaves the tube, None if it is outside at the end.
-    The band is relative to the step size (1 m when there is no step).
+    Parameters
+    ----------
+    t : array_like, shape (n,)
+        Sample times, s.
+    position : numpy.ndarray, shape (n,)
+        The axis's position, m.
+    reference : numpy.ndarray, shape (n,)
+        Its set point, m; the last value is the target.
+    band : float
+        The tube's half width as a fraction of the step (thesis: 2 %); of 1 m
+        where there is no step.
+
+    Returns
+    -------
+    float or None
+        The time, s: 0 if the position never leaves the tube, None if it is
+        outside at the end.
     """
     r = reference[-1]
     step = abs(r - position[0]) or 1.0
@@ -51,18 +83,41 @@ def settling_time(t, position, reference, band=SETTLING_BAND):
     return None if last + 1 >= len(t) else float(t[last + 1])
 
 
-def overshoot(position, reference):
-    """Largest excursion beyond the final reference in the direction of the step (m)."""
+def overshoot(position: np.ndarray, reference: np.ndarray) -> float:
+    """Largest excursion beyond the final reference in the direction of the step.
+
+    Parameters
+    ----------
+    position : numpy.ndarray, shape (n,)
+        The axis's position, m.
+    reference : numpy.ndarray, shape (n,)
+        Its set point, m.
+
+    Returns
+    -------
+    float
+        The overshoot, m (0 if none).
+    """
     r, x0 = reference[-1], position[0]
     direction = 1.0 if r >= x0 else -1.0
     return float(max(0.0, np.max((position - r) * direction)))
 
 
-def undershoot(position, reference):
-    """Largest fall back short of the final reference after first reaching it (m).
+def undershoot(position: np.ndarray, reference: np.ndarray) -> float:
+    """Largest fall back short of the final reference after first reaching it.
 
-    0 if the position never reaches the reference: a creeping approach has no
-    undershoot, only a long rise.
+    Parameters
+    ----------
+    position : numpy.ndarray, shape (n,)
+        The axis's position, m.
+    reference : numpy.ndarray, shape (n,)
+        Its set point, m.
+
+    Returns
+    -------
+    float
+        The undershoot, m: 0 if the position never reaches the reference (a
+        creeping approach has no undershoot, only a long rise).
     """
     r, x0 = reference[-1], position[0]
     direction = 1.0 if r >= x0 else -1.0
@@ -73,31 +128,104 @@ def undershoot(position, reference):
     return float(max(0.0, short[reached[0]:].max()))
 
 
-def mse(position, reference):
-    """Mean of (r - x)^2 over all samples (m^2)."""
+def mse(position: np.ndarray, reference: np.ndarray) -> float:
+    """Mean squared tracking error over all samples.
+
+    Parameters
+    ----------
+    position : array_like, shape (n,)
+        The axis's position, m.
+    reference : array_like, shape (n,)
+        Its set point, m.
+
+    Returns
+    -------
+    float
+        mean((r - x)^2), m^2.
+    """
     return float(np.mean((np.asarray(reference) - np.asarray(position)) ** 2))
 
 
-def peak(position):
-    """Largest |x - x(0)|, the furthest excursion from the start (m)."""
+def peak(position: np.ndarray) -> float:
+    """The furthest excursion from the start.
+
+    Parameters
+    ----------
+    position : numpy.ndarray, shape (n,)
+        The axis's position, m.
+
+    Returns
+    -------
+    float
+        max |x - x(0)|, m.
+    """
     return float(np.max(np.abs(position - position[0])))
 
 
-def total_variation_rate(t, u):
-    """sum |u[k+1] - u[k]| / duration, the chattering index (N/s)."""
+def total_variation_rate(t: np.ndarray, u: np.ndarray) -> float:
+    """The chattering index: the command's total variation per second.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (n,)
+        Sample times, s.
+    u : numpy.ndarray, shape (n,)
+        The force, N.
+
+    Returns
+    -------
+    float
+        sum |u[k+1] - u[k]| / duration, N/s (0 for a run of no duration).
+    """
     duration = t[-1] - t[0]
     return float(np.abs(np.diff(u)).sum() / duration) if duration > 0 else 0.0
 
 
-def drive_energy(t, u, velocity):
-    """Integral of |u * velocity| dt, trapezoidal (J)."""
+def drive_energy(t: np.ndarray, u: np.ndarray, velocity: np.ndarray) -> float:
+    """The drive's mechanical energy, trapezoidal.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (n,)
+        Sample times, s.
+    u : numpy.ndarray, shape (n,)
+        The force, N.
+    velocity : numpy.ndarray, shape (n,)
+        The slide's speed, m/s.
+
+    Returns
+    -------
+    float
+        Integral of |u v| dt, J.
+    """
     return float(np.trapezoid(np.abs(u * velocity), t))
 
 
-def axis_metrics(t, position, reference, angle, force, velocity) -> dict:
+def axis_metrics(t: np.ndarray, position: np.ndarray, reference: np.ndarray | float, angle: np.ndarray,
+                 force: np.ndarray, velocity: np.ndarray) -> dict:
     """Every metric of :data:`METRIC_NAMES` for one axis.
 
-    ``force`` is the controller's force (N); ``angle`` in rad (reported in deg).
+    Parameters
+    ----------
+    t : array_like, shape (n,)
+        Sample times, s.
+    position : array_like, shape (n,)
+        The slide's position, m.
+    reference : array_like, shape (n,) or scalar
+        Its set point, m.
+    angle : array_like, shape (n,)
+        The sway angle, rad (reported in deg).
+    force : array_like, shape (n,)
+        The controller's force, N.
+    velocity : array_like, shape (n,)
+        The slide's speed, m/s.
+
+    Returns
+    -------
+    dict
+        rise_time s, settling_time s, overshoot m, undershoot m, mse m^2,
+        peak m, max_sway_deg, residual_sway_deg (after settling; None if it
+        never settles), u_peak N, u_rms N, u_total_variation N/s, energy J.
     """
     t = np.asarray(t, dtype=float)
     position = np.asarray(position, dtype=float)
@@ -123,11 +251,20 @@ def axis_metrics(t, position, reference, angle, force, velocity) -> dict:
     }
 
 
-def trajectory_metrics(traj) -> dict[str, dict]:
-    """{"x": {...}, "y": {...}} for a :class:`crane_mj.sim.Trajectory`.
+def trajectory_metrics(traj: Trajectory) -> dict[str, dict]:
+    """Each axis's :func:`axis_metrics` of a trajectory.
 
-    Effort is the force the drive delivered for the controller (the command
-    itself for the thesis's ideal drive)."""
+    Parameters
+    ----------
+    traj : crane_mj.sim.Trajectory
+        The run.
+
+    Returns
+    -------
+    dict
+        ``{"x": {...}, "y": {...}}``. Effort is the force the drive delivered
+        for the controller (the command itself for the thesis's ideal drive).
+    """
     out = {}
     for axis in ("x", "y"):
         s = traj.axis(axis)
@@ -154,14 +291,23 @@ def _last_entry(t, outside) -> float | None:
     return None if idx[-1] + 1 >= len(t) else float(t[idx[-1] + 1])
 
 
-def payload_metrics(traj) -> dict:
+def payload_metrics(traj: Trajectory) -> dict:
     """What a crane buyer specifies, at the payload itself (MuJoCo's payload site).
 
-    time_to_50mm: s after which the payload's horizontal position stays within
-    50 mm of the final set point (both axes together); stop_time: s after which
-    the bridge and trolley stay slower than :data:`STOP_SPEED` (2 cm/s); residual_sway_mm: largest
-    horizontal offset of the payload from the trolley after stop_time (mm);
-    max_sway_mm: over the whole run. None where it never happens.
+    Parameters
+    ----------
+    traj : crane_mj.sim.Trajectory
+        The run.
+
+    Returns
+    -------
+    dict
+        time_to_50mm: s after which the payload's horizontal position stays
+        within 50 mm (:data:`PAYLOAD_BAND`) of the final set point, both axes
+        together; stop_time: s after which the bridge and trolley stay slower
+        than :data:`STOP_SPEED` (2 cm/s); residual_sway_mm: the payload's
+        largest horizontal offset from the trolley after stop_time, mm;
+        max_sway_mm: over the whole run, mm. None where it never happens.
     """
     t, c = traj.t, traj.columns
     target_x, target_y = c["ref_x"][-1], c["ref_y"][-1]
@@ -177,12 +323,23 @@ def payload_metrics(traj) -> dict:
     }
 
 
-def estimation_metrics(traj) -> dict | None:
-    """How far the estimate the controllers acted on was from MuJoCo's state,
-    per axis: the sway angle's error (deg, RMS and peak), the payload's
-    offset from the trolley as estimated (the measured rope length times the
-    sine of the estimated angle) against MuJoCo's (mm), and the position's
-    (mm). None for a run on the exact state."""
+def estimation_metrics(traj: Trajectory) -> dict | None:
+    """How far the estimate the controllers acted on was from MuJoCo's state.
+
+    Parameters
+    ----------
+    traj : crane_mj.sim.Trajectory
+        The run.
+
+    Returns
+    -------
+    dict or None
+        Per axis: the sway angle's error (``angle_rms_deg``,
+        ``angle_peak_deg``), the payload's offset from the trolley as estimated
+        (the measured rope length times the sine of the estimated angle)
+        against MuJoCo's (``offset_rms_mm``, ``offset_peak_mm``) and the
+        position's (``position_rms_mm``). None for a run on the exact state.
+    """
     c = traj.columns
     if "est_theta_x" not in c:
         return None
@@ -197,9 +354,21 @@ def estimation_metrics(traj) -> dict | None:
     return out
 
 
-def run_metrics(traj) -> dict:
-    """Per-axis metrics and, under "payload", the buyer's figures; under
-    "estimation" the estimate's errors for a run on sensors."""
+def run_metrics(traj: Trajectory) -> dict:
+    """Every metric of a run: what :func:`crane_mj.simulate` reports.
+
+    Parameters
+    ----------
+    traj : crane_mj.sim.Trajectory
+        The run.
+
+    Returns
+    -------
+    dict
+        ``"x"``, ``"y"``: :func:`trajectory_metrics`; ``"payload"``:
+        :func:`payload_metrics`; ``"estimation"``: :func:`estimation_metrics`
+        for a run on sensors.
+    """
     out = trajectory_metrics(traj)
     out["payload"] = payload_metrics(traj)
     estimation = estimation_metrics(traj)
