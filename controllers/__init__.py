@@ -7,6 +7,10 @@ Every design is a lower-case function ``design(A, B, *, options)`` returning a
 from __future__ import annotations
 
 import inspect
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import numpy as np
 
 from .base import Controller
 from .lqr import LQR, THESIS_Q, THESIS_R, lqr, lqr_gain
@@ -46,15 +50,54 @@ PLANNED = ("planned", "mpc")
 
 
 def design_options(name: str) -> tuple[str, ...]:
-    """The keyword options the design ``name`` accepts."""
+    """The keyword options a design accepts.
+
+    Parameters
+    ----------
+    name : str
+        A design of :data:`DESIGNS` (``"lqr"``, ``"lqr-smc"``, ...).
+
+    Returns
+    -------
+    tuple of str
+        Its keyword-only options (``("Q", "R")`` for LQR).
+
+    Raises
+    ------
+    ValueError
+        For an unknown design.
+    """
     if name not in DESIGNS:
         raise ValueError(f"unknown controller {name!r}; allowed: {', '.join(DESIGNS)}")
     sig = inspect.signature(DESIGNS[name])
     return tuple(p.name for p in sig.parameters.values() if p.kind is inspect.Parameter.KEYWORD_ONLY)
 
 
-def design(name: str, A, B, **options) -> Controller:
-    """Design controller ``name`` on (A, B); unknown options raise ValueError."""
+def design(name: str, A: np.typing.ArrayLike, B: np.typing.ArrayLike, **options) -> Controller:
+    """Design the controller ``name`` on a linear axis model.
+
+    Parameters
+    ----------
+    name : str
+        A design of :data:`DESIGNS`.
+    A : array_like, shape (4, 4)
+        State matrix, 1/s, for [position m, velocity m/s, angle rad, angular
+        velocity rad/s].
+    B : array_like, shape (4, 1)
+        Input matrix for the drive force, N.
+    **options
+        The design's options (:func:`design_options`).
+
+    Returns
+    -------
+    Controller
+        Called per tick as ``force = c(t, state, reference, rope_length)``, N.
+
+    Raises
+    ------
+    ValueError
+        For an unknown design or option.
+    """
     allowed = design_options(name)
     unknown = sorted(set(options) - set(allowed))
     if unknown:

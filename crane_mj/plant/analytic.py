@@ -15,11 +15,22 @@ from ..scenario import CraneParams, check_axis
 
 
 def axis_matrices(params: CraneParams, axis: str) -> tuple[np.ndarray, np.ndarray]:
-    """Continuous-time A (4x4) and B (4x1) of one axis, thesis eq. 3.6/3.7.
+    """Continuous-time linear model of one axis, thesis eq. 3.6/3.7.
 
-    State [position m, velocity m/s, angle rad, angular velocity rad/s],
-    input the drive force in N; M is the axis's driven mass (bridge + trolley
-    on x, trolley on y).
+    Parameters
+    ----------
+    params : CraneParams
+        Masses kg, rope length m, gravity m/s^2.
+    axis : {"x", "y"}
+        "x": the bridge (driven mass bridge + trolley); "y": the trolley.
+
+    Returns
+    -------
+    A : numpy.ndarray, shape (4, 4)
+        For the state [position m, velocity m/s, angle rad, angular velocity
+        rad/s].
+    B : numpy.ndarray, shape (4, 1)
+        For the drive force, N.
     """
     check_axis(axis)
     m, g, l = params.payload_mass, params.gravity, params.rope_length
@@ -37,21 +48,62 @@ def axis_matrices(params: CraneParams, axis: str) -> tuple[np.ndarray, np.ndarra
 
 
 def pendulum_frequency(params: CraneParams, axis: str) -> float:
-    """Small-angle sway frequency with the drive free, rad/s: sqrt(-A[3,2])."""
+    """Small-angle sway frequency with the drive free, sqrt(-A[3, 2]).
+
+    Parameters
+    ----------
+    params : CraneParams
+        Masses kg, rope length m, gravity m/s^2.
+    axis : {"x", "y"}
+        "x": the bridge (driven mass bridge + trolley); "y": the trolley.
+
+    Returns
+    -------
+    float
+        The frequency, rad/s: sqrt((m + M) g / (M l)).
+    """
     A, _ = axis_matrices(params, axis)
     return float(np.sqrt(-A[3, 2]))
 
 
-def payload_offset(rope_length, theta_x, theta_y):
-    """Payload position relative to the pivot, thesis eq. 3.1 (m): the one
-    place the formula is written. Takes scalars or arrays."""
+def payload_offset(rope_length: float | np.ndarray, theta_x: float | np.ndarray,
+                   theta_y: float | np.ndarray) -> np.ndarray:
+    """Payload position relative to the pivot, thesis eq. 3.1: the one place the
+    formula is written.
+
+    Parameters
+    ----------
+    rope_length : float or numpy.ndarray
+        The rope length l, m.
+    theta_x, theta_y : float or numpy.ndarray
+        The sway angles, rad.
+
+    Returns
+    -------
+    numpy.ndarray, shape (3,) or (3, n)
+        [l sin(theta_x), l cos(theta_x) sin(theta_y), -l cos(theta_x) cos(theta_y)], m.
+    """
     l, a, b = rope_length, theta_x, theta_y
     return np.stack([l * np.sin(a), l * np.cos(a) * np.sin(b), -l * np.cos(a) * np.cos(b)])
 
 
-def payload_position(params: CraneParams, s) -> np.ndarray:
-    """Payload position relative to the world pivot origin (m): the slides
-    [x, y, 0] plus eq. 3.1, for the generalised state ``s``."""
+def payload_position(params: CraneParams, s: np.ndarray) -> np.ndarray:
+    """Payload position relative to the world pivot origin: the slides [x, y, 0]
+    plus eq. 3.1.
+
+    Parameters
+    ----------
+    params : CraneParams
+        Masses kg, rope length m, gravity m/s^2.
+    s : array_like, shape (8,)
+        The generalised state [x, y, theta_x, theta_y, x_dot, y_dot,
+        theta_x_dot, theta_y_dot] (m, rad, m/s, rad/s).
+
+    Returns
+    -------
+    numpy.ndarray, shape (3,)
+        The position, m.
+    """
     return np.array([s[0], s[1], 0.0]) + payload_offset(params.rope_length, s[2], s[3])
 
 
@@ -75,7 +127,8 @@ def _jacobian_and_bias(l, a, b, da, db):
     return J, bias
 
 
-def nonlinear_rhs(t, s, params: CraneParams, force=(0.0, 0.0), payload_force=(0.0, 0.0, 0.0)):
+def nonlinear_rhs(t: float, s: np.ndarray, params: CraneParams, force=(0.0, 0.0),
+                  payload_force=(0.0, 0.0, 0.0)) -> np.ndarray:
     """ds/dt of the exact crane dynamics (for scipy.integrate.solve_ivp).
 
     From Lagrange's equations with T = 1/2 M_x x_dot^2 + 1/2 M_y y_dot^2 +
@@ -85,10 +138,22 @@ def nonlinear_rhs(t, s, params: CraneParams, force=(0.0, 0.0), payload_force=(0.
 
     Parameters
     ----------
+    t : float
+        Time, s.
+    s : array_like, shape (8,)
+        The state [x, y, theta_x, theta_y, x_dot, y_dot, theta_x_dot,
+        theta_y_dot] (m, rad, m/s, rad/s).
+    params : CraneParams
+        Masses kg, rope length m, gravity m/s^2.
     force : (float, float) or callable
         Drive forces (F_x, F_y) in N, or ``force(t, s)`` returning them.
-    payload_force : 3 floats
+    payload_force : (float, float, float)
         Force on the payload in N (world frame), e.g. wind.
+
+    Returns
+    -------
+    numpy.ndarray, shape (8,)
+        ds/dt (m/s, rad/s, m/s^2, rad/s^2).
     """
     s = np.asarray(s, dtype=float)
     a, b, da, db = s[2], s[3], s[6], s[7]
@@ -104,8 +169,21 @@ def nonlinear_rhs(t, s, params: CraneParams, force=(0.0, 0.0), payload_force=(0.
     return np.concatenate([s[4:], qdd])
 
 
-def total_energy(params: CraneParams, s) -> float:
-    """Kinetic plus potential energy in J (potential zero at the pivot height)."""
+def total_energy(params: CraneParams, s: np.ndarray) -> float:
+    """Kinetic plus potential energy of the crane.
+
+    Parameters
+    ----------
+    params : CraneParams
+        Masses kg, rope length m, gravity m/s^2.
+    s : array_like, shape (8,)
+        The state (see :func:`nonlinear_rhs`).
+
+    Returns
+    -------
+    float
+        The energy, J (potential zero at the pivot height).
+    """
     s = np.asarray(s, dtype=float)
     J, _ = _jacobian_and_bias(params.rope_length, s[2], s[3], s[6], s[7])
     vp = J @ s[4:]

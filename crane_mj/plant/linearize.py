@@ -14,11 +14,36 @@ from .model import AXIS_ACTUATORS, AXIS_JOINTS
 from ..scenario import AXES
 
 
-def qacc_jacobians(model: mujoco.MjModel, qpos=None, eps: float = 1e-6, ctrl_eps: float = 1.0):
-    """d qacc / d qpos, d qacc / d qvel and d qacc / d ctrl at rest (qvel = 0).
+def qacc_jacobians(model: mujoco.MjModel, qpos: np.ndarray | None = None, eps: float = 1e-6,
+                   ctrl_eps: float = 1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """d qacc / d qpos, d qacc / d qvel and d qacc / d ctrl at rest (qvel = 0), by
+    central differences of ``mj_forward``.
 
-    ``eps`` is the step in qpos/qvel units; ``ctrl_eps`` in N (qacc is affine
-    in ctrl, so any step is exact up to rounding).
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        The model (hinge and slide joints only: nq == nv).
+    qpos : array_like or None
+        Where to linearise; None for ``model.qpos0``.
+    eps : float
+        The step in qpos (m or rad) and qvel (m/s or rad/s).
+    ctrl_eps : float
+        The step in ctrl, N (qacc is affine in ctrl: any step is exact up to
+        rounding).
+
+    Returns
+    -------
+    dq : numpy.ndarray, shape (nv, nv)
+        d qacc / d qpos, 1/s^2.
+    dv : numpy.ndarray, shape (nv, nv)
+        d qacc / d qvel, 1/s.
+    du : numpy.ndarray, shape (nv, nu)
+        d qacc / d ctrl, (m/s^2 or rad/s^2) per N.
+
+    Raises
+    ------
+    ValueError
+        Where nq != nv.
     """
     if model.nq != model.nv:
         raise ValueError("qacc_jacobians needs nq == nv (hinge and slide joints only)")
@@ -53,9 +78,20 @@ def qacc_jacobians(model: mujoco.MjModel, qpos=None, eps: float = 1e-6, ctrl_eps
 def linearize_model(model: mujoco.MjModel, eps: float = 1e-6) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Per-axis continuous-time (A, B) of the MuJoCo crane at rest.
 
-    State per axis [position, velocity, angle, angular velocity], input the
-    axis's motor force in N; the same layout as
-    :func:`crane_mj.plant.analytic.axis_matrices`.
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        The compiled crane (:func:`crane_mj.plant.build_model`).
+    eps : float
+        The central differences' step (m, rad, m/s, rad/s).
+
+    Returns
+    -------
+    dict
+        ``{"x": (A, B), "y": (A, B)}``: A 4x4 for the state [position m,
+        velocity m/s, angle rad, angular velocity rad/s], B 4x1 for the axis's
+        motor force in N; the layout of
+        :func:`crane_mj.plant.analytic.axis_matrices`.
     """
     dq, dv, du = qacc_jacobians(model, eps=eps)
     out = {}
@@ -77,7 +113,21 @@ def linearize_model(model: mujoco.MjModel, eps: float = 1e-6) -> dict[str, tuple
 
 
 def cross_coupling(model: mujoco.MjModel, eps: float = 1e-6) -> float:
-    """Largest |d qacc| entry coupling one axis to the other at rest (should be 0)."""
+    """How much one axis drives the other at rest (0 for the crane).
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        The compiled crane.
+    eps : float
+        The central differences' step.
+
+    Returns
+    -------
+    float
+        The largest |d qacc| entry coupling the x axis's joints to the y
+        axis's, in 1/s^2 or 1/s.
+    """
     dq, dv, du = qacc_jacobians(model, eps=eps)
     x = [model.joint(n).dofadr[0] for n in AXIS_JOINTS["x"]]
     y = [model.joint(n).dofadr[0] for n in AXIS_JOINTS["y"]]
