@@ -16,9 +16,8 @@ from .schema import SECTIONS, Scenario
 from .shipped import find_shipped, shipped_scenarios
 
 
-def load_toml(path) -> dict:
-    """A scenario file's tables; one-line errors for a missing, unreadable,
-    non-UTF-8 or invalid file.
+def load_toml(path: str | os.PathLike) -> dict:
+    """A scenario file's tables.
 
     Parameters
     ----------
@@ -26,6 +25,17 @@ def load_toml(path) -> dict:
         A TOML file, or the name of a shipped scenario (``"realistic"``, see
         :func:`crane_mj.scenario.shipped.shipped_scenarios`) where no such
         file exists.
+
+    Returns
+    -------
+    dict
+        ``{section: {key: value}}`` as the file gives them (edge keys,
+        degrees where the key's name says so).
+
+    Raises
+    ------
+    crane_mj.errors.UsageError
+        In one line, for a missing, unreadable, non-UTF-8 or invalid file.
     """
     if not isinstance(path, (str, os.PathLike)):
         raise UsageError(f"a scenario file is a path, got {show(path)}")
@@ -72,9 +82,25 @@ def _parse_toml(data: bytes, what: str) -> dict:
 
 
 def parse_value(text: str):
-    """A TOML value (number, bool, string, array); a bare word stays a string,
-    and so does text that holds more than the value (a value, a newline and
-    more keys is not that value)."""
+    """One override's value, read as TOML.
+
+    Parameters
+    ----------
+    text : str
+        The text after ``=``.
+
+    Returns
+    -------
+    int, float, bool, str or list
+        The number, bool, string or array; a bare word stays a string, and so
+        does text that holds more than the value (a value, a newline and more
+        keys is not that value).
+
+    Raises
+    ------
+    crane_mj.errors.UsageError
+        For an integer too long to read (over 4300 digits).
+    """
     try:
         table = tomllib.loads(f"v = {text}")
     except tomllib.TOMLDecodeError:
@@ -84,15 +110,29 @@ def parse_value(text: str):
     return table["v"] if list(table) == ["v"] else text
 
 
-def parse_overrides(items, allowed_sections=None, *, label: str = "--set") -> dict[str, dict]:
-    """``["crane.payload_mass=30000", ...]`` as ``{"crane": {...}}``.
+def parse_overrides(items: Iterable[str] | str | None, allowed_sections=None, *,
+                    label: str = "--set") -> dict[str, dict]:
+    """``["crane.payload_mass=30000", ...]`` as ``{"crane": {"payload_mass": 30000}}``.
 
     Parameters
     ----------
-    items : iterable of str, or one str (one override)
-        ``SECTION.KEY=VALUE`` lines, the value in TOML (a bare word is a string).
-    allowed_sections : the sections an override may name (default: all).
-    label : how messages name an override (``--set`` on the command line).
+    items : iterable of str, or str
+        ``SECTION.KEY=VALUE`` lines, the value in TOML (a bare word is a
+        string); one string is one override.
+    allowed_sections : collection of str or None
+        The sections an override may name (None: all).
+    label : str
+        How messages name an override (``--set`` on the command line).
+
+    Returns
+    -------
+    dict
+        ``{section: {key: value}}``.
+
+    Raises
+    ------
+    crane_mj.errors.UsageError
+        For a line that is not SECTION.KEY=VALUE or names an unknown section.
     """
     out: dict[str, dict] = {}
     if isinstance(items, str):
@@ -120,7 +160,22 @@ def parse_overrides(items, allowed_sections=None, *, label: str = "--set") -> di
 def merge(*layers: tuple[dict, str]) -> dict:
     """Lay ``(mapping, origin)`` layers on each other, later ones winning.
 
-    Unknown sections and keys are refused naming their origin."""
+    Parameters
+    ----------
+    *layers : (dict, str)
+        Each a mapping ``{section: {key: value}}`` and where it came from (a
+        file's path, "--set").
+
+    Returns
+    -------
+    dict
+        The merged mapping (values copied).
+
+    Raises
+    ------
+    crane_mj.errors.UsageError
+        For an unknown section or key, naming its origin.
+    """
     merged: dict[str, dict] = {}
     for layer, origin in layers:
         origin = key_text(str(origin))
@@ -142,7 +197,17 @@ def merge(*layers: tuple[dict, str]) -> dict:
 
 
 def resolve(*layers: tuple[dict, str]) -> Scenario:
-    """Defaults, then each (mapping, origin) layer, as a validated Scenario."""
+    """Defaults, then each (mapping, origin) layer, as a validated scenario.
+
+    Parameters
+    ----------
+    *layers : (dict, str)
+        As :func:`merge` takes them.
+
+    Returns
+    -------
+    Scenario
+    """
     return Scenario.from_mapping(merge(*layers))
 
 

@@ -90,8 +90,25 @@ class Scenario:
 
     @classmethod
     def from_mapping(cls, mapping: dict, *, base: "Scenario | None" = None) -> "Scenario":
-        """A scenario from ``{section: {key: value}}`` (edge keys, degrees
-        where the key says so) over ``base`` (default: the defaults)."""
+        """A scenario from ``{section: {key: value}}`` over ``base``.
+
+        Parameters
+        ----------
+        mapping : dict
+            Sections and keys as scenario files give them (edge keys, degrees
+            where the key says so).
+        base : Scenario or None
+            The values the mapping changes (None: the defaults).
+
+        Returns
+        -------
+        Scenario
+
+        Raises
+        ------
+        crane_mj.errors.UsageError
+            For an unknown section or key or a value out of range.
+        """
         if not isinstance(mapping, dict):
             raise UsageError("a scenario must be a table of sections")
         base = base or cls()
@@ -103,11 +120,24 @@ class Scenario:
         return dataclasses.replace(base, **changes)
 
     def to_mapping(self) -> dict:
-        """The scenario in scenario-file form (edge keys, degrees)."""
+        """The scenario in scenario-file form.
+
+        Returns
+        -------
+        dict
+            ``{section: {key: value}}``, edge keys and degrees: what
+            :meth:`from_mapping` takes back.
+        """
         return {name: getattr(self, name).to_mapping() for name in SECTIONS}
 
     def to_json(self) -> dict:
-        """Every value inside units (radians), ``dataclasses.asdict``."""
+        """Every value, SI units inside (radians).
+
+        Returns
+        -------
+        dict
+            ``dataclasses.asdict`` of the scenario.
+        """
         return dataclasses.asdict(self)
 
     def replace(self, **changes) -> "Scenario":
@@ -120,13 +150,32 @@ class Scenario:
         return self.drive_x if axis == "x" else self.drive_y
 
     def design_params(self) -> CraneParams:
-        """The crane the controller is designed for (payload and rope mismatch if set)."""
+        """The crane the controller is designed for.
+
+        Returns
+        -------
+        CraneParams
+            The crane with ``controller.design_payload_mass`` (kg) and
+            ``controller.design_rope_length`` (m) in place of the true ones where
+            they are set (a mismatch).
+        """
         c = self.controller
         changes = {k: v for k, v in (("payload_mass", c.design_payload_mass), ("rope_length", c.design_rope_length))
                    if v is not None}
         return self.crane.replace(**changes) if changes else self.crane
 
     def with_controller(self, name: str) -> "Scenario":
+        """A copy with controller ``name`` (its other design options kept).
+
+        Parameters
+        ----------
+        name : str
+            A design (``"lqr"``, ...) or a factory ``"package.module:factory"``.
+
+        Returns
+        -------
+        Scenario
+        """
         return self.replace(controller=self.controller.with_name(name))
 
     def _check(self):
@@ -177,8 +226,14 @@ class Scenario:
                                      f"second-order lag, got {drive.natural_frequency * self.sim.timestep:g}")
 
     def warnings(self) -> list[str]:
-        """Settings that are valid but cannot act within the run, one line
-        each naming the key and why (the command line prints them)."""
+        """Settings that are valid but cannot act within the run.
+
+        Returns
+        -------
+        list of str
+            One line each naming the key and why (the command line prints them;
+            :func:`crane_mj.load_scenario` issues them as CraneMJWarning).
+        """
         sim = self.sim
         last = sim.last_step
         run = f"the run's last step (t = {last:g} s, sim.duration = {sim.duration:g} s)"
