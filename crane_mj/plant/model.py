@@ -37,7 +37,17 @@ _INTEGRATORS = {
 
 
 def load_spec() -> mujoco.MjSpec:
-    """The crane scene as an editable MjSpec (the one asset file, unchanged)."""
+    """The crane scene as an editable MjSpec (the one asset file, unchanged).
+
+    Returns
+    -------
+    mujoco.MjSpec
+
+    Raises
+    ------
+    FileNotFoundError
+        Where the packaged assets/crane.xml is missing (a broken install).
+    """
     path = importlib.resources.files("crane_mj.assets") / SCENE_XML
     with importlib.resources.as_file(path) as p:
         if not p.is_file():
@@ -138,9 +148,25 @@ def _add_hoist(spec: mujoco.MjSpec, plant: Plant) -> None:
 
 
 def blunt_coefficient(drag_gain: float, air_density: float, radius: float = SAIL_RADIUS) -> float:
-    """MuJoCo's blunt drag coefficient for which its ellipsoid model's force
-    C rho A_proj |v| v on a sphere of ``radius`` (A_proj = pi r^2) equals
-    ``drag_gain`` |v| v, drag_gain = 1/2 rho C_d A."""
+    """MuJoCo's blunt drag coefficient that gives the scenario's drag on a sphere.
+
+    MuJoCo's ellipsoid model's force C rho A_proj |v| v on a sphere of
+    ``radius`` (A_proj = pi r^2) equals ``drag_gain`` |v| v for this C.
+
+    Parameters
+    ----------
+    drag_gain : float
+        1/2 rho C_d A, N s^2/m^2.
+    air_density : float
+        rho, kg/m^3.
+    radius : float
+        The sphere's radius, m.
+
+    Returns
+    -------
+    float
+        C, dimensionless.
+    """
     return drag_gain / (air_density * np.pi * radius**2)
 
 
@@ -164,7 +190,19 @@ def _add_wind(spec: mujoco.MjSpec, plant: Plant) -> None:
 
 
 def build_spec(plant: Plant | None = None) -> mujoco.MjSpec:
-    """The scene's MjSpec edited for ``plant`` (the thesis's crane when None)."""
+    """The scene's MjSpec edited for a plant.
+
+    Parameters
+    ----------
+    plant : Plant or None
+        Masses, rope, motors, hoist and wind to apply; None for the thesis's
+        crane.
+
+    Returns
+    -------
+    mujoco.MjSpec
+        Ready to ``compile()`` (what :func:`build_model` does).
+    """
     plant = plant or Plant()
     spec = load_spec()
     _apply_crane(spec, plant)
@@ -196,8 +234,19 @@ def build_model(plant: Plant | None = None) -> mujoco.MjModel:
 
 
 def travel_limits(model: mujoco.MjModel) -> dict[str, tuple[float, float]]:
-    """How far each slide can go, m, from the MJCF's geometry: the bridge
-    along its runway rails, the trolley along its girders."""
+    """How far each slide can go, from the MJCF's geometry.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        The compiled crane.
+
+    Returns
+    -------
+    dict
+        ``{"x": (low, high), "y": (low, high)}``, m: the bridge along its
+        runway rails, the trolley along its girders.
+    """
     rail = model.geom("rail_left")
     girder = model.geom("girder_front")
     x0, hx = float(rail.pos[0]), float(rail.size[0])
@@ -208,8 +257,21 @@ def travel_limits(model: mujoco.MjModel) -> dict[str, tuple[float, float]]:
 class CraneState:
     """Named access to the crane's state in an (MjModel, MjData) pair.
 
-    Positions in m, angles in rad. Every index is looked up by element name
-    once, at construction.
+    Every index is looked up by element name once, at construction.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        The compiled crane.
+    data : mujoco.MjData
+        Its data.
+
+    Attributes
+    ----------
+    qpos_index, dof_index : dict
+        Joint name -> its qpos address and its dof address.
+    actuator_index : dict
+        Axis -> the id of its drive's actuator.
     """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData):
@@ -221,35 +283,83 @@ class CraneState:
         self.actuator_index = {axis: model.actuator(name).id for axis, name in AXIS_ACTUATORS.items()}
 
     def axis_indices(self, axis: str) -> tuple[int, int, int, int]:
-        """(qpos slide, dof slide, qpos sway, dof sway) of ``axis``."""
+        """The four addresses of one axis in qpos and qvel.
+
+        Parameters
+        ----------
+        axis : {"x", "y"}
+            The bridge's axis or the trolley's.
+
+        Returns
+        -------
+        tuple of int
+            (qpos of the slide, dof of the slide, qpos of the sway, dof of the sway).
+        """
         check_axis(axis)
         slide, sway = AXIS_JOINTS[axis]
         return self.qpos_index[slide], self.dof_index[slide], self.qpos_index[sway], self.dof_index[sway]
 
     def axis_state(self, axis: str) -> np.ndarray:
-        """[position m, velocity m/s, sway angle rad, sway rate rad/s] of ``axis``."""
+        """One axis's state.
+
+        Parameters
+        ----------
+        axis : {"x", "y"}
+            The bridge's axis or the trolley's.
+
+        Returns
+        -------
+        numpy.ndarray, shape (4,)
+            [position m, velocity m/s, sway angle rad, sway rate rad/s].
+        """
         qp, vp, qa, va = self.axis_indices(axis)
         d = self.data
         return np.array([d.qpos[qp], d.qvel[vp], d.qpos[qa], d.qvel[va]])
 
     def sway_angles(self) -> tuple[float, float]:
-        """(theta_x, theta_y) in rad."""
+        """The sway angles.
+
+        Returns
+        -------
+        (float, float)
+            (theta_x, theta_y), rad.
+        """
         q = self.data.qpos
         return float(q[self.qpos_index["sway_x"]]), float(q[self.qpos_index["sway_y"]])
 
     def payload_position(self) -> np.ndarray:
-        """World position of the payload site in m (after mj_forward)."""
+        """The payload site's world position (after mj_forward).
+
+        Returns
+        -------
+        numpy.ndarray, shape (3,)
+            m.
+        """
         return self.data.site("payload").xpos.copy()
 
     def generalized(self) -> np.ndarray:
-        """[x, y, theta_x, theta_y, x_dot, y_dot, theta_x_dot, theta_y_dot]."""
+        """The generalised state.
+
+        Returns
+        -------
+        numpy.ndarray, shape (8,)
+            [x, y, theta_x, theta_y, x_dot, y_dot, theta_x_dot, theta_y_dot]
+            (m, rad, m/s, rad/s).
+        """
         q, v = self.data.qpos, self.data.qvel
         return np.array([q[self.qpos_index[n]] for n in GENERALIZED_JOINTS]
                         + [v[self.dof_index[n]] for n in GENERALIZED_JOINTS])
 
-    def set_generalized(self, s, hoist: float | None = None) -> None:
-        """Set the generalised state (and the hoist slide, m beyond the model's
-        rope length); call mj_forward after."""
+    def set_generalized(self, s: np.ndarray, hoist: float | None = None) -> None:
+        """Set the generalised state; call mj_forward after.
+
+        Parameters
+        ----------
+        s : array_like, shape (8,)
+            As :meth:`generalized` returns it.
+        hoist : float or None
+            The hoist slide, m beyond the model's rope length (None: unchanged).
+        """
         for k, n in enumerate(GENERALIZED_JOINTS):
             self.data.qpos[self.qpos_index[n]] = s[k]
             self.data.qvel[self.dof_index[n]] = s[4 + k]
