@@ -19,7 +19,24 @@ from ..scenario import AXES, INTEGRATORS, CraneParams, Hoist, Scenario, Sim, Win
 
 @dataclasses.dataclass(frozen=True)
 class Motor:
-    """One axis's motor as compiled. None / 0 mean the thesis's ideal actuator."""
+    """One axis's motor as compiled. None / 0 mean the thesis's ideal actuator.
+
+    Attributes
+    ----------
+    force_limit : float or None
+        N, applied to ctrlrange and forcerange (command plus matched
+        disturbance).
+    lag_time_constant : float or None
+        s, first-order lag of the force (MuJoCo's ``filter`` dynamics under
+        RK4, ``filterexact`` otherwise; actearly).
+    delay : float
+        s, transport delay (the actuator's ``delay`` with a history of
+        ``nsample``, :func:`delay_samples`).
+    viscous : float
+        Slide damping, N s/m.
+    coulomb : float
+        Slide frictionloss, N.
+    """
 
     #: N, applied to ctrlrange and forcerange (command plus matched disturbance).
     force_limit: float | None = None
@@ -34,8 +51,17 @@ class Motor:
 
 @dataclasses.dataclass(frozen=True)
 class HoistServo:
-    """A slide along the rope with a critically damped position servo
-    (natural frequency ``bandwidth`` rad/s) tuned for ``payload_mass``."""
+    """A slide along the rope with a critically damped position servo.
+
+    Attributes
+    ----------
+    payload_mass : float
+        The mass it is tuned for, kg.
+    bandwidth : float
+        The servo's natural frequency, rad/s.
+    force_limit : float or None
+        The hoist's force limit, N.
+    """
 
     payload_mass: float
     bandwidth: float = Hoist.bandwidth  # the defaults are the scenario schema's
@@ -49,7 +75,17 @@ class HoistServo:
 
 @dataclasses.dataclass(frozen=True)
 class FluidDrag:
-    """Drag 1/2 rho C_d A |v_rel| v_rel on the payload, v_rel = wind - payload velocity."""
+    """Drag 1/2 rho C_d A |v_rel| v_rel on the payload, v_rel = wind - payload velocity.
+
+    Attributes
+    ----------
+    air_density : float
+        rho, kg/m^3.
+    drag_coefficient : float
+        C_d, dimensionless.
+    area : float
+        A, the payload's area across the wind, m^2.
+    """
 
     air_density: float = Wind.air_density  # the defaults are the scenario schema's
     drag_coefficient: float = Wind.drag_coefficient
@@ -117,7 +153,13 @@ class Plant:
         return self.motor_x == Motor() and self.motor_y == Motor() and self.hoist is None and self.wind is None
 
     def variant(self) -> str:
-        """A short name of what is compiled in (for reports and tests)."""
+        """A short name of what is compiled in (for reports and tests).
+
+        Returns
+        -------
+        str
+            ``"limit_x+lag_y+hoist+wind"`` and the like; ``"ideal"`` for none.
+        """
         parts = []
         for axis in AXES:
             m = self.motor(axis)
@@ -170,7 +212,26 @@ def plant_from_scenario(sc: Scenario) -> Plant:
 
 
 def delay_samples(delay: float, timestep: float) -> int:
-    """History samples MuJoCo keeps for a delay (whole steps, at least one)."""
+    """History samples MuJoCo keeps for a delay.
+
+    Parameters
+    ----------
+    delay : float
+        The delay, s.
+    timestep : float
+        The physics step, s.
+
+    Returns
+    -------
+    int
+        ceil(delay / timestep) whole steps, at least one (a delay is rounded
+        up, never down).
+
+    Raises
+    ------
+    ValueError
+        Where the ratio is not a finite number.
+    """
     steps = delay / timestep
     if not math.isfinite(steps):  # math.ceil would raise OverflowError
         raise ValueError(f"a delay of {delay:g} s at {timestep:g} s steps is no number of samples")

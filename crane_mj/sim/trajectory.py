@@ -95,8 +95,20 @@ class Trajectory:
         return self.plant.hoist is not None
 
     def axis(self, axis: str) -> dict[str, np.ndarray]:
-        """Signals of one axis: position, velocity, angle, rate, reference, commanded and applied force,
-        matched disturbance, sigma."""
+        """The signals of one axis, by name.
+
+        Parameters
+        ----------
+        axis : {"x", "y"}
+            The bridge's axis or the trolley's.
+
+        Returns
+        -------
+        dict
+            (n,) arrays: position m, velocity m/s, angle rad, rate rad/s,
+            reference m, force_command N (the controller's), force_applied N
+            (MuJoCo's), disturbance N (matched), sigma (the sliding variable).
+        """
         check_axis(axis)
         pos, vel, ang, rate = AXIS_STATE[axis]
         c = self.columns
@@ -105,34 +117,82 @@ class Trajectory:
                 "sigma": c[f"sigma_{axis}"]}
 
     def drive_force(self, axis: str) -> np.ndarray:
-        """(n,) force the drive delivered for the controller, N (the effort
-        metrics are of it): the command itself where MuJoCo applied exactly
-        the command plus the matched disturbance (the thesis's ideal motor);
-        otherwise (a limit, lag, delay or governor acted) MuJoCo's applied
-        force, whose output cannot be split into the controller's share and a
-        disturbance's."""
+        """The force the drive delivered for the controller (the effort metrics are of it).
+
+        Parameters
+        ----------
+        axis : {"x", "y"}
+            The bridge's axis or the trolley's.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n,)
+            N: the command itself where MuJoCo applied exactly the command plus
+            the matched disturbance (the thesis's ideal motor); otherwise (a limit,
+            lag, delay or governor acted) MuJoCo's applied force, whose output
+            cannot be split into the controller's share and a disturbance's.
+        """
         check_axis(axis)
         c = self.columns
         applied, command = c[f"u_{axis}"], c[f"u_cmd_{axis}"]
         return command if np.array_equal(applied, command + c[f"w_{axis}"]) else applied
 
     def state(self, axis: str) -> np.ndarray:
-        """(n, 4) [position, velocity, angle, rate] of ``axis``."""
+        """One axis's state over the run.
+
+        Parameters
+        ----------
+        axis : {"x", "y"}
+            The bridge's axis or the trolley's.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n, 4)
+            [position m, velocity m/s, angle rad, rate rad/s].
+        """
         return np.column_stack([self.columns[c] for c in AXIS_STATE[axis]])
 
     def payload_offset(self) -> np.ndarray:
-        """(n, 2) horizontal position of the payload relative to the trolley's pivot, m."""
+        """The payload's horizontal position relative to the trolley's pivot.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n, 2)
+            (dx, dy), m.
+        """
         return np.column_stack([self.columns["payload_dx"], self.columns["payload_dy"]])
 
     def table(self) -> tuple[list[str], np.ndarray]:
-        """(header names with units, (n, k) array) of every column, t first."""
+        """Every column as one table, t first.
+
+        Returns
+        -------
+        header : list of str
+            The names with their units (``"x [m]"``).
+        values : numpy.ndarray, shape (n, k)
+        """
         names = ["t", *self.columns]
         header = [f"{n} [{UNITS[n]}]" if UNITS.get(n) else n for n in names]
         return header, np.column_stack([self.t, *self.columns.values()])
 
 
-def derived_columns(columns: dict, plant: Plant, pivot) -> dict:
-    """The payload's offset from the pivot and the rope length, from MuJoCo's columns."""
+def derived_columns(columns: dict, plant: Plant, pivot: tuple) -> dict:
+    """The columns computed from MuJoCo's: the payload's offset and the rope length.
+
+    Parameters
+    ----------
+    columns : dict
+        MuJoCo's columns (name -> (n,) array).
+    plant : Plant
+        The plant of the run (its rope length).
+    pivot : (float, float, float)
+        The rope's pivot with the slides at zero, m.
+
+    Returns
+    -------
+    dict
+        ``columns`` plus payload_dx, payload_dy (m) and rope_length (m).
+    """
     out = dict(columns)
     out["payload_dx"] = columns["payload_x"] - columns["x"] - pivot[0]
     out["payload_dy"] = columns["payload_y"] - columns["y"] - pivot[1]
