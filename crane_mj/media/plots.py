@@ -16,12 +16,25 @@ from .figures import DPI, KILO, save  # noqa: E402
 
 
 def axis_signals(traj, axis: str) -> dict[str, np.ndarray]:
-    """The (n,) signals of ``axis`` that :func:`case_figure` draws, read by
-    column name: t s, position m, velocity m/s, angle rad, rate rad/s,
-    reference m, and "force_command", the force the drive delivered for the
-    controller, N (what MuJoCo applied less the matched disturbance: the
-    command itself for the thesis's ideal drive). A worker process can send
-    these back instead of the whole trajectory."""
+    """The signals of one axis that :func:`case_figure` draws.
+
+    A worker process can send these back instead of the whole trajectory.
+
+    Parameters
+    ----------
+    traj : crane_mj.sim.Trajectory
+        The run.
+    axis : {"x", "y"}
+        The axis.
+
+    Returns
+    -------
+    dict
+        (n,) arrays by name: t s, position m, velocity m/s, angle rad, rate
+        rad/s, reference m, and "force_command", the force the drive delivered
+        for the controller, N (what MuJoCo applied less the matched
+        disturbance: the command itself for the thesis's ideal drive).
+    """
     s = traj.axis(axis)
     out = {k: s[k] for k in ("position", "velocity", "angle", "rate", "reference")}
     out["force_command"] = traj.drive_force(axis)
@@ -35,13 +48,25 @@ def _runs(runs, axis: str) -> dict[str, dict]:
 
 
 def m4_indices(column: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """The samples a line chart shows, by M4 aggregation (Jugel et al., VLDB
-    2014): for each run of equal ``column`` (non-decreasing ints, one per
-    sample), its first and last sample and the first of its minima and of its
-    maxima; indices in increasing (time) order. A polyline through them
-    covers, column by column, the same vertical extent as through every
-    sample. ``y`` must be finite (a NaN is nobody's extreme: :func:`_decimate`
-    draws a line with a break as it is)."""
+    """The samples a line chart shows, by M4 aggregation (Jugel et al., VLDB 2014).
+
+    For each run of equal ``column``, its first and last sample and the first
+    of its minima and of its maxima: a polyline through them covers, column by
+    column, the same vertical extent as through every sample.
+
+    Parameters
+    ----------
+    column : numpy.ndarray of int, shape (n,)
+        Each sample's pixel column (non-decreasing).
+    y : numpy.ndarray, shape (n,)
+        The values; finite (a NaN is nobody's extreme: :func:`_decimate`
+        draws a line with a break as it is).
+
+    Returns
+    -------
+    numpy.ndarray of int
+        Indices into ``y``, in increasing (time) order.
+    """
     n = len(y)
     if n == 0:
         return np.arange(0)
@@ -55,12 +80,25 @@ def m4_indices(column: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.unique(np.concatenate(keep))
 
 
-def pixel_differences(every: np.ndarray, decimated: np.ndarray):
-    """How a decimated figure differs from the one drawn from every sample
-    (RGB images in [0, 1], the same shape): the largest channel difference
-    per pixel, the pixels that change side of half coverage (ink: more than
-    half covered by some line or text), and the pixels within one of an ink
-    edge of the undecimated figure (where antialiasing may move them)."""
+def pixel_differences(every: np.ndarray, decimated: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """How a decimated figure differs from the one drawn from every sample.
+
+    Parameters
+    ----------
+    every, decimated : numpy.ndarray, shape (h, w, 3)
+        RGB images in [0, 1], the same shape.
+
+    Returns
+    -------
+    diff : numpy.ndarray, shape (h, w)
+        The largest channel difference per pixel, in [0, 1].
+    ink_changed : numpy.ndarray of bool, shape (h, w)
+        The pixels that change side of half coverage (ink: more than half
+        covered by some line or text).
+    near : numpy.ndarray of bool, shape (h, w)
+        The pixels within one of an ink edge of the undecimated figure (where
+        antialiasing may move them).
+    """
     from scipy import ndimage
 
     diff = np.abs(every - decimated).max(axis=2)

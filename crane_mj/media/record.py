@@ -239,8 +239,19 @@ def _panel(group: str, title: str, plots):
 
 
 def blueprint(groups=("",), *, hoisting: bool = False) -> rrb.Blueprint:
-    """3D view beside the time-series panels; one tab per group of runs
-    (``hoisting``: add the rope-length panel)."""
+    """The rerun layout: the 3D view beside the time-series panels.
+
+    Parameters
+    ----------
+    groups : sequence of str
+        One tab per group of runs ("" for one group).
+    hoisting : bool
+        Add the rope-length panel (m).
+
+    Returns
+    -------
+    rerun.blueprint.Blueprint
+    """
     plots = (*PLOTS, HOIST_PLOT) if hoisting else PLOTS
     panels = [_panel(g, g.strip("/"), plots) for g in groups]
     return rrb.Blueprint(panels[0] if len(panels) == 1 else rrb.Tabs(*panels), collapse_panels=True)
@@ -255,11 +266,24 @@ def _compiled(cache: dict, plant) -> tuple[mujoco.MjModel, CraneState]:
 
 
 def write_recording(path, runs, *, application_id: str = "crane-mj") -> None:
-    """Save runs into one .rrd file.
+    """Save runs into one rerun .rrd file.
 
-    ``runs``: [(label, Trajectory)] or [(group, label, Trajectory)]; a group
-    (e.g. "none_x") gets its own entity subtree and tab. Each run is drawn
-    with the model of its own plant (``traj.plant``).
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The recording (written to a temporary name, renamed when whole).
+    runs : list of (str, Trajectory) or of (str, str, Trajectory)
+        Label and run, or group, label and run; a group (e.g. "none_x") gets
+        its own entity subtree and tab. Each run is drawn with the model of its
+        own plant (``traj.plant``); positions in m, angles in deg, forces in N
+        against the run's time in s.
+    application_id : str
+        rerun's application id.
+
+    Raises
+    ------
+    ValueError
+        For no runs.
     """
     runs = [tuple(r) if len(r) == 3 else ("", *r) for r in runs]
     if not runs:

@@ -61,11 +61,17 @@ class _NoContext(RuntimeError):
 
 
 def default_gl_backend() -> str:
-    """Default MUJOCO_GL to "egl" if MuJoCo is not imported yet, and return
-    the backend rendering in this process will use ("" for MuJoCo's own
-    default). Called when rendering starts; a command line that will render
-    may call it before it imports the simulation, so that the video is
-    rendered in-process."""
+    """The OpenGL backend rendering in this process will use.
+
+    Defaults MUJOCO_GL to "egl" if MuJoCo is not imported yet. Called when
+    rendering starts; a command line that will render may call it before it
+    imports the simulation, so that the video is rendered in-process.
+
+    Returns
+    -------
+    str
+        ``"egl"``, ``"osmesa"``, ``"glfw"``, or "" for MuJoCo's own default.
+    """
     if "mujoco" not in sys.modules:
         os.environ.setdefault("MUJOCO_GL", "egl")
         return os.environ["MUJOCO_GL"]
@@ -81,7 +87,24 @@ def _loaded_backend() -> str:
 
 
 def parse_size(text: str) -> tuple[int, int]:
-    """'1280x720' -> (1280, 720); both multiples of 16 (H.264 macro blocks)."""
+    """A video size from the command line.
+
+    Parameters
+    ----------
+    text : str
+        ``"1280x720"``: width x height, px.
+
+    Returns
+    -------
+    (int, int)
+        (width, height), px.
+
+    Raises
+    ------
+    crane_mj.errors.UsageError
+        Unless both sides are multiples of 16 (H.264 macro blocks) between 16
+        and 4096.
+    """
     try:
         w, h = (int(v) for v in text.lower().split("x"))
     except ValueError:
@@ -92,8 +115,20 @@ def parse_size(text: str) -> tuple[int, int]:
 
 
 def tile_grid(n: int, width: int, height: int) -> tuple[int, int, int, int]:
-    """Columns, rows and tile width and height (px, multiples of 16) of ``n``
-    runs side by side in a ``width`` x ``height`` video."""
+    """How ``n`` runs sit side by side in one video.
+
+    Parameters
+    ----------
+    n : int
+        The number of runs.
+    width, height : int
+        The video's size, px.
+
+    Returns
+    -------
+    (int, int, int, int)
+        Columns, rows, and the tile's width and height (px, multiples of 16).
+    """
     cols = math.ceil(math.sqrt(n))
     rows = math.ceil(n / cols)
     return cols, rows, (width // cols) // 16 * 16, (height // rows) // 16 * 16
@@ -114,7 +149,20 @@ def _caption(frame: np.ndarray, text: str) -> np.ndarray:
 
 
 def frame_indices(t: np.ndarray, fps: float) -> np.ndarray:
-    """Sample index of each video frame (frame i at time i / fps)."""
+    """The sample shown in each video frame (frame i at time i / fps).
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (n,)
+        Sample times, s (evenly spaced).
+    fps : float
+        Frames per second of simulation time.
+
+    Returns
+    -------
+    numpy.ndarray of int
+        One sample index per frame.
+    """
     n_frames = int(math.floor(t[-1] * fps + 1e-9)) + 1
     times = np.arange(n_frames) / fps
     return np.clip(np.rint((times - t[0]) / (t[1] - t[0])).astype(int), 0, len(t) - 1)
@@ -198,8 +246,19 @@ class _Scene:
 
 
 def rope_objects(model) -> set[tuple[int, int]]:
-    """(object type, id) of what draws the rope in ``model``'s scene: the
-    rope geom (a capsule, fixed rope) and the rope tendon (while hoisting)."""
+    """What draws the rope in a model's scene.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        The compiled crane.
+
+    Returns
+    -------
+    set of (int, int)
+        (object type, id): the rope geom (a capsule, fixed rope) and the rope
+        tendon (while hoisting), where they exist.
+    """
     import mujoco
 
     found = set()
@@ -278,7 +337,18 @@ def _scenes(runs, width: int, height: int, camera: str, charts: bool = False, tr
 
 
 def chart_height(tile_height: int) -> int:
-    """Pixels of a tile's height its strip chart takes (even, at least 48)."""
+    """The height of a tile's strip chart.
+
+    Parameters
+    ----------
+    tile_height : int
+        The tile's height, px.
+
+    Returns
+    -------
+    int
+        px, even, at least 48.
+    """
     return max(48, int(tile_height * CHART_SHARE) // 2 * 2)
 
 
@@ -344,8 +414,20 @@ def _render(path: str, runs: list, size, fps: float, camera: str, charts: bool =
 
 
 def open_writer(path, fps: float):
-    """imageio's writer of the video at ``path``: H.264 in an MP4, or a GIF
-    for a .gif path (frames given to ``append_data``, (h, w, 3) uint8)."""
+    """imageio's writer of a video.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The video: H.264 in an MP4, or a GIF for a .gif path.
+    fps : float
+        Frames per second.
+
+    Returns
+    -------
+    imageio writer
+        Frames go to ``append_data`` as (h, w, 3) uint8 arrays.
+    """
     import imageio.v2 as iio
 
     if Path(path).suffix.lower() == ".gif":
@@ -355,12 +437,33 @@ def open_writer(path, fps: float):
                           ffmpeg_params=["-preset", "ultrafast"])
 
 
-def render_frames(traj, times, *, size=(320, 240), camera: str = "follow", caption: bool = False) -> np.ndarray:
-    """(n, height, width, 3) uint8 images of ``traj`` at the samples nearest
-    ``times`` (s), rendered in this process (for checks and thumbnails).
+def render_frames(traj, times, *, size: tuple[int, int] = (320, 240), camera: str = "follow",
+                  caption: bool = False) -> np.ndarray:
+    """Images of a run at given times, rendered in this process (checks, thumbnails).
 
-    ``size``: (width, height) in pixels, any size. Raises
-    :class:`RenderError` if MuJoCo cannot make a GL context here.
+    Parameters
+    ----------
+    traj : crane_mj.sim.Trajectory
+        The run.
+    times : array_like
+        s; each frame shows the sample nearest.
+    size : (int, int)
+        (width, height), px, any size.
+    camera : {"follow", "overview"}
+        The view.
+    caption : bool
+        Write the run's label on the frame.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, height, width, 3), uint8
+
+    Raises
+    ------
+    RenderError
+        Where MuJoCo cannot make a GL context here.
+    crane_mj.errors.UsageError
+        For an unknown camera.
     """
     if camera not in CAMERAS:
         raise UsageError(f"--camera must be one of {', '.join(CAMERAS)}, got {camera!r}")
@@ -412,19 +515,46 @@ def _render_in(backend: str, *args) -> int:
 
 def render_video(path, runs, *, size=(1280, 720), fps: float = 30.0, camera: str = "follow", backends=None,
                  progress=None, charts: bool = True, trace: bool = False) -> int:
-    """Write an MP4 (H.264) or, for a .gif path, a GIF of ``runs`` side by side.
+    """Write an MP4 (H.264) or, for a .gif path, a GIF of runs side by side.
 
-    ``runs``: list of (label, Trajectory), each drawn with its own plant's
-    model. ``size``: (width, height) in pixels; ``fps``: frames per second of
-    simulation time; ``backends``: MUJOCO_GL values to try, in order (default:
-    the current one, then egl, then osmesa); ``progress``: called as
-    ``progress(frames_done, frames)`` while rendering in this process;
-    ``charts``: a strip chart under each tile (the payload's offset from the
-    trolley, mm, and the trolley's position, m; the legend in an empty
-    tile); ``trace``: beside each chart, the payload's path seen from above.
-    Returns the number of frames. Raises :class:`RenderError` if no OpenGL
-    backend works, ``UsageError`` for a bad camera, fps or path, and
-    ``OSError`` if the file cannot be written.
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The video, .mp4 or .gif.
+    runs : list of (str, Trajectory)
+        Label and run, each drawn with its own plant's model.
+    size : (int, int)
+        (width, height), px, multiples of 16.
+    fps : float
+        Frames per second of simulation time (at most 240).
+    camera : {"follow", "overview"}
+        The view.
+    backends : sequence of str or None
+        MUJOCO_GL values to try, in order (default: the current one, then
+        egl, then osmesa).
+    progress : callable or None
+        Called as ``progress(frames_done, frames)`` while rendering in this
+        process.
+    charts : bool
+        A strip chart under each tile (the payload's offset from the trolley,
+        mm, and the trolley's position, m, against t in s; the legend in an
+        empty tile).
+    trace : bool
+        Beside each chart, the payload's path seen from above.
+
+    Returns
+    -------
+    int
+        The number of frames.
+
+    Raises
+    ------
+    RenderError
+        If no OpenGL backend works.
+    crane_mj.errors.UsageError
+        For a bad camera, fps or path.
+    OSError
+        If the file cannot be written.
     """
     if camera not in CAMERAS:
         raise UsageError(f"--camera must be one of {', '.join(CAMERAS)}, got {camera!r}")
