@@ -67,15 +67,39 @@ there; 25.6 s here on x).
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 from .base import Controller, check_positive
 from .lqr import THESIS_Q, THESIS_R, lqr_gain
 from .pid_structures import ENI_RULES, STRUCTURES, structured_law
 
+if TYPE_CHECKING:
+    import numpy as np
+
 
 @dataclasses.dataclass(frozen=True)
 class PIDGains:
-    """One loop of thesis Table 3.2 (EnI as a fraction, 0.2 for 20 %)."""
+    """One loop of thesis Table 3.2.
+
+    Attributes
+    ----------
+    Kp, Ki, Kd : float
+        Proportional (dimensionless), integral (1/s) and derivative (s)
+        gains of PID_i(e) = Kp e + Ki int(w e dt) + Kd N s/(s + N) e, which
+        multiplies the LQR gain K_i of its state (Kp = 1, Ki = Kd = 0 is
+        the LQR).
+    N : float
+        The derivative filter's corner, rad/s.
+    b, c : float
+        Set-point weights of the proportional and derivative terms.
+    EnI : float
+        The band in which the integrator runs, a fraction (0.2 for 20 %).
+
+    Raises
+    ------
+    ValueError
+        For a negative gain or a non-positive N or EnI.
+    """
 
     Kp: float
     Ki: float
@@ -236,22 +260,33 @@ def _one_pass(K, loops, eni="force"):
     return law
 
 
-def lqr_pid(A, B, *, Q=THESIS_Q, R=THESIS_R, loops=THESIS_PID, structure="cascade", eni="position") -> LQRPID:
+def lqr_pid(A: np.ndarray, B: np.ndarray, *, Q=THESIS_Q, R: float = THESIS_R, loops=THESIS_PID,
+            structure: str = "cascade", eni: str = "position") -> LQRPID:
     """LQR gains from (A, B, Q, R) with the PID loops of Table 3.2 combined.
 
     Parameters
     ----------
-    A, B : array_like
-        Axis model, state [position m, velocity m/s, angle rad, angular velocity rad/s], input N.
-    Q, R : keyword-only
-        LQR weights (thesis diag(5e8, 1e2, 5e11, 1e2) and 0.1).
-    loops : keyword-only
-        Four :class:`PIDGains` (position, velocity, angle, angular velocity; Table 3.2).
-    structure : {"cascade", "cascade-inner", "parallel", "beside", "output"}, keyword-only
+    A : array_like, shape (4, 4)
+        The axis's state matrix, 1/s, for [position m, velocity m/s, angle
+        rad, angular velocity rad/s].
+    B : array_like, shape (4, 1)
+        Its input matrix for the drive force, N.
+    Q : array_like
+        LQR state weight, 4x4 or its diagonal (thesis diag(5e8, 1e2, 5e11, 1e2)).
+    R : float
+        LQR input weight (thesis 0.1).
+    loops : sequence of PIDGains
+        Four loops (position, velocity, angle, angular velocity; Table 3.2).
+    structure : {"cascade", "cascade-inner", "parallel", "beside", "output"}
         Where the PIDs sit (controllers/pid_structures.py).
-    eni : {"position", "force", "latch", "off"}, keyword-only
+    eni : {"position", "force", "latch", "off"}
         The adaptive integrator's rule (controllers/pid_structures.py);
         "force" is the rule shipped before the search.
+
+    Returns
+    -------
+    LQRPID
+        Its force in N per tick.
     """
     K, _ = lqr_gain(A, B, Q=Q, R=R)
     return LQRPID(K, loops, structure=structure, eni=eni)

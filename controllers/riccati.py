@@ -42,7 +42,15 @@ FORMAT = 1
 
 
 def cache_dir() -> Path | None:
-    """The folder solutions are kept in, or None when ``CRANE_MJ_CACHE=off``."""
+    """The folder Riccati solutions are kept in.
+
+    Returns
+    -------
+    pathlib.Path or None
+        ``$CRANE_MJ_CACHE``, else ``$XDG_CACHE_HOME/crane-mj`` or
+        ``~/.cache/crane-mj``; None when ``CRANE_MJ_CACHE=off`` (or no home
+        directory).
+    """
     where = os.environ.get("CRANE_MJ_CACHE", "").strip()
     if where.lower() in ("off", "0", "none", "false", "no"):
         return None
@@ -83,9 +91,21 @@ def _key(*arrays) -> str:
 
 
 def is_stabilising_solution(A, B, Q, R, P) -> bool:
-    """Whether ``P`` solves A^T P + P A - P B R^-1 B^T P + Q = 0 (to
-    :data:`RESIDUAL`) with A - B R^-1 B^T P stable: the CARE's unique
-    stabilising solution."""
+    """Whether ``P`` is the CARE's unique stabilising solution.
+
+    Parameters
+    ----------
+    A, B, Q, R : numpy.ndarray
+        The continuous algebraic Riccati equation's matrices.
+    P : numpy.ndarray
+        The candidate.
+
+    Returns
+    -------
+    bool
+        True where P solves A^T P + P A - P B R^-1 B^T P + Q = 0 (to
+        :data:`RESIDUAL`, relative) with A - B R^-1 B^T P stable.
+    """
     n = A.shape[0]
     if P.shape != (n, n) or not np.all(np.isfinite(P)):
         return False
@@ -99,7 +119,19 @@ def is_stabilising_solution(A, B, Q, R, P) -> bool:
 
 
 def care(A, B, Q, R) -> np.ndarray:
-    """scipy.linalg.solve_continuous_are(A, B, Q, R), remembered (see the module)."""
+    """scipy.linalg.solve_continuous_are(A, B, Q, R), remembered across processes.
+
+    Parameters
+    ----------
+    A, B, Q, R : array_like
+        The continuous algebraic Riccati equation's matrices.
+
+    Returns
+    -------
+    numpy.ndarray
+        P, the stabilising solution (read back from :func:`cache_dir` where a
+        checked one is stored).
+    """
     A, B, Q, R = (np.ascontiguousarray(np.atleast_2d(np.asarray(m, dtype=float))) for m in (A, B, Q, R))
     folder = cache_dir()
     path = folder / f"care-{_key(A, B, Q, R)}.npy" if folder is not None else None

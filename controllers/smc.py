@@ -24,11 +24,22 @@ THESIS_QS = (2e3, 1e4, 2e6, 2e6)
 BOUNDARY_LAYER = 0.01
 
 
-def regular_form(B) -> np.ndarray:
-    """Orthogonal T with T B = [0, 0, 0, B2]^T and last row -B^T/|B| (step 1).
+def regular_form(B: np.ndarray) -> np.ndarray:
+    """The thesis's step 1: an orthogonal T with T B = [0, 0, 0, B2]^T.
 
     T is the transposed complete Q of B's QR factorisation with its rows
-    reversed, as the thesis's T (its M follows from this choice of basis).
+    reversed, as the thesis's T (its M follows from this choice of basis); its
+    last row is -B^T / |B|.
+
+    Parameters
+    ----------
+    B : array_like, shape (4, 1)
+        The input matrix, per N.
+
+    Returns
+    -------
+    numpy.ndarray, shape (4, 4)
+        T.
     """
     B = np.asarray(B, dtype=float).reshape(-1, 1)
     Qf, _ = np.linalg.qr(B, mode="complete")
@@ -39,11 +50,36 @@ def regular_form(B) -> np.ndarray:
     return T
 
 
-def sliding_surface(A, B, *, Qs=THESIS_QS, S2: float = 1.0):
-    """The thesis's steps 1-4: returns (T, M, S) with S a length-4 array.
+def sliding_surface(A: np.ndarray, B: np.ndarray, *, Qs=THESIS_QS,
+                    S2: float = 1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The thesis's steps 1-4: the optimal sliding surface of Utkin and Young.
 
-    Raises ValueError for an uncontrollable pair or a weight whose Q22 block
-    is not positive.
+    Parameters
+    ----------
+    A : array_like, shape (4, 4)
+        The axis's state matrix, 1/s, for [position m, velocity m/s, angle
+        rad, angular velocity rad/s] (:func:`crane_mj.linearize`).
+    B : array_like, shape (4, 1)
+        Its input matrix for the drive force, N.
+    Qs : array_like
+        The surface's state weight, 4x4 or its diagonal, positive definite
+        (thesis diag(2e3, 1e4, 2e6, 2e6)).
+    S2 : float
+        The surface's scale (its last element in the regular form).
+
+    Returns
+    -------
+    T : numpy.ndarray, shape (4, 4)
+        The regular form's basis (:func:`regular_form`).
+    M : numpy.ndarray, shape (3,)
+        The reduced Riccati solution's gain.
+    S : numpy.ndarray, shape (4,)
+        The surface, sigma = S (x - x_ref).
+
+    Raises
+    ------
+    ValueError
+        For an uncontrollable pair or a weight whose Q22 block is not positive.
     """
     A, B = check_model(A, B)
     Qs = check_weight(Qs, "Qs", positive_definite=True)
@@ -63,8 +99,25 @@ def sliding_surface(A, B, *, Qs=THESIS_QS, S2: float = 1.0):
     return T, M.ravel(), S.ravel()
 
 
-def sliding_poles(A, B, *, Qs=THESIS_QS) -> np.ndarray:
-    """Poles of the reduced (sliding) dynamics A11 - A12 M."""
+def sliding_poles(A: np.ndarray, B: np.ndarray, *, Qs=THESIS_QS) -> np.ndarray:
+    """The poles of the reduced (sliding) dynamics A11 - A12 M.
+
+    Parameters
+    ----------
+    A : array_like, shape (4, 4)
+        The axis's state matrix, 1/s, for [position m, velocity m/s, angle
+        rad, angular velocity rad/s] (:func:`crane_mj.linearize`).
+    B : array_like, shape (4, 1)
+        Its input matrix for the drive force, N.
+    Qs : array_like
+        The surface's state weight, 4x4 or its diagonal, positive definite
+        (thesis diag(2e3, 1e4, 2e6, 2e6)).
+
+    Returns
+    -------
+    numpy.ndarray, shape (3,)
+        The poles, 1/s.
+    """
     T, M, _ = sliding_surface(A, B, Qs=Qs)
     At = T @ np.asarray(A, dtype=float) @ T.T
     return np.linalg.eigvals(At[:3, :3] - At[:3, 3:] @ M.reshape(1, 3))
@@ -237,19 +290,108 @@ class SuperTwistingSMC(_SlidingBase):
         return ueq + self._inv_sb * nu
 
 
-def lqr_smc(A, B, *, Qs=THESIS_QS, eta0=1.0, eta1=0.0) -> SlidingMode:
-    """The thesis's LQR-designed SMC (surface from Qs, law eq. 3.15)."""
+def lqr_smc(A: np.ndarray, B: np.ndarray, *, Qs=THESIS_QS, eta0: float = 1.0, eta1: float = 0.0) -> SlidingMode:
+    """Design the thesis's LQR-designed SMC (surface from Qs, law eq. 3.15).
+
+    Parameters
+    ----------
+    A : array_like, shape (4, 4)
+        The axis's state matrix, 1/s, for [position m, velocity m/s, angle
+        rad, angular velocity rad/s] (:func:`crane_mj.linearize`).
+    B : array_like, shape (4, 1)
+        Its input matrix for the drive force, N.
+    Qs : array_like
+        The surface's state weight, 4x4 or its diagonal, positive definite
+        (thesis diag(2e3, 1e4, 2e6, 2e6)).
+    eta0 : float
+        The reaching speed, 1/s: d sigma/dt = -eta0 sign(sigma).
+    eta1 : float
+        The bound on the matched disturbance the law rejects, N.
+
+    Returns
+    -------
+    SlidingMode
+
+    Raises
+    ------
+    ValueError
+        For an uncontrollable (A, B), a weight that is not positive definite,
+        or a gain out of range.
+    """
     _, _, S = sliding_surface(A, B, Qs=Qs)
     return SlidingMode(A, B, S, eta0=eta0, eta1=eta1)
 
 
-def smc_boundary(A, B, *, Qs=THESIS_QS, eta0=1.0, eta1=0.0, phi=BOUNDARY_LAYER) -> BoundaryLayerSMC:
-    """Boundary-layer SMC on the thesis's LQR surface."""
+def smc_boundary(A: np.ndarray, B: np.ndarray, *, Qs=THESIS_QS, eta0: float = 1.0, eta1: float = 0.0,
+                 phi: float = BOUNDARY_LAYER) -> BoundaryLayerSMC:
+    """Design boundary-layer SMC on the thesis's LQR surface: sign(sigma) becomes
+    sat(sigma / phi).
+
+    Parameters
+    ----------
+    A : array_like, shape (4, 4)
+        The axis's state matrix, 1/s, for [position m, velocity m/s, angle
+        rad, angular velocity rad/s] (:func:`crane_mj.linearize`).
+    B : array_like, shape (4, 1)
+        Its input matrix for the drive force, N.
+    Qs : array_like
+        The surface's state weight, 4x4 or its diagonal, positive definite
+        (thesis diag(2e3, 1e4, 2e6, 2e6)).
+    eta0 : float
+        The reaching speed, 1/s.
+    eta1 : float
+        The bound on the matched disturbance the law rejects, N.
+    phi : float
+        The boundary layer's width, in units of sigma (default
+        :data:`BOUNDARY_LAYER`).
+
+    Returns
+    -------
+    BoundaryLayerSMC
+
+    Raises
+    ------
+    ValueError
+        For an uncontrollable (A, B), a weight that is not positive definite,
+        or a gain out of range.
+    """
     _, _, S = sliding_surface(A, B, Qs=Qs)
     return BoundaryLayerSMC(A, B, S, eta0=eta0, eta1=eta1, phi=phi)
 
 
-def smc_twisting(A, B, *, Qs=THESIS_QS, k1=1.5, k2=1.1, discretization="implicit", horizon=0.05) -> SuperTwistingSMC:
-    """Super-twisting SMC on the thesis's LQR surface."""
+def smc_twisting(A: np.ndarray, B: np.ndarray, *, Qs=THESIS_QS, k1: float = 1.5, k2: float = 1.1,
+                 discretization: str = "implicit", horizon: float | None = 0.05) -> SuperTwistingSMC:
+    """Design super-twisting SMC on the thesis's LQR surface.
+
+    Parameters
+    ----------
+    A : array_like, shape (4, 4)
+        The axis's state matrix, 1/s, for [position m, velocity m/s, angle
+        rad, angular velocity rad/s] (:func:`crane_mj.linearize`).
+    B : array_like, shape (4, 1)
+        Its input matrix for the drive force, N.
+    Qs : array_like
+        The surface's state weight, 4x4 or its diagonal, positive definite
+        (thesis diag(2e3, 1e4, 2e6, 2e6)).
+    k1 : float
+        The |sigma|^(1/2) gain (1.5 sqrt(L) for a disturbance rate L).
+    k2 : float
+        The integral term's gain (1.1 L).
+    discretization : {"implicit", "explicit"}
+        The implicit law (no numerical chattering at a 1 kHz tick) or forward
+        Euler.
+    horizon : float or None
+        The implicit law's prediction horizon, s (None: one control tick).
+
+    Returns
+    -------
+    SuperTwistingSMC
+
+    Raises
+    ------
+    ValueError
+        For an uncontrollable (A, B), a weight that is not positive definite,
+        or a gain out of range.
+    """
     _, _, S = sliding_surface(A, B, Qs=Qs)
     return SuperTwistingSMC(A, B, S, k1=k1, k2=k2, discretization=discretization, horizon=horizon)

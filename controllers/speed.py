@@ -74,9 +74,27 @@ class ForceToSpeed(Controller):
 
 
 def speed_command(name: str, controller: Controller, A, B) -> Controller:
-    """The speed-commanding form of controller ``name`` designed on (A, B):
-    the position servo becomes a :class:`SpeedServo`, any other law a
-    :class:`ForceToSpeed` on the design's driven mass 1 / B[1]."""
+    """The speed-commanding form of a controller, for a ``mode = "speed"`` drive.
+
+    Parameters
+    ----------
+    name : str
+        The design's name.
+    controller : Controller
+        The design (its force in N).
+    A : array_like, shape (4, 4)
+        The axis's state matrix, 1/s, for [position m, velocity m/s, angle
+        rad, angular velocity rad/s].
+    B : array_like, shape (4, 1)
+        Its input matrix for the drive force, N.
+
+    Returns
+    -------
+    Controller
+        The position servo becomes a :class:`SpeedServo`, any other law a
+        :class:`ForceToSpeed` on the design's driven mass 1 / B[1]; its
+        output is a speed set point, m/s.
+    """
     A, B = check_model(A, B)
     if name == "servo":
         return SpeedServo()

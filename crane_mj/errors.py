@@ -15,7 +15,17 @@ class DesignError(UsageError):
 class DivergenceError(RuntimeError):
     """The simulation stopped producing a meaningful state: exit status 3.
 
-    ``time`` is the simulation time in s of the first bad sample.
+    Parameters
+    ----------
+    message : str
+        When and why (a NaN, a sway past ``sim.max_sway_deg``, ...).
+    time : float
+        The simulation time of the first bad sample, s.
+
+    Attributes
+    ----------
+    time : float
+        As given, s.
     """
 
     def __init__(self, message: str, time: float):
@@ -43,18 +53,33 @@ class CraneMJWarning(UserWarning):
 
 
 def warn(message: str, stacklevel: int = 2) -> None:
-    """Issue ``message`` as a :class:`CraneMJWarning` (one line), attributed
-    to the caller of the function that calls this one."""
+    """Issue a :class:`CraneMJWarning` attributed to the caller's caller.
+
+    Parameters
+    ----------
+    message : str
+        One line.
+    stacklevel : int
+        As :func:`warnings.warn`'s, counted from the function that calls this
+        one.
+    """
     import warnings
 
     warnings.warn(message, CraneMJWarning, stacklevel=stacklevel + 1)
 
 
 class warnings_as_lines:
-    """Inside, every :class:`CraneMJWarning` is printed to ``stream``
-    (stderr) as ``crane-mj: warning: MESSAGE`` each time it is issued; other
-    warnings are shown as Python shows them. Filters and the display are put
-    back after (``warnings.catch_warnings``)."""
+    """A context in which every :class:`CraneMJWarning` is printed as one line.
+
+    Inside, each is printed to ``stream`` as ``crane-mj: warning: MESSAGE``
+    each time it is issued; other warnings are shown as Python shows them.
+    Filters and the display are put back after (``warnings.catch_warnings``).
+
+    Parameters
+    ----------
+    stream : file-like or None
+        Where to print (None: stderr at the time of the warning).
+    """
 
     def __init__(self, stream=None):
         self.stream = stream
