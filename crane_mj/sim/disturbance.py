@@ -18,12 +18,31 @@ from ..scenario import AXES, Disturbance, Wind
 
 
 def white_noise(n: int, dt: float, *, std: float, bandwidth: float, seed: int, stream: int = 0) -> np.ndarray:
-    """Gaussian noise with standard deviation ``std`` (N), band-limited to
-    ``bandwidth`` (Hz) by a 4th-order Butterworth low-pass.
+    """Gaussian noise band-limited by a 4th-order Butterworth low-pass.
 
-    The same (seed, stream) gives bit-identical samples; each axis uses its
-    own stream, so axes are independent. The filter's output is rescaled to
-    exactly ``std`` in expectation (by its impulse response's energy).
+    The filter's output is rescaled to exactly ``std`` in expectation (by its
+    impulse response's energy). The same (seed, stream) gives bit-identical
+    samples.
+
+    Parameters
+    ----------
+    n : int
+        Samples.
+    dt : float
+        Their spacing, s.
+    std : float
+        The standard deviation, N.
+    bandwidth : float
+        The low-pass's corner, Hz.
+    seed : int
+        The generator's seed.
+    stream : int
+        Which independent sequence of that seed (each axis its own).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        N.
     """
     import scipy.signal
 
@@ -38,11 +57,28 @@ def white_noise(n: int, dt: float, *, std: float, bandwidth: float, seed: int, s
 
 
 def hold_steps(sample_time: float, dt: float) -> int:
-    """Physics steps per held sample of the band-limited noise; UsageError
-    unless ``sample_time`` is a whole number (at least one) of steps of ``dt`` s.
+    """Physics steps per held sample of the band-limited noise.
 
     Simulink's block runs at its own sample time, which a fixed-step solver
-    requires to be a multiple of its step: the same rule here."""
+    requires to be a multiple of its step: the same rule here.
+
+    Parameters
+    ----------
+    sample_time : float
+        Ts, s.
+    dt : float
+        The physics step, s.
+
+    Returns
+    -------
+    int
+        Ts / dt, at least one.
+
+    Raises
+    ------
+    crane_mj.errors.UsageError
+        Unless Ts is a whole number of steps.
+    """
     ratio = round(sample_time / dt)
     if ratio < 1 or abs(ratio * dt - sample_time) > 1e-9 * sample_time:
         raise UsageError(f"disturbance.sample_time must be a whole number of sim.timestep ({dt:g} s), "
@@ -51,16 +87,34 @@ def hold_steps(sample_time: float, dt: float) -> int:
 
 
 def bandlimited_noise(n: int, dt: float, *, power: float, sample_time: float, seed: int, stream: int = 0) -> np.ndarray:
-    """Simulink's Band-Limited White Noise block, ``n`` samples ``dt`` s apart (N).
+    """Simulink's Band-Limited White Noise block.
 
-    A Gaussian sequence, each value held for ``sample_time`` Ts (s) and of
-    variance ``power`` / Ts (``power`` P in N^2 s): the block's definition,
-    which makes its spectral density P (two-sided, in N^2 s, i.e. N^2/Hz) at
-    frequencies well below 1/Ts whatever Ts. Sample i holds the value of
-    draw floor(i dt / Ts), so the first hold starts at sample 0.
+    A Gaussian sequence, each value held for ``sample_time`` Ts and of
+    variance ``power`` / Ts: the block's definition, which makes its spectral
+    density P (two-sided, N^2 s, i.e. N^2/Hz) at frequencies well below 1/Ts
+    whatever Ts. Sample i holds the value of draw floor(i dt / Ts), so the
+    first hold starts at sample 0. The same (seed, stream) gives bit-identical
+    samples.
 
-    The same (seed, stream) gives bit-identical samples; a different stream is
-    an independent sequence.
+    Parameters
+    ----------
+    n : int
+        Samples.
+    dt : float
+        Their spacing, s.
+    power : float
+        P, N^2 s.
+    sample_time : float
+        Ts, s (a whole number of steps, :func:`hold_steps`).
+    seed : int
+        The generator's seed.
+    stream : int
+        Which independent sequence of that seed (each axis its own).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        N.
     """
     hold = hold_steps(sample_time, dt)
     rng = np.random.default_rng(np.random.SeedSequence([seed, stream]))
@@ -69,20 +123,67 @@ def bandlimited_noise(n: int, dt: float, *, power: float, sample_time: float, se
 
 
 def sinusoid(t: np.ndarray, *, amplitude: float, frequency: float, phase: float = 0.0, start: float = 0.0) -> np.ndarray:
-    """amplitude sin(2 pi f t + phase) from ``start`` s (N; phase in rad)."""
+    """A sinusoidal force from ``start``.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Times, s.
+    amplitude : float
+        N.
+    frequency : float
+        Hz.
+    phase : float
+        rad.
+    start : float
+        s; zero before it.
+
+    Returns
+    -------
+    numpy.ndarray
+        amplitude sin(2 pi f t + phase), N.
+    """
     return np.where(t >= start, amplitude * np.sin(2 * np.pi * frequency * t + phase), 0.0)
 
 
 def step(t: np.ndarray, *, amplitude: float, start: float = 0.0) -> np.ndarray:
+    """A step of force from ``start``.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Times, s.
+    amplitude : float
+        N.
+    start : float
+        s; zero before it.
+
+    Returns
+    -------
+    numpy.ndarray
+        N.
+    """
     return np.where(t >= start, amplitude, 0.0)
 
 
 def matched_disturbance(spec: Disturbance, t: np.ndarray) -> dict[str, np.ndarray]:
-    """{axis: force per sample, N} for the axes the disturbance acts on.
+    """The matched force on each drive the disturbance acts on.
 
     The noise kinds draw one stream per axis (x 0, y 1), or stream 0 on both
-    with ``shared_axes``. A noise sequence begins at ``start``: the first
-    held sample of the band-limited kind starts there.
+    with ``shared_axes``. A noise sequence begins at ``start``: the first held
+    sample of the band-limited kind starts there.
+
+    Parameters
+    ----------
+    spec : Disturbance
+        The scenario's ``[disturbance]``.
+    t : numpy.ndarray, shape (n,)
+        Times, s.
+
+    Returns
+    -------
+    dict
+        ``{axis: (n,) force, N}``.
     """
     if spec.kind == "none":
         return {}
@@ -110,7 +211,20 @@ def matched_disturbance(spec: Disturbance, t: np.ndarray) -> dict[str, np.ndarra
 
 
 def payload_force(spec: Disturbance, t: np.ndarray) -> np.ndarray | None:
-    """(samples, 3) horizontal force on the payload from ``start`` s (N), or None."""
+    """The horizontal force on the payload, from ``spec.start``.
+
+    Parameters
+    ----------
+    spec : Disturbance
+        The scenario's ``[disturbance]`` (``payload_force_x``, ``_y``, N).
+    t : numpy.ndarray, shape (n,)
+        Times, s.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, 3), or None
+        N (world frame); None where there is none.
+    """
     if spec.payload_force_x == 0 and spec.payload_force_y == 0:
         return None
     on = (t >= spec.start).astype(float)
@@ -118,7 +232,20 @@ def payload_force(spec: Disturbance, t: np.ndarray) -> np.ndarray | None:
 
 
 def wind_velocity(wind: Wind, t: np.ndarray) -> np.ndarray:
-    """(samples, 2) horizontal wind velocity, m/s: steady plus a (1 - cos) gust."""
+    """The horizontal wind velocity: steady plus a (1 - cos) gust.
+
+    Parameters
+    ----------
+    wind : Wind
+        The scenario's ``[wind]``.
+    t : numpy.ndarray, shape (n,)
+        Times, s.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, 2)
+        m/s.
+    """
     s = (np.asarray(t, dtype=float) - wind.gust_start) / wind.gust_duration
     gust = np.where((s >= 0) & (s <= 1), 0.5 * wind.gust_speed * (1 - np.cos(2 * np.pi * s)), 0.0)
     speed = wind.speed + gust

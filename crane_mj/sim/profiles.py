@@ -7,9 +7,31 @@ import math
 import numpy as np
 
 
-def trapezoid(t, start: float, distance: float, speed: float, accel: float):
-    """Position and velocity of a rest-to-rest trapezoidal (or triangular)
-    move of ``distance`` from ``start`` s within the speed and acceleration limits."""
+def trapezoid(t: np.ndarray, start: float, distance: float, speed: float,
+              accel: float) -> tuple[np.ndarray, np.ndarray]:
+    """A rest-to-rest trapezoidal (or triangular) move within speed and
+    acceleration limits.
+
+    Parameters
+    ----------
+    t : array_like
+        Times, s.
+    start : float
+        When the move starts, s.
+    distance : float
+        How far, m (either sign).
+    speed : float
+        The speed limit, m/s.
+    accel : float
+        The acceleration limit, m/s^2.
+
+    Returns
+    -------
+    position : numpy.ndarray
+        From 0 to ``distance``, m.
+    velocity : numpy.ndarray
+        m/s.
+    """
     t = np.asarray(t, dtype=float) - start
     d = abs(distance)
     sign = 1.0 if distance >= 0 else -1.0
@@ -27,12 +49,26 @@ def trapezoid(t, start: float, distance: float, speed: float, accel: float):
 
 
 def trapezoid_pieces(start: float, origin: float, distance: float, speed: float, accel: float) -> list[tuple]:
-    """The rest-to-rest trapezoid of :func:`trapezoid` as pieces of constant
-    acceleration: [(t0 s, position m, velocity m/s, acceleration m/s^2), ...],
-    each holding from its t0 to the next one's, the last one for ever.
+    """The move of :func:`trapezoid` as pieces of constant acceleration.
 
-    ``origin`` is the position before ``start`` s; the move covers ``distance``
-    m within the speed and acceleration limits (m/s, m/s^2).
+    Parameters
+    ----------
+    start : float
+        When the move starts, s.
+    origin : float
+        The position before ``start``, m.
+    distance : float
+        How far, m.
+    speed : float
+        The speed limit, m/s.
+    accel : float
+        The acceleration limit, m/s^2.
+
+    Returns
+    -------
+    list of tuple
+        [(t0 s, position m, velocity m/s, acceleration m/s^2), ...], each
+        holding from its t0 to the next one's, the last one for ever.
     """
     if distance == 0:
         return [(0.0, origin, 0.0, 0.0)]
@@ -52,11 +88,23 @@ def trapezoid_pieces(start: float, origin: float, distance: float, speed: float,
 
 
 def pieces_at(pieces, t, where=np.where):
-    """(position, velocity, acceleration) of :func:`trapezoid_pieces` at ``t``.
+    """The state along :func:`trapezoid_pieces` at ``t``.
 
-    ``where(condition, a, b)`` picks per element: numpy's (the default, ``t``
-    an array or a float) or CasADi's ``if_else`` (``t`` symbolic: the
-    planner's time grid moves with its free final time).
+    Parameters
+    ----------
+    pieces : list of tuple
+        As :func:`trapezoid_pieces` returns them.
+    t : float, numpy.ndarray or casadi.MX
+        Times, s.
+    where : callable
+        ``where(condition, a, b)``, picking per element: numpy's (the
+        default) or CasADi's ``if_else`` (``t`` symbolic: the planner's time
+        grid moves with its free final time).
+
+    Returns
+    -------
+    (position, velocity, acceleration)
+        m, m/s, m/s^2, shaped as ``t``.
     """
     t0, p, v, a = pieces[0]
     pos, vel, acc = p + 0.0 * t, v + 0.0 * t, a + 0.0 * t
@@ -69,7 +117,22 @@ def pieces_at(pieces, t, where=np.where):
     return pos, vel, acc
 
 
-def minimum_jerk(t, start: float, duration: float):
-    """0 -> 1 over ``duration`` s from ``start``: s^3 (10 - 15 s + 6 s^2), s = (t - start) / duration."""
+def minimum_jerk(t: np.ndarray, start: float, duration: float) -> np.ndarray:
+    """The minimum-jerk blend 0 -> 1: s^3 (10 - 15 s + 6 s^2), s = (t - start) / duration.
+
+    Parameters
+    ----------
+    t : array_like
+        Times, s.
+    start : float
+        s.
+    duration : float
+        s.
+
+    Returns
+    -------
+    numpy.ndarray
+        From 0 (before ``start``) to 1 (after ``start + duration``).
+    """
     s = np.clip((np.asarray(t, dtype=float) - start) / duration, 0.0, 1.0)
     return s**3 * (10 - 15 * s + 6 * s**2)

@@ -22,12 +22,23 @@ def _unit_move(t, start, profile, smooth_time, distance, speed, accel):
 
 
 def shaping_gravity(sc: Scenario, axis: str) -> float:
-    """The g of the shaper's sqrt(g / l), m/s^2.
+    """The g of the shaper's sqrt(g / l).
 
-    "pendulum": g itself; the payload's frequency on a trolley that follows
-    its position reference (a stiff drive), whatever the payload's mass.
-    "coupled": g (1 + m_p / M), the frequency with the drive force held (the
-    thesis's sqrt(-A[3,2])), for a soft drive; it depends on the payload.
+    Parameters
+    ----------
+    sc : Scenario
+        Its ``shaping.frequency``: "pendulum" gives g itself, the payload's
+        frequency on a trolley that follows its position reference (a stiff
+        drive), whatever the payload's mass; "coupled" gives g (1 + m_p / M),
+        the frequency with the drive force held (the thesis's
+        sqrt(-A[3, 2])), for a soft drive.
+    axis : {"x", "y"}
+        The axis (its driven mass M).
+
+    Returns
+    -------
+    float
+        m/s^2.
     """
     c = sc.crane
     if sc.shaping.frequency == "pendulum":
@@ -36,7 +47,23 @@ def shaping_gravity(sc: Scenario, axis: str) -> float:
 
 
 def references(sc: Scenario, t: np.ndarray, rope_length_plan: np.ndarray) -> dict[str, np.ndarray]:
-    """{"x": r(t), "y": r(t)} in m."""
+    """Each axis's set point over the run: steps or waypoints, smoothed or
+    trapezoidal, shaped.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario (reference, initial, drives' limits, shaping).
+    t : numpy.ndarray, shape (n,)
+        Times, s.
+    rope_length_plan : numpy.ndarray, shape (n,)
+        The planned rope length, m (the shaper follows it).
+
+    Returns
+    -------
+    dict
+        ``{"x": r(t), "y": r(t)}``, m.
+    """
     ref = sc.reference
     targets = [(0.0, ref.x, ref.y), *ref.waypoints]
     out = {}

@@ -16,7 +16,28 @@ SHAPERS = ("none", "zv", "zvd", "ei")
 
 
 def impulses(kind: str, vtol: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
-    """Amplitudes and times (in half periods) of an undamped shaper."""
+    """An undamped shaper's impulses.
+
+    Parameters
+    ----------
+    kind : {"zv", "zvd", "ei"}
+        The shaper: zero vibration, zero vibration and derivative, extra
+        insensitive.
+    vtol : float
+        The EI shaper's tolerated residual vibration, a fraction (0.05: 5 %).
+
+    Returns
+    -------
+    amplitudes : numpy.ndarray
+        Summing to 1.
+    times : numpy.ndarray
+        In half periods of the pendulum.
+
+    Raises
+    ------
+    ValueError
+        For another kind.
+    """
     if kind == "zv":
         return np.array([0.5, 0.5]), np.array([0.0, 1.0])
     if kind == "zvd":
@@ -26,18 +47,53 @@ def impulses(kind: str, vtol: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
     raise ValueError(f"shaper must be one of {', '.join(SHAPERS[1:])}, got {kind!r}")
 
 
-def pendulum_half_period(rope_length, gravity: float):
-    """pi / sqrt(g / l), s."""
+def pendulum_half_period(rope_length: float | np.ndarray, gravity: float) -> float | np.ndarray:
+    """The pendulum's half period pi / sqrt(g / l).
+
+    Parameters
+    ----------
+    rope_length : float or numpy.ndarray
+        l, m.
+    gravity : float
+        g, m/s^2 (see crane_mj.sim.reference.shaping_gravity).
+
+    Returns
+    -------
+    float or numpy.ndarray
+        s.
+    """
     return np.pi / np.sqrt(gravity / np.asarray(rope_length, dtype=float))
 
 
 def shape(reference: np.ndarray, dt: float, kind: str, rope_length, gravity: float, vtol: float = 0.05,
           before: float | None = None) -> np.ndarray:
-    """r_s(t) = sum_i A_i r(t - t_i(l(t))); ``rope_length`` scalar or per sample.
+    """The shaped set point r_s(t) = sum_i A_i r(t - t_i(l(t))).
 
-    ``before`` is the reference before t = 0 (the start position; default
-    r[0]): an impulse delayed past t = 0 reads it, so that a set-point step
-    at t = 0 is shaped like any other.
+    Parameters
+    ----------
+    reference : numpy.ndarray, shape (n,)
+        The set point, m, one sample per physics step.
+    dt : float
+        The step, s.
+    kind : {"zv", "zvd", "ei"}
+        The shaper: zero vibration, zero vibration and derivative, extra
+        insensitive.
+    rope_length : float or numpy.ndarray, shape (n,)
+        m, constant or per sample (hoisting: the impulses' delays follow the
+        pendulum's phase).
+    gravity : float
+        m/s^2.
+    vtol : float
+        The EI shaper's tolerated residual vibration, a fraction (0.05: 5 %).
+    before : float or None
+        The set point before t = 0 (the start position; default r[0]): an
+        impulse delayed past t = 0 reads it, so that a set-point step at t = 0
+        is shaped like any other.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        m.
     """
     if kind == "none":
         return np.asarray(reference, dtype=float)
@@ -65,12 +121,32 @@ def shape(reference: np.ndarray, dt: float, kind: str, rope_length, gravity: flo
 
 
 def compression(kind: str, rope_length, dt: float, gravity: float, vtol: float = 0.05) -> float:
-    """How much faster than the set point a shaped set point can move: the
-    largest d t_i / d t of a delayed impulse, t_i(t) the time half a swing
-    (or a whole one) before t in the pendulum's phase. 1 for a constant rope;
-    above 1 while hoisting shortens the rope, so that a move planned at the
-    drive's limits must be planned at speed / c and acceleration / c^2 for
-    the shaped one to stay within them."""
+    """How much faster than the set point a shaped set point can move.
+
+    The largest d t_i / d t of a delayed impulse, t_i(t) the time half a swing
+    (or a whole one) before t in the pendulum's phase: a move planned at the
+    drive's limits must be planned at speed / c and acceleration / c^2 for the
+    shaped one to stay within them.
+
+    Parameters
+    ----------
+    kind : {"zv", "zvd", "ei"}
+        The shaper: zero vibration, zero vibration and derivative, extra
+        insensitive.
+    rope_length : float or numpy.ndarray
+        m, constant or per sample.
+    dt : float
+        The step, s.
+    gravity : float
+        m/s^2.
+    vtol : float
+        The EI shaper's tolerated residual vibration, a fraction (0.05: 5 %).
+
+    Returns
+    -------
+    float
+        c: 1 for a constant rope, above 1 while hoisting shortens the rope.
+    """
     lengths = np.asarray(rope_length, dtype=float)
     if kind == "none" or lengths.ndim == 0 or np.all(lengths == lengths[0]):
         return 1.0
