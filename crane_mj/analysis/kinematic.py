@@ -17,8 +17,19 @@ from ..plant import CraneState, Plant, build_model
 from ..scenario import CraneParams
 
 
-def path(t):
-    """Slide positions, velocities, accelerations (x, y) of the check, m."""
+def path(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The check's trolley path x_t = t, y_t = t (1 + sin t).
+
+    Parameters
+    ----------
+    t : array_like
+        Times, s.
+
+    Returns
+    -------
+    (position, velocity, acceleration)
+        Each shaped (2, n): x and y, in m, m/s, m/s^2.
+    """
     t = np.asarray(t, dtype=float)
     pos = np.stack([t, t * (1 + np.sin(t))])
     vel = np.stack([np.ones_like(t), 1 + np.sin(t) + t * np.cos(t)])
@@ -26,9 +37,22 @@ def path(t):
     return pos, vel, acc
 
 
-def linear_angles(params: CraneParams, t):
-    """theta_x, theta_y of the small-angle pendulum under the prescribed support
-    motion: theta'' = -(g/l) theta - a/l."""
+def linear_angles(params: CraneParams, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The small-angle pendulum under the prescribed support motion:
+    theta'' = -(g/l) theta - a/l.
+
+    Parameters
+    ----------
+    params : CraneParams
+        Its rope length (m) and gravity (m/s^2).
+    t : numpy.ndarray
+        Times, s.
+
+    Returns
+    -------
+    (theta_x, theta_y)
+        rad, each shaped as ``t``.
+    """
     from scipy.integrate import solve_ivp  # here: 0.35 s of import, paid by the worker that runs the check
 
     g, l = params.gravity, params.rope_length
@@ -42,7 +66,25 @@ def linear_angles(params: CraneParams, t):
 
 
 def mujoco_angles(plant: Plant, t_end: float, kp: float = 400.0, kd: float = 40.0):
-    """(t, theta_x, theta_y, slide tracking error) of MuJoCo driven along the path."""
+    """MuJoCo's crane driven along the path by computed torque plus a PD on the slides.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant to compile.
+    t_end : float
+        The check's length, s.
+    kp : float
+        The PD's stiffness on the slide error, 1/s^2.
+    kd : float
+        Its damping, 1/s.
+
+    Returns
+    -------
+    (t, theta_x, theta_y, tracking_error)
+        Times s, the sway angles rad, and the largest slide error from the
+        path, m.
+    """
     model = build_model(plant)
     data = mujoco.MjData(model)
     crane = CraneState(model, data)

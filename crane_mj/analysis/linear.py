@@ -19,6 +19,20 @@ def zoh(A, B, dt: float) -> tuple[np.ndarray, np.ndarray]:
 
     Both from one matrix exponential of the augmented [[A, B], [0, 0]] dt
     (Van Loan), which is what scipy.signal.cont2discrete's "zoh" computes.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix, 1/s.
+    B : array_like, shape (n, 1)
+        Input matrix.
+    dt : float
+        The hold, s.
+
+    Returns
+    -------
+    Ad : numpy.ndarray, shape (n, n)
+    Bd : numpy.ndarray, shape (n,)
     """
     import scipy.linalg
 
@@ -78,5 +92,18 @@ def run_linear(controller, A, B, *, reference: float = 1.0, duration: float = 30
 
 
 def linear_metrics(run: dict, reference: float = 1.0) -> dict:
-    """crane_mj.analysis.metrics.axis_metrics of a :func:`run_linear` result."""
+    """The step metrics of a :func:`run_linear` result.
+
+    Parameters
+    ----------
+    run : dict
+        As :func:`run_linear` returns it.
+    reference : float
+        The set point, m.
+
+    Returns
+    -------
+    dict
+        crane_mj.analysis.metrics.axis_metrics (s, m, m^2, deg, N, N/s, J).
+    """
     return axis_metrics(run["t"], run["position"], reference, run["angle"], run["force"], run["velocity"])

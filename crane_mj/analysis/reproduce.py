@@ -42,6 +42,27 @@ def _simulate(sc):
 
 
 def run_matrix_entry(args):
+    """One run of the thesis's matrix (a worker's task).
+
+    Parameters
+    ----------
+    args : tuple
+        (controller, axis, case, options, keep): the controller's name, "x" or
+        "y", "none", "white" or "sine", :func:`reproduce`'s options, and whether
+        to send the trajectory back.
+
+    Returns
+    -------
+    tuple
+        ((controller, axis, case), the axis's metrics, the signals a case
+        figure draws (:func:`crane_mj.media.plots.axis_signals`), the
+        Trajectory or None, the run's wall time s).
+
+    Raises
+    ------
+    crane_mj.errors.DivergenceError
+        Naming the run.
+    """
     controller, axis, case, opts, keep = args
     t0 = time.perf_counter()
     layer = _layer(controller, axis, case, opts, opts["seed"])
@@ -58,7 +79,18 @@ def run_matrix_entry(args):
 
 
 def run_noise_entry(args):
-    """One run of the white-noise distribution: ((controller, axis, seed), {"mse", "peak"}, seconds)."""
+    """One run of the white-noise distribution (a worker's task).
+
+    Parameters
+    ----------
+    args : tuple
+        (controller, axis, seed, options).
+
+    Returns
+    -------
+    tuple
+        ((controller, axis, seed), {"mse": m^2, "peak": m}, wall time s).
+    """
     controller, axis, seed, opts = args
     t0 = time.perf_counter()
     layer = _layer(controller, axis, "white", opts, seed)
@@ -70,8 +102,22 @@ def run_noise_entry(args):
 
 
 def noise_distribution(samples: dict, names) -> dict:
-    """{"controller/axis": {metric: {median, p10, p90, thesis, thesis_percentile, samples}}} from
-    ``samples`` {(controller, axis, seed): {"mse", "peak"}} (seeds in increasing order)."""
+    """The white-noise distribution of each controller and axis.
+
+    Parameters
+    ----------
+    samples : dict
+        {(controller, axis, seed): {"mse": m^2, "peak": m}}.
+    names : sequence of str
+        The controllers, in the report's order.
+
+    Returns
+    -------
+    dict
+        {"controller/axis": {"seeds": [...], metric: {"median", "p10",
+        "p90", "thesis", "thesis_percentile" (%), "samples"}}}, in the
+        metric's unit.
+    """
     out = {}
     for c in names:
         for a in ("x", "y"):
@@ -91,14 +137,43 @@ def noise_distribution(samples: dict, names) -> dict:
 
 
 def percentile_of(values, x) -> float:
-    """The percentage of ``values`` below ``x``, ties counting half (%)."""
+    """Where ``x`` falls among ``values``.
+
+    Parameters
+    ----------
+    values : array_like
+        The sample.
+    x : float
+        The value (the thesis's figure).
+
+    Returns
+    -------
+    float
+        The percentage of ``values`` below ``x``, ties counting half, %.
+    """
     v = np.asarray(values, dtype=float)
     return float(100.0 * (np.mean(v < x) + 0.5 * np.mean(v == x)))
 
 
 def kinematic_check(out_dir: Path, seconds: float = KINEMATIC_SECONDS, fig_format: str = "png") -> dict:
-    """The thesis's kinematic check (figures 3.2/3.3): its figures into
-    ``out_dir`` (as ``fig_format``: png, svg or pdf) and its figures of merit."""
+    """The thesis's kinematic check (figures 3.2/3.3): its figures and figures of merit.
+
+    Parameters
+    ----------
+    out_dir : pathlib.Path
+        Where kinematic_theta_x and kinematic_theta_y go.
+    seconds : float
+        The check's length, s.
+    fig_format : {"png", "svg", "pdf"}
+        The figures' format.
+
+    Returns
+    -------
+    dict
+        seconds, max_abs_diff_theta_x_deg, max_abs_diff_theta_y_deg (the
+        linear model against MuJoCo), theta_y_parts_1deg_at_s (s, or None),
+        theta_y_at_parting_deg, slide_tracking_error_m.
+    """
     plant = Plant()
     t, ax, ay, track = mujoco_angles(plant, seconds)
     lx, ly = linear_angles(plant.crane, t)
@@ -171,7 +246,18 @@ def _run_all(pool, tasks, noise_tasks, names, stage, duration, results, noise, s
 
 
 def output_names(fig_format: str = "png") -> list[str]:
-    """The files a reproduce run writes into its folder, its figures as ``fig_format``."""
+    """The files a reproduce run writes into its folder.
+
+    Parameters
+    ----------
+    fig_format : {"png", "svg", "pdf"}
+        The figures' format.
+
+    Returns
+    -------
+    list of str
+        report.md, metrics.json and the ten figures.
+    """
     return ["report.md", "metrics.json", f"kinematic_theta_x.{fig_format}", f"kinematic_theta_y.{fig_format}",
             *(f"{case}_{axis}.{fig_format}" for case in scn.THESIS_CASES for axis in ("x", "y"))]
 
@@ -203,17 +289,52 @@ def reproduce(out_dir, *, jobs=None, white_model="bandlimited", white_power=pres
               white_sample_time=presets.WHITE_SAMPLE_TIME, white_std=scn.WHITE_STD, white_bandwidth=scn.WHITE_BANDWIDTH,
               seed=0, noise_seeds=NOISE_SEEDS, duration=30.0, controllers=None, progress=True,
               keep_trajectories=False, fig_format="png") -> dict:
-    """Run the matrix and write report.md, metrics.json and figures into ``out_dir``.
+    """Run the thesis's matrix and write report.md, metrics.json and figures into ``out_dir``.
 
-    ``fig_format``: the figures' format, png (at crane_mj.media.figures.DPI),
-    svg or pdf; report.md links them. The report and metrics do not depend on it.
-
-    The white-noise case runs ``white_model``'s noise (crane_mj.scenario.presets)
-    from ``seed`` in the matrix, and again for seeds 0 to ``noise_seeds`` - 1
-    for the thesis's controllers, which the report gives as a distribution
-    (0: none). The files are written into a hidden sibling folder that replaces
+    The files are written into a hidden sibling folder that replaces
     ``out_dir`` only once all of them are there: a run that fails or is
     interrupted leaves the previous results as they were.
+
+    Parameters
+    ----------
+    out_dir : str or os.PathLike
+        The results folder.
+    jobs : int or None
+        Worker processes (None: every core).
+    white_model : {"bandlimited", "filtered"}
+        The white-noise case's noise (crane_mj.scenario.presets).
+    white_power : float
+        The band-limited noise's power, N^2 s.
+    white_sample_time : float
+        Its sample time, s.
+    white_std : float
+        The filtered noise's standard deviation, N.
+    white_bandwidth : float
+        Its bandwidth, Hz.
+    seed : int
+        The matrix's noise seed.
+    noise_seeds : int
+        The white-noise case runs again for seeds 0 to ``noise_seeds`` - 1 for
+        the thesis's controllers, given as a distribution (0: none).
+    duration : float
+        Seconds per run (the thesis's 30).
+    controllers : sequence of str or None
+        The controllers (None: the thesis's and the extra ones).
+    progress : bool
+        Progress on stderr.
+    keep_trajectories : bool
+        Return every run's Trajectory.
+    fig_format : {"png", "svg", "pdf"}
+        The figures' format: png (at crane_mj.media.figures.DPI), svg or pdf;
+        report.md links them. The report and metrics do not depend on it.
+
+    Returns
+    -------
+    dict
+        "metrics": {"controller/axis/case": the axis's metrics};
+        "kinematic": :func:`kinematic_check`'s figures; "trajectories":
+        {(controller, axis, case): Trajectory} where ``keep_trajectories``,
+        else empty; "white_noise_distribution": :func:`noise_distribution`.
     """
     from ..media.figures import check_format
 

@@ -42,14 +42,48 @@ def thesis_preset(controller: str, axis: str, case: str, *, white_model: str = "
                   white_power: float = WHITE_POWER, white_sample_time: float = WHITE_SAMPLE_TIME,
                   white_std: float = WHITE_STD, white_bandwidth: float = WHITE_BANDWIDTH, seed: int = 0,
                   duration: float = 30.0, options: dict | None = None) -> dict:
-    """The scenario layer of one thesis run: 1 m step on ``axis``, the
-    controller designed on the x-axis model (with its design ``options``),
-    disturbance ``case`` on that axis.
+    """The scenario layer of one thesis run.
 
-    The white case's noise is ``white_model``'s: band-limited (``white_power``
-    N^2 s held for ``white_sample_time`` s, the same sequence whichever the
-    axis, as the thesis's x and y tables most likely share one) or filtered
-    (``white_std`` N through a ``white_bandwidth`` Hz Butterworth), from ``seed``.
+    A 1 m step on ``axis``, the controller designed on the x-axis model (with
+    its design ``options``), disturbance ``case`` on that axis.
+
+    Parameters
+    ----------
+    controller : str
+        A built-in design (``"lqr"``, ...).
+    axis : {"x", "y"}
+        The axis of the step and the disturbance.
+    case : {"none", "white", "sine"}
+        The thesis's disturbance case (the sine: 1e4 N at 0.05 Hz).
+    white_model : {"bandlimited", "filtered"}
+        The white case's noise: band-limited (``white_power`` held for
+        ``white_sample_time``, the same sequence whichever the axis, as the
+        thesis's x and y tables most likely share one) or filtered
+        (``white_std`` through a ``white_bandwidth`` Butterworth).
+    white_power : float
+        N^2 s.
+    white_sample_time : float
+        s.
+    white_std : float
+        N.
+    white_bandwidth : float
+        Hz.
+    seed : int
+        The noise's seed.
+    duration : float
+        s.
+    options : dict or None
+        The controller's design options (``controller`` section keys).
+
+    Returns
+    -------
+    dict
+        A layer ``{section: {key: value}}`` for :func:`crane_mj.scenario.layers.resolve`.
+
+    Raises
+    ------
+    crane_mj.errors.UsageError
+        For an unknown controller, axis, case or noise model.
     """
     from .schema import CONTROLLERS
 
@@ -78,6 +112,23 @@ def thesis_preset(controller: str, axis: str, case: str, *, white_model: str = "
 
 
 def parse_preset(text: str) -> tuple[str, str, str]:
+    """``"lqr/x/sine"`` as its three parts.
+
+    Parameters
+    ----------
+    text : str
+        CONTROLLER/AXIS/DISTURBANCE.
+
+    Returns
+    -------
+    (str, str, str)
+        Checked by :func:`thesis_preset`.
+
+    Raises
+    ------
+    crane_mj.errors.UsageError
+        Unless it has three parts.
+    """
     parts = text.split("/")
     if len(parts) != 3:
         raise UsageError(f"--preset must be CONTROLLER/AXIS/DISTURBANCE, e.g. lqr/x/sine; got {text!r}")

@@ -35,9 +35,20 @@ def shipped_scenarios() -> dict[str, Traversable]:
     return dict(sorted(found.items()))
 
 
-def find_shipped(name) -> Traversable | None:
-    """The shipped scenario ``name`` (``"realistic"`` or ``"realistic.toml"``),
-    or None where ``name`` is not one (a path with a folder never is)."""
+def find_shipped(name: str) -> Traversable | None:
+    """The shipped scenario of a name.
+
+    Parameters
+    ----------
+    name : str
+        ``"realistic"`` or ``"realistic.toml"``.
+
+    Returns
+    -------
+    importlib.resources.abc.Traversable or None
+        The file; None where ``name`` is not one (a path with a folder never
+        is).
+    """
     if not isinstance(name, str) or "/" in name or "\\" in name:
         return None
     stem = name[: -len(".toml")] if name.endswith(".toml") else name
@@ -45,8 +56,19 @@ def find_shipped(name) -> Traversable | None:
 
 
 def describe(item: Traversable) -> str:
-    """A shipped scenario's one-line description: the first line of its
-    leading comment (each shipped file opens with one)."""
+    """A shipped scenario's one-line description.
+
+    Parameters
+    ----------
+    item : importlib.resources.abc.Traversable
+        The file (each shipped file opens with a comment).
+
+    Returns
+    -------
+    str
+        The first line of its leading comment, at most 100 characters; "" if
+        none.
+    """
     for line in item.read_text(encoding="utf-8").lstrip("\ufeff").splitlines():
         line = line.strip()
         if not line.startswith("#"):
