@@ -64,7 +64,26 @@ class Controller:
 
 
 def check_model(A, B) -> tuple[np.ndarray, np.ndarray]:
-    """A (4x4) and B (4x1) as float arrays; ValueError unless controllable."""
+    """A design's linear model, checked.
+
+    Parameters
+    ----------
+    A : array_like, shape (4, 4)
+        State matrix, 1/s, for [position m, velocity m/s, angle rad, angular
+        velocity rad/s].
+    B : array_like, shape (4, 1)
+        Input matrix for the drive force, N.
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        A (4, 4) and B (4, 1) as float arrays.
+
+    Raises
+    ------
+    ValueError
+        For other shapes, non-finite values or an uncontrollable pair.
+    """
     A = np.asarray(A, dtype=float)
     B = np.asarray(B, dtype=float).reshape(-1, 1)
     if A.shape != (STATE_SIZE, STATE_SIZE) or B.shape != (STATE_SIZE, 1):
@@ -80,7 +99,26 @@ def check_model(A, B) -> tuple[np.ndarray, np.ndarray]:
 
 
 def check_weight(W, name: str, *, positive_definite: bool = False) -> np.ndarray:
-    """A 4x4 symmetric weight (a length-4 vector means its diagonal)."""
+    """A design's 4x4 weight, checked.
+
+    Parameters
+    ----------
+    W : array_like
+        4x4 and symmetric, or a length-4 vector meaning its diagonal.
+    name : str
+        Its name in messages.
+    positive_definite : bool
+        Require definite rather than semi-definite.
+
+    Returns
+    -------
+    numpy.ndarray, shape (4, 4)
+
+    Raises
+    ------
+    ValueError
+        For another shape, an asymmetric or indefinite matrix.
+    """
     W = np.asarray(W, dtype=float)
     if W.ndim == 1:
         W = np.diag(W)
@@ -97,6 +135,26 @@ def check_weight(W, name: str, *, positive_definite: bool = False) -> np.ndarray
 
 
 def check_positive(value, name: str, *, allow_zero: bool = False) -> float:
+    """A design's scalar option, checked.
+
+    Parameters
+    ----------
+    value : float
+        The value (a bool is not a number here).
+    name : str
+        Its name in messages.
+    allow_zero : bool
+        Accept 0.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ValueError
+        For a non-number, a non-finite, negative (or zero) value.
+    """
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
         raise ValueError(f"{name} must be a number, got {value!r}")
     value = float(value)

@@ -39,7 +39,19 @@ _OUTCOME_FIELDS = ("status", "diverged_time", "cause", "wall_s")
 
 
 def failure_of(outcome: dict) -> str | None:
-    """The first failure of a case (see the module's docstring), None if it has none."""
+    """The first failure of a case, in the order they are judged (:data:`FAILURES`).
+
+    Parameters
+    ----------
+    outcome : dict
+        A case's outcome (status and metrics).
+
+    Returns
+    -------
+    str or None
+        "design failed", "diverged", "error", "never within 50 mm" or "drive
+        limit"; None if it has none.
+    """
     if outcome["status"] != "ok":
         return outcome["status"]
     if outcome.get("payload.time_to_50mm") is None:
@@ -52,8 +64,21 @@ def failure_of(outcome: dict) -> str | None:
 
 
 def row(case, outcome: dict) -> dict:
-    """The table's row of a case: position, varied values, controller,
-    outcome, metrics, failure, then the wall time (s)."""
+    """The table's row of a case.
+
+    Parameters
+    ----------
+    case : crane_mj.analysis.sweep.Case
+        The case.
+    outcome : dict
+        Its outcome.
+
+    Returns
+    -------
+    dict
+        Position, varied values, controller, outcome, metrics (SI units,
+        their names say which), meets_50mm, failure, then the wall time (s).
+    """
     out = {"case": case.index, **case.values, "controller": case.controller,
            "status": outcome["status"], "diverged_time": outcome["diverged_time"], "cause": outcome["cause"]}
     out.update({k: outcome.get(k) for k in METRIC_COLUMNS})
@@ -66,7 +91,18 @@ def row(case, outcome: dict) -> dict:
 
 
 def columns(rows) -> list[str]:
-    """Every column, in first-seen order over the rows (in case order), the wall time last."""
+    """Every column of the table.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The table, one row per case (:func:`row`).
+
+    Returns
+    -------
+    list of str
+        In first-seen order over the rows (in case order), the wall time last.
+    """
     seen = {}
     for r in rows:
         seen.update(dict.fromkeys(r))
@@ -82,9 +118,26 @@ def _numeric(values) -> bool:
 
 
 def heatmap_axes(plan, axes=None) -> tuple[str, str] | None:
-    """The two varied keys the heat maps are drawn over: ``axes`` ("KEY,KEY")
-    if given, else the first two numeric keys with more than one value; None
-    where there are not two."""
+    """The two varied keys the heat maps are drawn over.
+
+    Parameters
+    ----------
+    plan : crane_mj.analysis.sweep.Plan
+        The sweep.
+    axes : str, (str, str) or None
+        ``"KEY,KEY"``; None picks the first two numeric keys with more than
+        one value.
+
+    Returns
+    -------
+    (str, str) or None
+        None where there are not two.
+
+    Raises
+    ------
+    crane_mj.errors.UsageError
+        For keys that are not two different varied numeric keys.
+    """
     usable = [v.key for v in plan.varies if v.bounds is not None or (len(set(v.values)) > 1 and _numeric(v.values))]
     if axes is None:
         return tuple(usable[:2]) if len(usable) >= 2 else None
@@ -123,7 +176,15 @@ def _cell(value):
 
 
 def write_table(parquet_path, csv_path, rows) -> None:
-    """The rows as Parquet (pyarrow, nulls where a value is None) and CSV (empty cells)."""
+    """The table as Parquet (pyarrow, nulls where a value is None) and CSV (empty cells).
+
+    Parameters
+    ----------
+    parquet_path, csv_path : str or os.PathLike
+        The files.
+    rows : list of dict
+        The table, one row per case (:func:`row`).
+    """
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -139,8 +200,25 @@ def write_table(parquet_path, csv_path, rows) -> None:
 
 
 def write_outputs(out_dir, plan, rows, *, axes, ran: int, run_s: float, fig_format: str = "png") -> None:
-    """results.parquet, results.csv, report.md and the heat maps (as
-    ``fig_format``: png, svg or pdf), into ``out_dir`` as one set."""
+    """results.parquet, results.csv, report.md and the heat maps, into ``out_dir`` as one set.
+
+    Parameters
+    ----------
+    out_dir : str or os.PathLike
+        The results folder (written into a hidden sibling, swapped in whole).
+    plan : crane_mj.analysis.sweep.Plan
+        The sweep.
+    rows : list of dict
+        The table, one row per case (:func:`row`).
+    axes : (str, str) or None
+        The heat maps' keys (None: no heat maps).
+    ran : int
+        Cases run now (the others read back).
+    run_s : float
+        Their wall time, s.
+    fig_format : {"png", "svg", "pdf"}
+        The heat maps' format (forces in kN, the table keeps N).
+    """
     names = [n.replace(".png", f".{fig_format}") for n in OUTPUTS]
     with staged_folder(out_dir, names=names) as stage:
         write_table(stage / "results.parquet", stage / "results.csv", rows)
@@ -169,9 +247,22 @@ def _share(k: int, n: int) -> str:
 
 
 def summary(plan, rows) -> list[dict]:
-    """Per controller: cases, how many meet +/- 50 mm, how many have no
-    failure, the count of each failure, and the median and worst time to
-    50 mm of the cases that meet it (s)."""
+    """Per controller, how the sweep went.
+
+    Parameters
+    ----------
+    plan : crane_mj.analysis.sweep.Plan
+        The sweep.
+    rows : list of dict
+        The table, one row per case (:func:`row`).
+
+    Returns
+    -------
+    list of dict
+        Cases, how many meet +/- 50 mm, how many have no failure, the count
+        of each failure, and the median and worst time to 50 mm of the cases
+        that meet it (s).
+    """
     out = []
     for name in dict.fromkeys(r["controller"] for r in rows):
         mine = [r for r in rows if r["controller"] == name]
@@ -189,6 +280,28 @@ def _distinct(rows, plan, get) -> str:
 
 
 def report(plan, rows, *, axes, drawn, ran: int, run_s: float) -> str:
+    """The sweep's report.md.
+
+    Parameters
+    ----------
+    plan : crane_mj.analysis.sweep.Plan
+        The sweep.
+    rows : list of dict
+        The table, one row per case (:func:`row`).
+    axes : (str, str) or None
+        The heat maps' keys.
+    drawn : list of (str, str)
+        The heat maps' titles and files.
+    ran : int
+        Cases run now.
+    run_s : float
+        Their wall time, s.
+
+    Returns
+    -------
+    str
+        Markdown.
+    """
     n = len(rows)
     status = {s: sum(r["status"] == s for r in rows) for s in ("ok", "design failed", "diverged", "error")}
     lines = ["# Sweep", "",

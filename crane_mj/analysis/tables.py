@@ -11,6 +11,21 @@ _UNITS = {
 
 
 def fmt(value, digits=4) -> str:
+    """A number in a table cell.
+
+    Parameters
+    ----------
+    value : float or None
+        The value.
+    digits : int
+        Significant digits.
+
+    Returns
+    -------
+    str
+        "-" for None, "0" for zero, scientific below 1e-3 or from 1e5, fixed
+        otherwise.
+    """
     if value is None:
         return "-"
     if value == 0:
@@ -21,7 +36,19 @@ def fmt(value, digits=4) -> str:
 
 
 def metrics_table(metrics: dict) -> str:
-    """Per-axis metrics as an aligned plain-text table."""
+    """A run's metrics as an aligned plain-text table (what ``crane-mj run`` prints).
+
+    Parameters
+    ----------
+    metrics : dict
+        As :func:`crane_mj.analysis.metrics.run_metrics` returns them.
+
+    Returns
+    -------
+    str
+        One line per metric with its unit (s, m, m^2, deg, N, N/s, J, mm), x
+        and y side by side, then the payload's.
+    """
     lines = [f"{'metric':20s} {'unit':5s} {'x':>12s} {'y':>12s}"]
     for name in METRIC_NAMES:
         lines.append(f"{name:20s} {_UNITS[name]:5s} {fmt(metrics['x'][name]):>12s} {fmt(metrics['y'][name]):>12s}")

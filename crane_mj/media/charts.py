@@ -38,8 +38,19 @@ TROLLEY = (255, 255, 255)
 
 @dataclasses.dataclass(frozen=True)
 class Scales:
-    """What every tile's panels span: time (s), the payload's offset (mm,
-    symmetric about 0), the trolley's position (m) and the top view (m)."""
+    """What every tile's panels span, shared so that tiles compare.
+
+    Attributes
+    ----------
+    t : (float, float)
+        The time axis, s.
+    offset_mm : float
+        The payload's offset from the trolley, mm, symmetric about 0.
+    position : (float, float)
+        The trolley's position, m.
+    plan : (float, float, float, float)
+        The top view's x_lo, x_hi, y_lo, y_hi, m.
+    """
 
     t: tuple[float, float]
     offset_mm: float
@@ -48,7 +59,17 @@ class Scales:
 
 
 def shared_scales(trajs) -> Scales:
-    """Scales that hold every run of ``trajs``, with 5 % headroom."""
+    """Scales that hold every run, with 5 % headroom.
+
+    Parameters
+    ----------
+    trajs : sequence of Trajectory
+        The runs of one video.
+
+    Returns
+    -------
+    Scales
+    """
     t0 = min(float(tr.t[0]) for tr in trajs)
     t1 = max(float(tr.t[-1]) for tr in trajs)
     off = max(max(np.abs(tr["payload_dx"]).max(), np.abs(tr["payload_dy"]).max()) for tr in trajs) * 1e3
@@ -65,7 +86,17 @@ def shared_scales(trajs) -> Scales:
 
 @functools.lru_cache(maxsize=8)
 def font(size: int):
-    """PIL's default font at ``size`` px (cached)."""
+    """PIL's default font at a size (cached).
+
+    Parameters
+    ----------
+    size : int
+        Text height, px.
+
+    Returns
+    -------
+    PIL.ImageFont.FreeTypeFont
+    """
     from PIL import ImageFont
 
     try:
@@ -120,15 +151,40 @@ def _trace(panel: np.ndarray, t, values, t0, t1, v_lo, v_hi, colour, thick: int 
 
 
 def font_size(height: int) -> int:
-    """Text height (px) of a strip ``height`` px high: at least 11 px, the
-    smallest PIL's default face reads at in a video frame."""
+    """The text height of a strip.
+
+    Parameters
+    ----------
+    height : int
+        The strip's height, px.
+
+    Returns
+    -------
+    int
+        px, at least 11: the smallest PIL's default face reads at in a video
+        frame.
+    """
     return max(11, height // 12)
 
 
 def time_ticks(t0: float, t1: float, width: int, size: int) -> list[float]:
-    """Round times (s) between ``t0`` and ``t1`` for a time axis ``width``
-    px wide whose labels are ``size`` px high: steps of 1, 2 or 5 x 10^n,
-    as many as fit with a label's width of room between them."""
+    """Round times for a time axis.
+
+    Parameters
+    ----------
+    t0, t1 : float
+        The axis's span, s.
+    width : int
+        Its width, px.
+    size : int
+        Its labels' height, px.
+
+    Returns
+    -------
+    list of float
+        Times, s, in steps of 1, 2 or 5 x 10^n, as many as fit with a label's
+        width of room between them.
+    """
     room = max(1, int(width // (4.5 * size)))  # a label such as "20 s" is about 2.5 text heights wide
     span = max(t1 - t0, 1e-9)
     for exponent in range(-3, 7):
@@ -148,10 +204,27 @@ class TileChart:
     """The chart strip of one tile: ``height`` x ``width`` pixels under the 3D view.
 
     Two panels, the payload's offset from the trolley (mm) over the trolley's
-    position (m), their titles written inside them, over a time axis (s)
-    with round ticks; ``draw(k, out)`` writes the strip at sample ``k`` of
-    ``traj`` into ``out`` ((height, width, 3) uint8), revealing the traces up
-    to the sample's time. ``panels``: the panels' (first, last + 1) rows.
+    position (m), their titles written inside them, over a time axis (s) with
+    round ticks; :meth:`draw` reveals the traces up to a sample's time.
+
+    Parameters
+    ----------
+    traj : Trajectory
+        The run.
+    width, height : int
+        px.
+    scales : Scales
+        The spans shared by the video's tiles.
+    trace : bool
+        Beside the panels, the payload's path seen from above (a square
+        ``height`` px wide).
+    titles : bool
+        Write the panels' titles.
+
+    Attributes
+    ----------
+    panels : tuple of (int, int)
+        The panels' (first, last + 1) rows.
     """
 
     def __init__(self, traj, width: int, height: int, scales: Scales, *, trace: bool = False, titles: bool = True):
@@ -221,7 +294,20 @@ class TileChart:
             self.drawn = 0
 
     def draw(self, k: int, out: np.ndarray) -> np.ndarray:
-        """The strip at sample ``k`` into ``out``; returns ``out``."""
+        """The strip at sample ``k``.
+
+        Parameters
+        ----------
+        k : int
+            The sample.
+        out : numpy.ndarray, shape (height, width, 3), uint8
+            Written into.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``out``.
+        """
         c = int(self.columns[k])
         cw = self.chart_width
         out[:, :c] = self.full[:, :c]
@@ -245,7 +331,21 @@ class TileChart:
 
 
 def legend_tile(width: int, height: int, scales: Scales, *, trace: bool = False) -> np.ndarray:
-    """The shared legend, a (height, width, 3) image for a grid's empty tile."""
+    """The shared legend, for a grid's empty tile.
+
+    Parameters
+    ----------
+    width, height : int
+        px.
+    scales : Scales
+        The video's spans.
+    trace : bool
+        Whether the tiles show the top view.
+
+    Returns
+    -------
+    numpy.ndarray, shape (height, width, 3), uint8
+    """
     image = np.empty((height, width, 3), np.uint8)
     image[:] = BACKGROUND
     size = max(11, min(height // 20, width // 26))

@@ -42,13 +42,20 @@ def _one_line(exc: BaseException) -> str:
 
 
 class FrameEncoder:
-    """Feed ``writer`` (imageio's, ``append_data``) from a worker thread.
+    """Feed a video writer from a worker thread.
 
-    ``slots``: the preallocated frame buffers, whatever the caller renders
-    into; ``finish(slot, index)`` runs on the worker and returns the frame
-    (an (h, w, 3) uint8 array, done with when ``append_data`` returns: the
-    slot is reused) to encode. The writer is closed by :meth:`close` or
-    :meth:`abort`.
+    The writer is closed by :meth:`close` or :meth:`abort`.
+
+    Parameters
+    ----------
+    writer : imageio writer
+        Its ``append_data`` takes (h, w, 3) uint8 frames.
+    slots : sequence
+        The preallocated frame buffers, whatever the caller renders into.
+    finish : callable
+        ``finish(slot, index)`` runs on the worker and returns the frame (an
+        (h, w, 3) uint8 array, done with when ``append_data`` returns: the
+        slot is reused) to encode.
     """
 
     def __init__(self, writer, slots, finish):
@@ -96,12 +103,25 @@ class FrameEncoder:
         return slot
 
     def submit(self, slot, index: int) -> None:
-        """Queue ``slot``, rendered, as frame ``index``."""
+        """Queue a slot, rendered, as a frame.
+
+        Parameters
+        ----------
+        slot : object
+            From :meth:`slot`.
+        index : int
+            The frame's number.
+        """
         self._work.put((slot, index))
 
     def close(self) -> None:
-        """Wait for the queued frames to be encoded, then close the writer;
-        raises the worker's error, if any (the writer closed all the same)."""
+        """Wait for the queued frames to be encoded, then close the writer.
+
+        Raises
+        ------
+        Exception
+            The worker's error, if any (the writer closed all the same).
+        """
         self._closed = True
         self._work.put(_END)
         self._thread.join()
