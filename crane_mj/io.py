@@ -65,10 +65,26 @@ def _alive(pid: int) -> bool:
 
 
 def remove_stale(folder, prefix: str, suffix: str = "") -> list[str]:
-    """Remove what a killed run of ours left in ``folder``: entries named
-    ``prefix + temp_tag() + "." ... + suffix`` of this host whose process is
-    gone (a file, or a staging folder with its contents). Returns their names.
-    Another host's or a live process's are kept; so is anything not so named."""
+    """Remove what a killed run of ours left in a folder.
+
+    Entries named ``prefix + temp_tag() + "." ... + suffix`` of this host whose
+    process is gone (a file, or a staging folder with its contents) go; another
+    host's or a live process's are kept; so is anything not so named.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        Where to look.
+    prefix : str
+        The names' start before :func:`temp_tag`.
+    suffix : str
+        Their end.
+
+    Returns
+    -------
+    list of str
+        The names removed.
+    """
     removed = []
     try:
         entries = list(os.scandir(folder))
@@ -106,7 +122,17 @@ def naming(path, *, temp=None):
 
 
 def is_stdout(path) -> bool:
-    """``-`` and ``/dev/stdout`` name standard output (never replaced, written to)."""
+    """Whether a path names standard output.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        ``-`` and ``/dev/stdout`` do (never replaced, written to).
+
+    Returns
+    -------
+    bool
+    """
     return os.fspath(path) in STDOUT
 
 
@@ -123,9 +149,24 @@ def _what(mode: int) -> str:
 
 
 def output_target(path) -> Path:
-    """The file that writing ``path`` replaces: ``path`` itself, or a symlink's
-    target (followed to the end). UsageError, in one line, where that is
-    anything but a regular file or a name not taken yet."""
+    """The file that writing ``path`` replaces.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The output.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path`` itself, or a symlink's target (followed to the end).
+
+    Raises
+    ------
+    crane_mj.errors.UsageError
+        In one line, where that is anything but a regular file or a name not
+        taken yet.
+    """
     path = Path(path)
     try:
         st = os.lstat(path)
@@ -253,6 +294,15 @@ def _naming_temp(path, tmp):
 
 
 def write_text(path, text: str) -> None:
+    """Write ``text`` to ``path`` whole or not at all (:func:`atomic_path`).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file (``-``: standard output).
+    text : str
+        UTF-8.
+    """
     if is_stdout(path):
         sys.stdout.write(text)
         sys.stdout.flush()
@@ -262,6 +312,15 @@ def write_text(path, text: str) -> None:
 
 
 def write_json(path, obj) -> None:
+    """Write ``obj`` as indented JSON to ``path`` whole or not at all.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file (``-``: standard output).
+    obj : object
+        JSON-serialisable (NaN and infinities refused).
+    """
     write_text(path, json.dumps(obj, indent=2, allow_nan=False) + "\n")
 
 
@@ -300,6 +359,13 @@ class signals_deferred:
             signal.raise_signal(signum)
 
     def take(self) -> list[int]:
+        """What came while held, forgotten here.
+
+        Returns
+        -------
+        list of int
+            The signal numbers, in order.
+        """
         caught, self.caught = self.caught, []
         return caught
 

@@ -58,15 +58,34 @@ AHEAD = 1  # calls waiting in the executor beyond one per worker: a worker never
 
 
 def cpu_count() -> int:
-    """The cores this process may run on (its affinity mask where the system has one)."""
+    """The cores this process may run on.
+
+    Returns
+    -------
+    int
+        Its affinity mask's size where the system has one, else os.cpu_count().
+    """
     if hasattr(os, "sched_getaffinity"):
         return max(1, len(os.sched_getaffinity(0)))
     return os.cpu_count() or 1
 
 
 def capped_jobs(requested, n_tasks: int) -> tuple[int, str | None]:
-    """Processes to start: ``requested`` (default: every core) capped at the
-    number of tasks and of cores, and a note when a request was capped."""
+    """How many worker processes to start.
+
+    Parameters
+    ----------
+    requested : int or None
+        ``--jobs`` (None: every core).
+    n_tasks : int
+        The calls to run.
+
+    Returns
+    -------
+    (int, str or None)
+        The processes, capped at the number of tasks and of cores, and a note
+        when a request was capped.
+    """
     cores = cpu_count()
     jobs = max(1, min(requested or cores, n_tasks, cores))
     note = None
@@ -209,8 +228,22 @@ class WorkerPool:
             raise KeyboardInterrupt
 
     def submit(self, fn, *args, priority: bool = False) -> int:
-        """Queue ``fn(*args)``; its index in ``results()``. With ``priority``
-        it goes ahead of every call waiting without."""
+        """Queue a call while others run.
+
+        Parameters
+        ----------
+        fn : callable
+            A picklable function.
+        *args
+            Its arguments.
+        priority : bool
+            Go ahead of every call waiting without.
+
+        Returns
+        -------
+        int
+            Its index in :meth:`results`.
+        """
         index = self._count
         self._count += 1
         (self._urgent if priority else self._waiting).append((index, fn, args))
@@ -223,7 +256,12 @@ class WorkerPool:
             self._flight[self._executor.submit(_run_call, self._box, fn, args)] = index
 
     def pending(self) -> int:
-        """Calls submitted whose results ``results()`` has not yielded yet."""
+        """Calls submitted whose results :meth:`results` has not yielded yet.
+
+        Returns
+        -------
+        int
+        """
         return len(self._flight) + len(self._urgent) + len(self._waiting)
 
     def results(self):
@@ -260,7 +298,18 @@ class WorkerPool:
         return value
 
     def map(self, calls) -> list:
-        """The results in the order of ``calls``."""
+        """Run calls and return their results in order.
+
+        Parameters
+        ----------
+        calls : list of tuple
+            ``(function, *args)`` each.
+
+        Returns
+        -------
+        list
+            The results in the order of ``calls``.
+        """
         out = [None] * len(calls)
         for i, result in self.run(calls):
             out[i] = result

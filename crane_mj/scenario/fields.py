@@ -25,13 +25,36 @@ RULES = ("pos", "nonneg", "any")
 
 def field(default, kind="num", *, unit="", rule="any", doc="", choices=None, degrees=False, optional=None,
           limit=None, minimum=None):
-    """A schema field.
+    """A schema field: a dataclass field carrying its unit, rule and documentation.
 
-    ``default``: the one default of this value. ``unit``: SI unit inside
-    (``rad`` for angles). ``limit``: largest allowed |value| (inside units).
-    ``minimum``: smallest allowed value where the rule alone lets through
-    values the physics cannot use (each element of a list).
-    ``optional``: None is allowed (default: when the default is None).
+    Parameters
+    ----------
+    default : object
+        The one default of this value.
+    kind : str
+        One of :data:`KINDS`: "num" (float), "int", "str" (one of
+        ``choices``), "bool", "vec4", "numlist", "axes", "waypoints".
+    unit : str
+        The SI unit inside (``"rad"`` for angles), for messages and docs.
+    rule : {"pos", "nonneg", "any"}
+        > 0, >= 0, or any finite number.
+    doc : str
+        One line for docs/scenarios.md.
+    choices : tuple of str or None
+        The allowed strings of a "str" field.
+    degrees : bool
+        Scenario files give it in degrees (its key ends in ``_deg``).
+    optional : bool or None
+        None is allowed (default: when the default is None).
+    limit : float or None
+        The largest allowed |value|, in the unit inside.
+    minimum : float or None
+        The smallest allowed value where the rule alone lets through values
+        the physics cannot use (each element of a list).
+
+    Returns
+    -------
+    dataclasses.Field
     """
     if kind not in KINDS or rule not in RULES:
         raise ValueError(f"bad schema field: kind {kind!r}, rule {rule!r}")
@@ -43,14 +66,37 @@ def field(default, kind="num", *, unit="", rule="any", doc="", choices=None, deg
 
 
 def edge_key(f: dataclasses.Field) -> str:
-    """The key a field has in scenario files (``sway_x_deg`` for an angle)."""
+    """The key a field has in scenario files.
+
+    Parameters
+    ----------
+    f : dataclasses.Field
+        A :func:`field`.
+
+    Returns
+    -------
+    str
+        Its name, with ``_deg`` for an angle (``sway_x_deg``).
+    """
     return f"{f.name}_deg" if f.metadata.get("degrees") else f.name
 
 
 def show(value, width: int = 60) -> str:
-    """``repr(value)`` for a one-line message: cut to about ``width``
-    characters, and never failing (Python refuses to write an integer of more
-    than 4300 digits, and a 400-digit one says nothing in a message)."""
+    """``repr(value)`` for a one-line message, never failing.
+
+    Parameters
+    ----------
+    value : object
+        Anything.
+    width : int
+        Cut to about this many characters (Python refuses to write an integer
+        of more than 4300 digits, and a 400-digit one says nothing in a
+        message).
+
+    Returns
+    -------
+    str
+    """
     if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 200:  # past 60 digits
         return f"an integer of about {int(value.bit_length() * math.log10(2)) + 1} digits"
     try:
@@ -61,8 +107,19 @@ def show(value, width: int = 60) -> str:
 
 
 def key_text(key) -> str:
-    """A key as a message names it: itself when it is a printable string,
-    else its repr (a key with a newline or a number must not break the line)."""
+    """A key as a message names it.
+
+    Parameters
+    ----------
+    key : object
+        A key from a file or a mapping.
+
+    Returns
+    -------
+    str
+        Itself when it is a printable string, else its repr (a key with a
+        newline or a number must not break the line).
+    """
     return key if isinstance(key, str) and key.isprintable() else show(key)
 
 
@@ -110,7 +167,27 @@ def _number(name, value, rule, kind, limit=None, minimum=None, unit=""):
 
 
 def check_value(name: str, f: dataclasses.Field, value):
-    """``value`` checked and normalised (floats, tuples) for field ``f``."""
+    """A value checked and normalised for its field.
+
+    Parameters
+    ----------
+    name : str
+        ``section.key``, for messages.
+    f : dataclasses.Field
+        The :func:`field`.
+    value : object
+        The value, in the unit inside.
+
+    Returns
+    -------
+    object
+        Floats as float, lists as tuples.
+
+    Raises
+    ------
+    crane_mj.errors.UsageError
+        In one line naming the key, the value and what is allowed.
+    """
     m = f.metadata
     kind, rule = m["kind"], m["rule"]
     if value is None:
@@ -179,13 +256,34 @@ class Section:
 
     @classmethod
     def keys(cls) -> tuple[str, ...]:
-        """The section's keys as scenario files spell them."""
+        """The section's keys as scenario files spell them.
+
+        Returns
+        -------
+        tuple of str
+        """
         return tuple(edge_key(f) for f in dataclasses.fields(cls))
 
     @classmethod
     def from_mapping(cls, table: dict, *, base=None):
-        """The section from a table of edge keys (degrees where the key says
-        so) over ``base`` (default: the defaults). Unknown keys are refused."""
+        """The section from a table of edge keys over ``base``.
+
+        Parameters
+        ----------
+        table : dict
+            Edge keys (degrees where the key says so) and values.
+        base : Section or None
+            The values the table changes (None: the defaults).
+
+        Returns
+        -------
+        Section
+
+        Raises
+        ------
+        crane_mj.errors.UsageError
+            For an unknown key or a value out of range.
+        """
         if not isinstance(table, dict):
             raise UsageError(f"[{cls.section}] must be a table of keys")
         by_edge = {edge_key(f): f for f in dataclasses.fields(cls)}
@@ -209,7 +307,13 @@ class Section:
         return dataclasses.replace(base if base is not None else cls(), **changes)
 
     def to_mapping(self) -> dict:
-        """Edge keys and values (degrees where the key says so), None left out."""
+        """The section as a scenario file's table.
+
+        Returns
+        -------
+        dict
+            Edge keys and values (degrees where the key says so), None left out.
+        """
         out = {}
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
@@ -223,5 +327,15 @@ class Section:
         return out
 
     def replace(self, **changes):
-        """A copy with some fields changed (validated again)."""
+        """A copy with some fields changed, validated again.
+
+        Parameters
+        ----------
+        **changes
+            Field names (inside units) and values.
+
+        Returns
+        -------
+        Section
+        """
         return dataclasses.replace(self, **changes)
