@@ -25,7 +25,17 @@ class RopePlan:
 
     @classmethod
     def constant(cls, length: float) -> "RopePlan":
-        """A rope held at ``length`` m."""
+        """A rope held at one length.
+
+        Parameters
+        ----------
+        length : float
+            m.
+
+        Returns
+        -------
+        RopePlan
+        """
         return cls([(0.0, length, 0.0, 0.0)])
 
     def __call__(self, t):
@@ -37,7 +47,13 @@ class RopePlan:
         return p[k, 1] + p[k, 2] * s + 0.5 * p[k, 3] * s * s, p[k, 2] + p[k, 3] * s, p[k, 3] + 0.0 * s
 
     def lengths(self) -> tuple[float, float]:
-        """(shortest m, longest m) the plan passes through (the last piece held from its start)."""
+        """The shortest and longest rope the plan passes through.
+
+        Returns
+        -------
+        (float, float)
+            m (the last piece held from its start).
+        """
         p = self.pieces
         times = [*p[:, 0]]
         for k, (t0, _, v, a) in enumerate(p[:-1]):

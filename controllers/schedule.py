@@ -16,6 +16,19 @@ class GainScheduled(Controller):
     all stepped each tick, so that they are current when the length moves
     into their interval; stateless ones only where they act (the two around
     the current length). Outside the grid the nearest design acts alone.
+
+    Parameters
+    ----------
+    lengths : sequence of float
+        The design rope lengths, m, increasing (at least two).
+    controllers : sequence of Controller
+        One design per length.
+
+    Raises
+    ------
+    ValueError
+        For fewer than two lengths, a count that differs from the designs'
+        or lengths that do not increase.
     """
 
     def __init__(self, lengths, controllers):
@@ -37,7 +50,19 @@ class GainScheduled(Controller):
         self.sigma = None
 
     def weights(self, length: float) -> tuple[int, float]:
-        """Index i and weight w: the force is (1 - w) u_i + w u_(i+1)."""
+        """Where a rope length falls on the grid.
+
+        Parameters
+        ----------
+        length : float
+            The rope length, m.
+
+        Returns
+        -------
+        (int, float)
+            Index i and weight w: the force is (1 - w) u_i + w u_(i+1) (w = 0
+            outside the grid, the nearest design alone).
+        """
         ls = self.lengths
         if length <= ls[0]:
             return 0, 0.0

@@ -43,7 +43,17 @@ class ForceToSpeed(Controller):
     its design model (the driven mass), T the control tick. The reference
     starts at the measured speed and never leaves the measured speed by more
     than ``slip`` m/s, so that a drive held at its force limit does not wind
-    the reference up."""
+    the reference up.
+
+    Parameters
+    ----------
+    law : Controller
+        The force law (N).
+    driven_mass : float
+        M, kg.
+    slip : float
+        The most the reference may leave the measured speed by, m/s.
+    """
 
     stateful = True
 

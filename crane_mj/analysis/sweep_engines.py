@@ -46,9 +46,18 @@ def _cache() -> collections.OrderedDict:
 
 
 def cached_model(plant):
-    """The model compiled for ``plant``, from this thread's cache. The key is
-    the whole frozen Plant: every value build_model reads (masses, rope,
-    gravity, numerics, motors, hoist, wind) is in it."""
+    """The model compiled for a plant, from this thread's cache.
+
+    Parameters
+    ----------
+    plant : Plant
+        The key: the whole frozen Plant (every value build_model reads:
+        masses, rope, gravity, numerics, motors, hoist, wind).
+
+    Returns
+    -------
+    mujoco.MjModel
+    """
     models = _cache()
     model = models.get(plant)
     if model is None:
@@ -63,7 +72,12 @@ def cached_model(plant):
 
 
 def models_compiled() -> int:
-    """Models this thread has compiled through :func:`cached_model` so far."""
+    """Models this thread has compiled through :func:`cached_model` so far.
+
+    Returns
+    -------
+    int
+    """
     _cache()
     return _local.compiled
 
@@ -100,8 +114,20 @@ def _drive_demand(traj) -> dict:
 
 
 def run_case(sc) -> dict:
-    """One case's outcome: status ("ok", "diverged", "design failed", "error"), divergence
-    time (s) and cause, the flattened metrics, the drive demand, wall time (s)."""
+    """One sweep case's outcome.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The case.
+
+    Returns
+    -------
+    dict
+        status ("ok", "diverged", "design failed", "error"), diverged_time
+        (s) and cause, the flattened metrics (SI units), the drive demand (N),
+        wall_s (s).
+    """
     t0 = time.perf_counter()
     outcome = {"status": "ok", "diverged_time": None, "cause": None}
     try:
@@ -119,14 +145,37 @@ def run_case(sc) -> dict:
 
 
 def run_group(scenarios) -> list[dict]:
-    """The outcomes of cases that share a plant, in order (in a worker)."""
+    """The outcomes of cases that share a plant, in order (in a worker).
+
+    Parameters
+    ----------
+    scenarios : sequence of Scenario
+
+    Returns
+    -------
+    list of dict
+        :func:`run_case`'s, in order.
+    """
     return [run_case(sc) for sc in scenarios]
 
 
 def group_cases(cases, jobs=None) -> list[list]:
-    """Cases grouped by plant, in case order; with several workers each
-    group at most len(cases) / (GROUPS_PER_WORKER x workers) long, so that
-    the work spreads (a sweep of one plant is not one worker's)."""
+    """Cases grouped by plant, in case order.
+
+    With several workers each group is at most len(cases) /
+    (GROUPS_PER_WORKER x workers) long, so that the work spreads (a sweep of
+    one plant is not one worker's).
+
+    Parameters
+    ----------
+    cases : sequence of Case
+    jobs : int or None
+        Workers (None: every core).
+
+    Returns
+    -------
+    list of list
+    """
     workers = jobs or cpu_count()
     longest = len(cases) if workers == 1 else max(1, math.ceil(len(cases) / (GROUPS_PER_WORKER * workers)))
     by_plant: dict = {}
@@ -142,7 +191,25 @@ def group_cases(cases, jobs=None) -> list[list]:
 
 
 def run_cases(cases, *, jobs=None, engine="local", address=None, quiet=False):
-    """Yield ``(group, outcomes)`` as groups of ``cases`` finish (any order)."""
+    """Run sweep cases on an engine.
+
+    Parameters
+    ----------
+    cases : sequence of Case
+    jobs : int or None
+        Workers (None: every core).
+    engine : {"local", "dask"}
+        Local processes or a dask cluster.
+    address : str or None
+        The dask scheduler's, ``tcp://HOST:8786``.
+    quiet : bool
+        No progress on stderr.
+
+    Yields
+    ------
+    (list, list of dict)
+        A group of cases and their outcomes, as groups finish (any order).
+    """
     if engine == "dask":
         yield from _run_dask(cases, jobs=jobs, address=address, quiet=quiet)
         return
@@ -156,7 +223,18 @@ def run_cases(cases, *, jobs=None, engine="local", address=None, quiet=False):
 
 
 def check_engine(engine: str) -> None:
-    """UsageError, before anything runs, where ``engine``'s library is missing."""
+    """Refuse an engine whose library is missing, before anything runs.
+
+    Parameters
+    ----------
+    engine : str
+        "local" or "dask".
+
+    Raises
+    ------
+    crane_mj.errors.UsageError
+        Naming the extra to install.
+    """
     if engine == "dask":
         _import_distributed()
 

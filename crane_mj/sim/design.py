@@ -12,20 +12,40 @@ DESIGN_AXES = ("x", "own")
 
 def design_controllers(name: str, params: CraneParams, *, design_axis: str = "x", axes=AXES, options=None,
                        schedule_lengths=None, planners=None, drive_limits=None, rope=None) -> dict:
-    """{axis: Controller} for controller ``name`` ('none' gives no controllers).
+    """Each axis's controller for a design name.
 
-    ``design_axis="x"`` designs once on the x-axis model (M = bridge +
-    trolley) and uses that design unchanged on y, as the thesis does;
-    ``"own"`` designs each axis on its own model. ``params`` is the crane the
-    designer believes in (it may differ from the simulated plant).
-    ``schedule_lengths`` (m): design on each of these rope lengths and blend
-    the forces at the current length (:class:`crane_mj.controllers.GainScheduled`).
-    ``planners`` ({axis: planner(force_fraction, speed_fraction) -> AxisPlan})
-    and ``drive_limits`` ({axis: (force N, speed m/s)}) are for the designs
-    that follow a plan (crane_mj.controllers.PLANNED); ``rope``
-    (crane_mj.controllers.RopePlan, the hoist's planned rope length) for the
-    MPCs (the linear one makes its models of the lengths it passes through at
-    design; the nonlinear one predicts with it).
+    Parameters
+    ----------
+    name : str
+        A built-in design (``"lqr"``, ...); "none" gives no controllers.
+    params : CraneParams
+        The crane the designer believes in (it may differ from the simulated
+        plant).
+    design_axis : {"x", "own"}
+        "x" designs once on the x-axis model (M = bridge + trolley) and uses
+        that design unchanged on y, as the thesis does; "own" designs each
+        axis on its own model.
+    axes : sequence of str
+        The axes to control.
+    options : dict or None
+        The design's options.
+    schedule_lengths : sequence of float or None
+        Rope lengths, m: design on each and blend the forces at the current
+        length (:class:`crane_mj.controllers.GainScheduled`).
+    planners : dict or None
+        {axis: planner(force_fraction, speed_fraction) -> AxisPlan}, for the
+        designs that follow a plan (crane_mj.controllers.PLANNED).
+    drive_limits : dict or None
+        {axis: (force N, speed m/s)}, for the same.
+    rope : RopePlan or None
+        The hoist's planned rope length, for the MPCs (the linear one makes
+        its models of the lengths it passes through at design; the nonlinear
+        one predicts with it).
+
+    Returns
+    -------
+    dict
+        {axis: Controller}, forces in N.
     """
     if design_axis not in DESIGN_AXES:
         raise ValueError(f"design_axis must be 'x' or 'own', got {design_axis!r}")
@@ -52,7 +72,18 @@ FACTORY_HELP = "'package.module:factory' or 'path/to/file.py:factory'"
 
 
 def is_factory_name(name) -> bool:
-    """Whether ``name`` names a user's factory rather than a built-in controller."""
+    """Whether a controller name names a user's factory rather than a built-in design.
+
+    Parameters
+    ----------
+    name : str
+        ``controller.name``.
+
+    Returns
+    -------
+    bool
+        True for ``file.py:factory`` and ``package.module:factory``.
+    """
     return isinstance(name, str) and ":" in name
 
 
@@ -153,7 +184,16 @@ def user_controller(name: str, scenario):
 
 
 def attr_signature(f) -> str:
-    """``f``'s signature as text, for a message."""
+    """A callable's signature as text, for a message.
+
+    Parameters
+    ----------
+    f : callable
+
+    Returns
+    -------
+    str
+    """
     import inspect
 
     try:
@@ -163,10 +203,24 @@ def attr_signature(f) -> str:
 
 
 def with_factory(sc, name: str, option: str = "controller.name"):
-    """``sc`` run by the factory ``name`` (``file.py:factory`` or
-    ``package.module:factory``): what the design assumes (design payload and
-    rope) kept, the built-in designs' options and schedule dropped.
-    ``option``: what to call the setting in the message of a bad name."""
+    """A scenario run by a user's controller factory.
+
+    What the design assumes (design payload and rope) is kept; the built-in
+    designs' options and schedule are dropped.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario.
+    name : str
+        ``file.py:factory`` or ``package.module:factory``.
+    option : str
+        What to call the setting in the message of a bad name.
+
+    Returns
+    -------
+    Scenario
+    """
     import dataclasses
 
     from ..errors import UsageError

@@ -24,7 +24,17 @@ SPEED_GOVERNOR_TAU = 0.05
 
 
 class SecondOrderLag:
-    """u'' = w^2 (c - u) - 2 z w u', semi-implicit Euler per step."""
+    """u'' = w^2 (c - u) - 2 z w u', semi-implicit Euler per step.
+
+    Parameters
+    ----------
+    natural_frequency : float
+        w, rad/s.
+    damping_ratio : float
+        z.
+    dt : float
+        The physics step, s.
+    """
 
     def __init__(self, natural_frequency: float, damping_ratio: float, dt: float):
         self.w, self.z, self.h = natural_frequency, damping_ratio, dt
@@ -44,6 +54,21 @@ class SpeedGovernor:
     It bounds the drive's output, as a frequency converter's speed limit
     does: with a first-order lag compiled into the motor (whose output is its
     filter state) both the filter's input and its state are held to the bound.
+
+    Parameters
+    ----------
+    speed_limit : float
+        v_max, m/s.
+    moved_mass : float
+        M, kg: the axis's driven mass plus the payload.
+    qvel : numpy.ndarray
+        MuJoCo's qvel (read per step).
+    dof : int
+        The slide's dof.
+    act : numpy.ndarray or None
+        MuJoCo's act, where a first-order lag is compiled in.
+    act_index : int or None
+        The lag's state in ``act``.
     """
 
     def __init__(self, speed_limit: float, moved_mass: float, qvel, dof: int, act=None, act_index: int | None = None):
@@ -71,6 +96,25 @@ class SpeedLoop:
     F = M (2 w e + w^2 int e) (critically damped on the moved mass M, w the
     speed loop's bandwidth), whose integrator stops while the force is
     beyond the drive's limit in the direction the error pushes (anti-windup).
+
+    Parameters
+    ----------
+    bandwidth : float
+        w, rad/s.
+    moved_mass : float
+        M, kg.
+    dt : float
+        The physics step, s.
+    qvel : numpy.ndarray
+        MuJoCo's qvel (read per step).
+    dof : int
+        The slide's dof.
+    speed_limit : float or None
+        m/s.
+    accel_limit : float or None
+        m/s^2.
+    force_limit : float or None
+        N.
     """
 
     def __init__(self, bandwidth: float, moved_mass: float, dt: float, qvel, dof: int, *, speed_limit=None,
@@ -98,6 +142,17 @@ class StepHook:
 
     ``__call__(k, ux, uy, wx, wy)`` returns the forces to write for the
     commands ``ux``, ``uy`` and the matched disturbances ``wx``, ``wy`` (N).
+
+    Parameters
+    ----------
+    filters : dict
+        Axis -> its chain of force filters (:class:`SecondOrderLag`, then
+        :class:`SpeedGovernor`), applied in order.
+    writers : list
+        Open-loop writes per step (the hoist's target, the wind, the force
+        on the payload).
+    speed : dict or None
+        Axis -> its :class:`SpeedLoop` for a speed-commanded drive.
     """
 
     def __init__(self, filters: dict, writers: list, speed: dict | None = None):
@@ -124,7 +179,26 @@ class StepHook:
 
 
 def build_hook(sc: Scenario, plant: Plant, inputs: Inputs, model: mujoco.MjModel, data: mujoco.MjData) -> StepHook | None:
-    """The run's step hook, or None when nothing needs Python per step."""
+    """The run's step hook.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario (drives, hoist, wind).
+    plant : Plant
+        What the model compiles in.
+    inputs : Inputs
+        The run's precomputed inputs (set points, disturbances, plans).
+    model : mujoco.MjModel
+        The compiled model.
+    data : mujoco.MjData
+        Its data.
+
+    Returns
+    -------
+    StepHook or None
+        None when nothing needs Python per step.
+    """
     filters, speed = {}, {}
     for axis in AXES:
         drive = sc.drive(axis)
