@@ -118,3 +118,20 @@ def test_the_check_sees_what_is_missing():
     assert problems(half) == ["parameter b not documented"]
     assert problems(Plain) == ["no Attributes or Parameters section"]
     assert hints_missing(bare) == ["a", "b", "return"] and hints_missing(half) == []
+
+
+def test_every_scenario_section_lists_its_keys_with_units():
+    # help(CraneParams) etc.: an Attributes section made from the fields (the one place
+    # each key's unit is written), every field in it, with its unit where it has one.
+    import dataclasses
+
+    from crane_mj.scenario.schema import SECTIONS
+
+    for name, cls in SECTIONS.items():
+        body = sections(inspect.getdoc(cls)).get("Attributes", "")
+        fields = [f for f in dataclasses.fields(cls) if f.metadata]
+        assert documented_names(body) == {f.name for f in fields}, name
+        for f in fields:
+            entry = body.split(f"\n{f.name} : ", 1)[-1] if not body.startswith(f"{f.name} : ") else body
+            if f.metadata["unit"]:
+                assert f.metadata["unit"] in entry.split("\n", 2)[1], (name, f.name)

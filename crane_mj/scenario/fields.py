@@ -81,6 +81,44 @@ def edge_key(f: dataclasses.Field) -> str:
     return f"{f.name}_deg" if f.metadata.get("degrees") else f.name
 
 
+#: The Python type of each kind of field, for the sections' Attributes.
+_TYPES = {"num": "float", "int": "int", "str": "str", "bool": "bool", "vec4": "tuple of 4 float",
+          "numlist": "tuple of float", "axes": "tuple of str", "waypoints": "tuple of (t s, x m, y m)"}
+
+
+def document_fields(cls):
+    """Append a numpydoc Attributes section made from a section's fields to its docstring.
+
+    The fields stay the one place each key's unit and meaning are written:
+    ``help(crane_mj.scenario.CraneParams)`` lists them from there. The first
+    paragraph, which docs/scenarios.md shows, is left as it was.
+
+    Parameters
+    ----------
+    cls : type
+        A :class:`Section` dataclass.
+
+    Returns
+    -------
+    type
+        ``cls``, its ``__doc__`` extended.
+    """
+    import inspect
+
+    lines = ["Attributes", "----------"]
+    for f in dataclasses.fields(cls):
+        m = f.metadata
+        if not m:
+            continue
+        choices = f" ({', '.join(m['choices'])})" if m["choices"] else ""
+        lines.append(f"{f.name} : {_TYPES[m['kind']]}{' or None' if m['optional'] else ''}")
+        text = ", ".join(part for part in (m["doc"] + choices, m["unit"]) if part) or "see docs/scenarios.md"
+        where = f" (given in deg in files, as ``{edge_key(f)}``)" if m["degrees"] else ""
+        lines.append(f"    {text}{where}.")
+    cls.__doc__ = inspect.cleandoc(cls.__doc__ or cls.__name__) + "\n\n" + "\n".join(lines) + "\n"
+    return cls
+
+
 def show(value, width: int = 60) -> str:
     """``repr(value)`` for a one-line message, never failing.
 

@@ -9,7 +9,7 @@ import math
 
 from .. import thesis
 from ..errors import UsageError
-from .fields import Section, check_value, field, show
+from .fields import Section, check_value, document_fields, field, show
 
 AXES = ("x", "y")
 
@@ -514,3 +514,5 @@ class Sensing(Section):
 
 SECTIONS = {cls.section: cls for cls in (CraneParams, Sim, Reference, Initial, Controller, Disturbance, DriveX, DriveY,
                                          Friction, Hoist, Wind, Shaping, Sensing)}
+for _section in (*SECTIONS.values(), Drive):  # help() lists each section's keys, units and meaning
+    document_fields(_section)
