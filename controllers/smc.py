@@ -156,6 +156,19 @@ class SlidingMode(_SlidingBase):
 
     eta0 (1/s) sets the reaching speed, d sigma/dt = -eta0 sign(sigma);
     eta1 (N) bounds the matched disturbance the law rejects.
+
+    Parameters
+    ----------
+    A : array_like, shape (4, 4)
+        The design model's state matrix, 1/s.
+    B : array_like, shape (4, 1)
+        Its input matrix for the force, N.
+    S : array_like, shape (4,)
+        The sliding surface (:func:`sliding_surface`).
+    eta0 : float
+        1/s.
+    eta1 : float
+        N.
     """
 
     name = "lqr-smc"
@@ -191,6 +204,21 @@ class BoundaryLayerSMC(SlidingMode):
     law makes (eta0 dt = 1e-3), so the discrete loop no longer chatters, while
     the layer costs a steady sigma of only about phi * |SB w| / eta0 under a
     matched disturbance w.
+
+    Parameters
+    ----------
+    A : array_like, shape (4, 4)
+        The design model's state matrix, 1/s.
+    B : array_like, shape (4, 1)
+        Its input matrix for the force, N.
+    S : array_like, shape (4,)
+        The sliding surface (:func:`sliding_surface`).
+    eta0 : float
+        1/s.
+    eta1 : float
+        N.
+    phi : float
+        The layer's half width, in units of sigma.
     """
 
     name = "smc-boundary"
@@ -237,6 +265,23 @@ class SuperTwistingSMC(_SlidingBase):
     the y plant under the x-axis design, whose S B is six times larger) turns
     into a limit cycle; 50 ms keeps the gain at 20 1/s, still far faster than
     the sliding dynamics (poles near 0.5 rad/s). None means one tick.
+
+    Parameters
+    ----------
+    A : array_like, shape (4, 4)
+        The design model's state matrix, 1/s.
+    B : array_like, shape (4, 1)
+        Its input matrix for the force, N.
+    S : array_like, shape (4,)
+        The sliding surface (:func:`sliding_surface`).
+    k1 : float
+        The |sigma|^(1/2) gain.
+    k2 : float
+        The integral term's gain.
+    discretization : {"implicit", "explicit"}
+        The law's discretisation.
+    horizon : float or None
+        The implicit law's prediction horizon, s (None: one control tick).
     """
 
     name = "smc-twisting"

@@ -112,7 +112,15 @@ def remove_stale(folder, prefix: str, suffix: str = "") -> list[str]:
 def naming(path, *, temp=None):
     """Inside, an OSError that names no file (a full disk's ENOSPC raised by
     a write) or names the temporary file ``temp`` is raised again naming
-    ``path``, the output the user asked for."""
+    ``path``, the output the user asked for.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The output the user asked for.
+    temp : str, os.PathLike or None
+        Its temporary file.
+    """
     try:
         yield
     except OSError as exc:
@@ -239,6 +247,22 @@ def atomic_path(path: os.PathLike | str, *, _in_set: bool = False):
     extension (imageio, matplotlib, rerun) see the real one. Through a symlink
     the file replaced is the link's target; ``-`` (or ``/dev/stdout``) copies
     what was written to standard output.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The output.
+
+    Yields
+    ------
+    pathlib.Path
+        The temporary path to write.
+
+    Raises
+    ------
+    crane_mj.errors.UsageError
+        Where ``path`` is not a regular file or a free name
+        (:func:`output_target`).
     """
     if is_stdout(path):
         with tempfile.TemporaryDirectory(prefix="crane-mj-stdout.") as tmpdir:
@@ -277,7 +301,18 @@ def output_set(*paths):
     """Temporary paths for a set of outputs (None left out), renamed into
     place together once the block has written them all: if any writer fails,
     none of the set's files appear. An error that names no file cannot be
-    told to one output of the set: wrap each writer in :func:`naming`."""
+    told to one output of the set: wrap each writer in :func:`naming`.
+
+    Parameters
+    ----------
+    *paths : str, os.PathLike or None
+        The outputs.
+
+    Yields
+    ------
+    list
+        Their temporary paths (None where a path is None), in order.
+    """
     with contextlib.ExitStack() as stack:
         # Each atomic_path renames as its context exits, after the whole block.
         yield [None if p is None else stack.enter_context(atomic_path(p, _in_set=True)) for p in paths]
@@ -514,6 +549,24 @@ def staged_folder(path, names=()):
     Where ``path`` cannot be renamed (the current directory or one above it, a
     mount point, a parent we may not write), the stage goes inside ``path``
     and the files are renamed in one by one at the end.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The results folder.
+    names : iterable of str
+        The files the run will write.
+
+    Yields
+    ------
+    pathlib.Path
+        The stage to write into.
+
+    Raises
+    ------
+    crane_mj.errors.UsageError
+        Where ``path`` is not a folder, or one of ``names`` in it is not a
+        regular file.
     """
     output = path
     target = Path(os.path.realpath(path))  # a symlinked results folder: swap its target, keep the link

@@ -81,7 +81,24 @@ REPRODUCED = (
 
 
 def deviations(case: str, controller: str, axis: str, ours: dict) -> dict[str, tuple[float, float, bool]]:
-    """{metric: (ours - thesis, tolerance, within)} for the published metrics of a run."""
+    """How a run's published metrics differ from the thesis's.
+
+    Parameters
+    ----------
+    case : str
+        "none", "white" or "sine".
+    controller : str
+        The controller.
+    axis : {"x", "y"}
+        The axis.
+    ours : dict
+        The run's axis metrics.
+
+    Returns
+    -------
+    dict
+        {metric: (ours - thesis, tolerance, within)}, in the metric's unit.
+    """
     out = {}
     for metric, ref in RESULTS[case].get((controller, axis), {}).items():
         tol = TOLERANCE.get(metric)

@@ -8,8 +8,14 @@ UNKNOWN_VERSION = "0+unknown"
 
 
 def release() -> str:
-    """The installed distribution's version (its metadata: pyproject.toml's
-    ``version``, the one source), or :data:`UNKNOWN_VERSION`."""
+    """The installed distribution's version.
+
+    Returns
+    -------
+    str
+        Its metadata's (pyproject.toml's ``version``, the one source), or
+        :data:`UNKNOWN_VERSION`.
+    """
     from importlib.metadata import PackageNotFoundError, version
 
     try:

@@ -160,13 +160,37 @@ OUTPUTS = ("report.md", "metrics.json", "compare.png", "sensing.png")
 
 
 def compare(sc, out_dir, *, jobs=None, shaper=None, progress=True, sensing=(), fig_format="png") -> dict:
-    """Write report.md, metrics.json and compare.png into ``out_dir``, as a
+    """Write report.md, metrics.json and the figures (compare, sensing) into ``out_dir``, as a
     set: they replace the folder's old ones only once all are written.
 
     ``sensing``: estimators (crane_mj.scenario.ESTIMATORS) to run every
     feedback controller on as well, unshaped, beside the exact state; the
     report adds their estimation errors and each one's cost against the
-    exact state."""
+    exact state.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario; every controller runs on it.
+    out_dir : str or os.PathLike
+        The results folder.
+    jobs : int or None
+        Worker processes (None: every core).
+    shaper : {"zv", "zvd", "ei"} or None
+        The input shaper of the shaped column (None: the scenario's, else zvd).
+    progress : bool
+        Progress on stderr.
+    sensing : sequence of str
+        The estimators to add.
+    fig_format : {"png", "svg", "pdf"}
+        The figures' format (compare and sensing; PNG at 200 dpi), linked by
+        report.md.
+
+    Returns
+    -------
+    dict
+        {"controller/shaper[/estimator]": metrics} (SI units).
+    """
     from ..media.figures import check_format
 
     fig_format = check_format(fig_format)  # png, svg or pdf: the figures' format, linked by the report

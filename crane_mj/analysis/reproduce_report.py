@@ -94,6 +94,28 @@ def _white_ordering(m, have) -> str:
 
 
 def render_report(metrics, names, kinematic, opts, spread=None, *, fig_format: str = "png") -> str:
+    """reproduce's report.md.
+
+    Parameters
+    ----------
+    metrics : dict
+        {(controller, axis, case): the axis's metrics}.
+    names : sequence of str
+        The controllers run.
+    kinematic : dict
+        :func:`crane_mj.analysis.reproduce.kinematic_check`'s figures.
+    opts : dict
+        The run's settings.
+    spread : dict or None
+        :func:`crane_mj.analysis.reproduce.noise_distribution`.
+    fig_format : {"png", "svg", "pdf"}
+        The format of the figures it links.
+
+    Returns
+    -------
+    str
+        Markdown: the thesis's tables beside ours, the checks, the figures.
+    """
     design = _design_facts()
     m = lambda c, a, case, k: metrics[(c, a, case)][k]  # noqa: E731
     have = lambda c: c in names  # noqa: E731

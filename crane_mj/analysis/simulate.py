@@ -35,7 +35,13 @@ class Result:
     metrics: dict
 
     def to_json(self) -> dict:
-        """``{"scenario": ..., "metrics": ...}``, JSON-ready (SI units, radians)."""
+        """The result, JSON-ready.
+
+        Returns
+        -------
+        dict
+            {"scenario": ..., "metrics": ...} (SI units, radians).
+        """
         return {"scenario": self.scenario.to_json(), "metrics": self.metrics}
 
 

@@ -89,7 +89,18 @@ def panel_norms(per_panel: dict) -> tuple[dict, bool]:
 
 
 def axis_label(key: str) -> str:
-    """A varied key with its unit, for an axis: ``crane.payload_mass [kg]``."""
+    """A varied key with its unit, for an axis.
+
+    Parameters
+    ----------
+    key : str
+        ``SECTION.KEY``.
+
+    Returns
+    -------
+    str
+        ``crane.payload_mass [kg]``; the key alone where it has no unit.
+    """
     from ..scenario.docs import key_unit
 
     unit = key_unit(key)
