@@ -136,6 +136,17 @@ class LQRPID(Controller):
     Kd = 0. It does the per-loop form's arithmetic operation for operation
     (tests/test_pid_speed.py keeps that form as the reference), so its output
     is the same to the bit.
+
+    Parameters
+    ----------
+    K : array_like, shape (4,)
+        The LQR gain, N per state unit.
+    loops : sequence of PIDGains
+        The four loops of Table 3.2.
+    structure : str
+        Where the PIDs sit (controllers/pid_structures.py).
+    eni : str
+        The adaptive integrator's rule.
     """
 
     name = "lqr-pid"

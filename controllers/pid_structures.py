@@ -70,6 +70,11 @@ class MoveBand:
     while the set point keeps changing (a step: at once; a smooth or
     trapezoid profile: growing to the whole travel), x_start the position
     where it began. A zero size counts as 1 m (a regulation from rest).
+
+    Parameters
+    ----------
+    K0 : float
+        The LQR's position gain, N/m.
     """
 
     def __init__(self, K0):
@@ -134,7 +139,30 @@ class _Loop:
 
 
 def structured_law(K, loops, structure: str, eni: str):
-    """The per-tick law ``u = law(t, s, r)`` of one structure and EnI rule, with its state."""
+    """The per-tick law of one LQR-PID structure and EnI rule, with its state.
+
+    Parameters
+    ----------
+    K : array_like, shape (4,)
+        The LQR gain, N per state unit.
+    loops : sequence of PIDGains
+        The four loops.
+    structure : str
+        One of :data:`STRUCTURES`.
+    eni : str
+        One of :data:`ENI_RULES`.
+
+    Returns
+    -------
+    callable
+        ``u = law(t, s, r, l=None)``: the force in N for time s, state [m,
+        m/s, rad, rad/s] and set point m.
+
+    Raises
+    ------
+    ValueError
+        For an unknown structure or rule.
+    """
     if structure not in STRUCTURES:
         raise ValueError(f"unknown LQR-PID structure {structure!r}; allowed: {', '.join(STRUCTURES)}")
     if eni not in ENI_RULES:

@@ -9,7 +9,21 @@ import time
 class Progress:
     """``progress(done, total)`` prints "label: done/total (pct), rate, ETA"
     on stderr at most every ``interval`` s, and nothing for work that ends
-    within ``quiet_below`` s. On a terminal the line is rewritten in place."""
+    within ``quiet_below`` s. On a terminal the line is rewritten in place.
+
+    Parameters
+    ----------
+    label : str
+        What the work is.
+    unit : str
+        What is counted ("steps", "frames").
+    interval : float
+        The shortest time between lines, s.
+    quiet_below : float
+        Work that ends within this is not shown, s.
+    stream : file-like or None
+        Where to print (None: stderr).
+    """
 
     def __init__(self, label: str, unit: str = "steps", *, interval: float = 0.5, quiet_below: float = 2.0,
                  stream=None):

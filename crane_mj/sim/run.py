@@ -28,13 +28,25 @@ if TYPE_CHECKING:
 
 
 def controllers_for(sc: Scenario, limits=None):
-    """{axis: Controller} designed as the scenario asks; on an axis whose
-    drive takes a speed reference, the design's speed-commanding form. For
-    ``controller.name = "package.module:factory"`` (or ``file.py:factory``),
-    the whole-crane controller the user's factory makes for the scenario
-    (crane_mj.sim.design.user_controller). ``limits``: the rails ({axis:
-    (low m, high m)}, travel_limits of the compiled model) for the designs
-    that plan; None compiles the model for them."""
+    """The controllers a scenario asks for.
+
+    Parameters
+    ----------
+    sc : Scenario
+        ``controller.name`` and its options, the drives' modes.
+    limits : dict or None
+        The rails, {axis: (low m, high m)} (travel_limits of the compiled
+        model), for the designs that plan; None compiles the model for them.
+
+    Returns
+    -------
+    dict or CraneController
+        {axis: Controller}, on an axis whose drive takes a speed reference the
+        design's speed-commanding form (m/s); for ``controller.name =
+        "package.module:factory"`` (or ``file.py:factory``) the whole-crane
+        controller the user's factory makes for the scenario
+        (crane_mj.sim.design.user_controller).
+    """
     c = sc.controller
     if is_factory_name(c.name):
         return user_controller(c.name, sc)

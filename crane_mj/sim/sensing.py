@@ -163,7 +163,27 @@ class Observer:
 
 
 def build_observer(sc: Scenario, model, data, crane, *, has_hoist: bool) -> Observer | None:
-    """The run's observer, or None for perfect sensing (the exact state)."""
+    """The run's observer.
+
+    Parameters
+    ----------
+    sc : Scenario
+        Its ``[sensing]``: sensors, noise (deg, N), latency (s), rates (Hz),
+        the estimator.
+    model : mujoco.MjModel
+        The compiled model.
+    data : mujoco.MjData
+        Its data.
+    crane : crane_mj.plant.CraneState
+        Named indices into it.
+    has_hoist : bool
+        Whether the rope length changes (the hoist's encoder is read).
+
+    Returns
+    -------
+    Observer or None
+        None for perfect sensing (the exact state).
+    """
     if sc.sensing.is_perfect():
         return None
     indices = {a: crane.axis_indices(a) for a in AXES}
