@@ -186,6 +186,13 @@ class WorkerPool:
     until no call is left, those submitted from its loop's body included.
     Priority calls run before every call waiting without it, in the order
     they came.
+
+    Parameters
+    ----------
+    jobs : int
+        Worker processes (at least one).
+    mp_context : multiprocessing context or None
+        How to start them (None: the platform's default).
     """
 
     def __init__(self, jobs: int, mp_context=None):
@@ -265,8 +272,18 @@ class WorkerPool:
         return len(self._flight) + len(self._urgent) + len(self._waiting)
 
     def results(self):
-        """``(index, result)`` of every submitted call, in completion order,
-        until none is left; the first exception raised as ``run`` does."""
+        """Every submitted call's result, in completion order, until none is left.
+
+        Yields
+        ------
+        (int, object)
+            The call's index and its result.
+
+        Raises
+        ------
+        Exception
+            The first call's exception, as :meth:`run` does.
+        """
         while self._flight:
             self._check()
             done, _ = cf.wait(list(self._flight), timeout=POLL_S, return_when=cf.FIRST_COMPLETED)
@@ -278,8 +295,18 @@ class WorkerPool:
                 yield index, value
 
     def run(self, calls):
-        """Submit ``calls`` (a list of ``(function, *args)``) and yield ``(i,
-        result)``, ``i`` the call's position in ``calls``, as they complete."""
+        """Submit calls and yield their results as they complete.
+
+        Parameters
+        ----------
+        calls : list of tuple
+            ``(function, *args)`` each.
+
+        Yields
+        ------
+        (int, object)
+            The call's position in ``calls`` and its result.
+        """
         if self.pending():
             raise RuntimeError("WorkerPool.run needs an idle pool; use submit() and results() to mix calls")
         base = self._count

@@ -94,7 +94,18 @@ class FrameEncoder:
         raise EncodeError(f"encoding the video failed: {_one_line(exc)}") from exc
 
     def slot(self):
-        """A free slot to render into; waits while all are in flight."""
+        """A free slot to render into; waits while all are in flight.
+
+        Returns
+        -------
+        object
+            One of the slots given.
+
+        Raises
+        ------
+        Exception
+            The worker's error, if it failed.
+        """
         if self._error is not None:
             self._raise()
         slot = self._free.get()

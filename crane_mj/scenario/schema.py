@@ -141,11 +141,31 @@ class Scenario:
         return dataclasses.asdict(self)
 
     def replace(self, **changes) -> "Scenario":
-        """A copy with whole sections replaced (``sc.replace(sim=Sim(duration=5.0))``), validated."""
+        """A copy with whole sections replaced, validated.
+
+        Parameters
+        ----------
+        **changes
+            Section name -> section (``sim=Sim(duration=5.0)``).
+
+        Returns
+        -------
+        Scenario
+        """
         return dataclasses.replace(self, **changes)
 
     def drive(self, axis: str) -> Drive:
-        """The drive section of ``axis`` ("x" or "y")."""
+        """The drive section of an axis.
+
+        Parameters
+        ----------
+        axis : {"x", "y"}
+
+        Returns
+        -------
+        Drive
+            ``drive_x`` or ``drive_y``.
+        """
         check_axis(axis)
         return self.drive_x if axis == "x" else self.drive_y
 
