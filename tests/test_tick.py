@@ -120,6 +120,11 @@ def _long_functions(package: str):
         for node in ast.walk(tree):
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
                 lines = node.end_lineno - node.lineno + 1
+                first = node.body[0]
+                if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) and isinstance(first.value.value, str):
+                    # The docstring is not code to hold: a numpydoc page with units (the
+                    # other standard of #24) must not force a function apart.
+                    lines -= first.end_lineno - first.lineno + 1
                 if lines > MAX_LINES:
                     out.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.name} ({lines} lines)")
     return out
@@ -145,5 +150,8 @@ def test_the_length_check_sees_a_long_function(tmp_path, monkeypatch):
     pkg.mkdir()
     body = "\n".join(f"    x{i} = {i}" for i in range(80))
     (pkg / "m.py").write_text(f"def short():\n    pass\n\n\ndef long():\n{body}\n", encoding="utf-8")
+    doc = "\n".join(["    \"\"\"A long page.", *(f"    line {i}" for i in range(100)), "    \"\"\""])
+    (pkg / "d.py").write_text(f"def documented():\n{doc}\n{body}\n\n\ndef paged():\n{doc}\n    pass\n", encoding="utf-8")
     monkeypatch.setattr(__import__(__name__), "ROOT", tmp_path)
-    assert _long_functions("pkg") == ["pkg/m.py:5 long (81 lines)"]
+    # A long docstring does not count; the code under it does.
+    assert _long_functions("pkg") == ["pkg/d.py:1 documented (81 lines)", "pkg/m.py:5 long (81 lines)"]
