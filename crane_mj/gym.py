@@ -146,9 +146,22 @@ def _scenario(source, overrides) -> Scenario:
 
 
 def action_scale(sc: Scenario, plant=None) -> np.ndarray:
-    """Each drive's command at action 1: the force limit (N) of a force drive
-    (:data:`UNLIMITED_ACCEL` times the moved mass where it has none), or the
-    speed limit (m/s) of a speed drive; shape (2,), [x, y]."""
+    """Each drive's command at action 1.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario (its drives).
+    plant : Plant or None
+        Its plant, where already made.
+
+    Returns
+    -------
+    numpy.ndarray, shape (2,)
+        [x, y]: the force limit (N) of a force drive (:data:`UNLIMITED_ACCEL`
+        times the moved mass where it has none), or the speed limit (m/s) of a
+        speed drive.
+    """
     plant = plant if plant is not None else plant_from_scenario(sc)
     out = []
     for axis in ("x", "y"):
@@ -163,24 +176,70 @@ def action_scale(sc: Scenario, plant=None) -> np.ndarray:
 
 
 def destination(sc: Scenario) -> tuple[float, float]:
-    """Where the payload is to go, m: the last waypoint, or the set point."""
+    """Where the payload is to go.
+
+    Parameters
+    ----------
+    sc : Scenario
+
+    Returns
+    -------
+    (float, float)
+        (x, y), m: the last waypoint, or the set point.
+    """
     ref = sc.reference
     return (float(ref.waypoints[-1][1]), float(ref.waypoints[-1][2])) if ref.waypoints else (float(ref.x), float(ref.y))
 
 
 def cost_bound(travel: dict, target, rope_max: float, effort: float) -> float:
-    """``c_max``, m^2: the largest cost rate ``|e|^2 + |d|^2 + w |a|^2`` of a
-    state within the rails ``travel`` ({axis: (low, high) m}): the payload
-    is at most ``rope_max`` (m) from under the trolley, the trolley at most
-    the farthest rail corner from ``target``, and ``|a|^2 <= 2``."""
+    """``c_max``: the largest cost rate ``|e|^2 + |d|^2 + w |a|^2`` of a state within the rails.
+
+    Parameters
+    ----------
+    travel : dict
+        The rails, {axis: (low, high) m}.
+    target : (float, float)
+        The destination, m.
+    rope_max : float
+        The longest rope of the episode, m: the payload is at most this far
+        from under the trolley.
+    effort : float
+        w, the action's weight (``|a|^2 <= 2``).
+
+    Returns
+    -------
+    float
+        m^2.
+    """
     reach = max(math.hypot(x - target[0], y - target[1]) for x in travel["x"] for y in travel["y"])
     return (reach + rope_max) ** 2 + rope_max**2 + 2.0 * effort
 
 
 def draw_scenario(base: Scenario, rng: np.random.Generator, ranges: dict | None = None) -> Scenario:
-    """``base`` with one draw of :data:`RANDOM_RANGES` (or ``ranges``, the
-    same keys; missing keys keep the defaults) from ``rng``; the noise seeds
-    drawn too."""
+    """One draw of a randomised episode's scenario.
+
+    Parameters
+    ----------
+    base : Scenario
+        What is not drawn.
+    rng : numpy.random.Generator
+        The episode's generator.
+    ranges : dict or None
+        Ranges in place of :data:`RANDOM_RANGES`' (the same keys; missing
+        keys keep the defaults): start and goal m, rope m, payload kg,
+        friction scale, gust m/s, deg and s, hoist m and s, sensor noise deg
+        and m, probabilities.
+
+    Returns
+    -------
+    Scenario
+        ``base`` with the draw and fresh noise seeds.
+
+    Raises
+    ------
+    ValueError
+        For an unknown range key.
+    """
     r = {**RANDOM_RANGES, **(ranges or {})}
     unknown = set(r) - set(RANDOM_RANGES)
     if unknown:
@@ -313,6 +372,25 @@ class CraneEnv(gymnasium.Env):
         ``options``: ``{"set": SECTION.KEY=VALUE strings or a mapping}``
         changes this episode's scenario (before the draw); ``{"randomize":
         False | True | ranges}`` overrides the environment's for this episode.
+
+        Parameters
+        ----------
+        seed : int or None
+            Seeds ``self.np_random`` once.
+        options : dict or None
+            ``"set"`` and ``"randomize"``, as above.
+
+        Returns
+        -------
+        observation : numpy.ndarray, shape (11,)
+            As :meth:`step`'s.
+        info : dict
+            t s (0), payload_error m.
+
+        Raises
+        ------
+        ValueError
+            For an unknown option.
         """
         super().reset(seed=seed)
         options = dict(options or {})
@@ -370,9 +448,34 @@ class CraneEnv(gymnasium.Env):
             duration=inputs.steps * float(m.opt.timestep))
 
     def step(self, action):
-        """One control tick: hold the commands ``action * action_scale`` over
-        ``sim.control_ratio`` physics steps; (observation, reward,
-        terminated, truncated, info)."""
+        """One control tick: the commands ``action * action_scale`` held over
+        ``sim.control_ratio`` physics steps.
+
+        Parameters
+        ----------
+        action : array_like, shape (2,)
+            Each drive's command as a fraction of its limit, clipped to [-1, 1].
+
+        Returns
+        -------
+        observation : numpy.ndarray, shape (11,), float64
+            [x m, x_dot m/s, theta_x rad, theta_x_dot rad/s, y, y_dot, theta_y,
+            theta_y_dot, rope length m, final set point x m, y m], as sensed.
+        reward : float
+            m^2 s (the module's text): the sum of info's reward terms.
+        terminated : bool
+            On arrival (``info["is_success"]``) or failure (``info["diverged"]``).
+        truncated : bool
+            At ``sim.duration``.
+        info : dict
+            t s, payload_error m, reward_error, reward_sway, reward_effort,
+            reward_failure (m^2 s), is_success, and diverged where it did.
+
+        Raises
+        ------
+        RuntimeError
+            Before :meth:`reset`.
+        """
         if self._episode is None:
             raise RuntimeError("call reset() before step()")
         a0, a1 = float(action[0]), float(action[1])
@@ -381,8 +484,29 @@ class CraneEnv(gymnasium.Env):
         return self._tick(a0 * sx, a1 * sy, a0 * a0 + a1 * a1)
 
     def step_commands(self, ux: float, uy: float):
-        """:meth:`step` with the drive commands themselves (N, or m/s on a
-        speed drive), unscaled and unclipped: what a controller outputs."""
+        """:meth:`step` with the drive commands themselves, unscaled and unclipped:
+        what a controller outputs.
+
+        Parameters
+        ----------
+        ux, uy : float
+            N, or m/s on a speed drive.
+
+        Returns
+        -------
+        observation : numpy.ndarray, shape (11,), float64
+            [x m, x_dot m/s, theta_x rad, theta_x_dot rad/s, y, y_dot, theta_y,
+            theta_y_dot, rope length m, final set point x m, y m], as sensed.
+        reward : float
+            m^2 s (the module's text): the sum of info's reward terms.
+        terminated : bool
+            On arrival (``info["is_success"]``) or failure (``info["diverged"]``).
+        truncated : bool
+            At ``sim.duration``.
+        info : dict
+            t s, payload_error m, reward_error, reward_sway, reward_effort,
+            reward_failure (m^2 s), is_success, and diverged where it did.
+        """
         if self._episode is None:
             raise RuntimeError("call reset() before step()")
         sx, sy = self.action_scale.tolist()
@@ -452,9 +576,15 @@ class CraneEnv(gymnasium.Env):
         return np.array((a, b, c, d, f, g, h, i, l, tx, ty), dtype=np.float64)
 
     def sensed(self):
-        """(t s, state_x, state_y, rope_length m, reference_x m, reference_y m)
-        at this tick: what a whole-crane controller is called with (the
-        current set points, not the final ones of the observation)."""
+        """What a whole-crane controller is called with at this tick.
+
+        Returns
+        -------
+        tuple
+            (t s, state_x, state_y, rope_length m, reference_x m, reference_y m),
+            each state [m, m/s, rad, rad/s]; the current set points, not the final
+            ones of the observation.
+        """
         e = self._episode
         k = min(e.k, e.inputs.steps)
         sx, sy, l = self._sensed
@@ -496,7 +626,13 @@ class CraneEnv(gymnasium.Env):
         return ""
 
     def render(self):
-        """The current frame, (height, width, 3) uint8, for render_mode "rgb_array" (else None)."""
+        """The current frame.
+
+        Returns
+        -------
+        numpy.ndarray, shape (height, width, 3), uint8, or None
+            For render_mode "rgb_array" (else None).
+        """
         if self.render_mode != "rgb_array":
             return None
         if self._renderer is None:
@@ -560,6 +696,19 @@ def scenario_policy(env: CraneEnv, name: str | None = None):
     ``policy(env) -> action`` reads :meth:`CraneEnv.sensed` (the action may
     leave [-1, 1]: the env clips it); ``policy.commands(env)`` gives the
     unscaled drive commands (N, or m/s), for :meth:`CraneEnv.step_commands`.
+
+    Parameters
+    ----------
+    env : CraneEnv
+        The environment (or a wrapper of it).
+    name : str or None
+        A controller in place of the scenario's.
+
+    Returns
+    -------
+    callable
+        ``policy(env) -> action`` (float32, shape (2,)), with ``.commands``
+        and ``.reset()``.
     """
     from .controllers.base import PerAxis
     from .sim.run import controllers_for
@@ -590,8 +739,17 @@ def scenario_policy(env: CraneEnv, name: str | None = None):
 
 
 def lqr_policy(env: CraneEnv):
-    """The scenario's own controller as a policy (:func:`scenario_policy`
-    with no name; kept for the name's users)."""
+    """The scenario's own controller as a policy (:func:`scenario_policy` with no
+    name; kept for the name's users).
+
+    Parameters
+    ----------
+    env : CraneEnv
+
+    Returns
+    -------
+    callable
+    """
     return scenario_policy(env)
 
 
