@@ -48,7 +48,21 @@ class NotLinear(ValueError):
 class LinearLaw:
     """A controller's linear part about rest (reference zero):
     xc' = Ac xc + Bc x, u = Cc xc + Dc x, x the axis state [m, m/s, rad,
-    rad/s], u the drive force in N. ``what`` says which part of the law it is."""
+    rad/s], u the drive force in N. ``what`` says which part of the law it is.
+
+    Attributes
+    ----------
+    Ac : numpy.ndarray, shape (n, n)
+        The controller's state matrix, 1/s.
+    Bc : numpy.ndarray, shape (n, 4)
+        Its input matrix from the axis state.
+    Cc : numpy.ndarray, shape (1, n)
+        Its output matrix, N per controller state unit.
+    Dc : numpy.ndarray, shape (1, 4)
+        The static gain, N per state unit.
+    what : str
+        Which part of the law it is.
+    """
 
     Ac: np.ndarray
     Bc: np.ndarray
@@ -58,14 +72,32 @@ class LinearLaw:
 
     @classmethod
     def static(cls, D, what: str) -> "LinearLaw":
-        """u = D x (no controller state)."""
+        """A law without controller state, u = D x.
+
+        Parameters
+        ----------
+        D : array_like, shape (4,)
+            N per state unit.
+        what : str
+            Which part of the law it is.
+
+        Returns
+        -------
+        LinearLaw
+        """
         return cls(np.zeros((0, 0)), np.zeros((0, 4)), np.zeros((1, 0)), np.asarray(D, dtype=float).reshape(1, 4), what)
 
     def minimal(self) -> "LinearLaw":
-        """The same law with its unobservable states removed (several
-        integrators whose sum is all the output sees are one integrator; left
-        in, each redundant one would be a closed-loop pole at 0 that no
-        signal shows)."""
+        """The same law with its unobservable states removed.
+
+        Several integrators whose sum is all the output sees are one integrator;
+        left in, each redundant one would be a closed-loop pole at 0 that no
+        signal shows.
+
+        Returns
+        -------
+        LinearLaw
+        """
         n = self.order
         if not n:
             return self
@@ -81,7 +113,18 @@ class LinearLaw:
         return self.Ac.shape[0]
 
     def response(self, s: np.ndarray) -> np.ndarray:
-        """C(s) at the complex points ``s``: shape (len(s), 4), N per state unit."""
+        """The law's frequency response C(s).
+
+        Parameters
+        ----------
+        s : numpy.ndarray of complex
+            Points, 1/s.
+
+        Returns
+        -------
+        numpy.ndarray, shape (len(s), 4), complex
+            N per state unit.
+        """
         out = np.broadcast_to(self.Dc, (len(s), 4)).astype(complex)
         if self.order:
             n = self.order
@@ -190,7 +233,21 @@ def _pid_law(c) -> LinearLaw:
 class Drive:
     """The drive between the command and the force: ``lag`` "none", "first"
     (time constant ``tau_lag`` s) or "second" (``wn`` rad/s, ``zeta``), and a
-    transport delay ``delay`` s."""
+    transport delay ``delay`` s.
+
+    Attributes
+    ----------
+    lag : {"none", "first", "second"}
+        The lag's order.
+    tau_lag : float
+        The first-order lag's time constant, s.
+    wn : float
+        The second-order lag's natural frequency, rad/s.
+    zeta : float
+        Its damping ratio.
+    delay : float
+        The transport delay, s.
+    """
 
     lag: str = "none"
     tau_lag: float = 0.1
@@ -199,6 +256,18 @@ class Drive:
     delay: float = 0.0
 
     def lag_response(self, s):
+        """The lag's frequency response.
+
+        Parameters
+        ----------
+        s : numpy.ndarray of complex
+            Points, 1/s.
+
+        Returns
+        -------
+        numpy.ndarray of complex
+            Dimensionless (1 without a lag).
+        """
         if self.lag == "first":
             return 1.0 / (self.tau_lag * s + 1.0)
         if self.lag == "second":
@@ -206,7 +275,18 @@ class Drive:
         return np.ones_like(s)
 
     def state_space(self, pade_order: int = PADE_ORDER):
-        """(A, B, C, D) of lag and Pade delay in series, SISO."""
+        """The lag and a Pade delay in series, SISO.
+
+        Parameters
+        ----------
+        pade_order : int
+            The Pade approximation's order.
+
+        Returns
+        -------
+        (A, B, C, D)
+            numpy arrays (empty for an ideal drive).
+        """
         blocks = []
         if self.delay > 0:
             blocks.append(_pade_ss(self.delay, pade_order))
@@ -246,7 +326,26 @@ def _series(first, second):
 
 
 def closed_loop_matrix(A, B, law: LinearLaw, drive: Drive, pade_order: int = PADE_ORDER) -> np.ndarray:
-    """The closed loop's state matrix over [x (4), drive states, controller states]."""
+    """The closed loop's state matrix over [x (4), drive states, controller states].
+
+    Parameters
+    ----------
+    A : array_like, shape (4, 4)
+        The axis's plant, 1/s, for [m, m/s, rad, rad/s].
+    B : array_like, shape (4, 1)
+        Its input matrix for the force, N.
+    law : LinearLaw
+        The controller's linear part.
+    drive : Drive
+        The drive between command and force.
+    pade_order : int
+        The delay's Pade order.
+
+    Returns
+    -------
+    numpy.ndarray
+        Square, 1/s.
+    """
     Aa, Ba, Ca, Da = drive.state_space(pade_order)
     A = np.asarray(A, dtype=float)
     B = np.asarray(B, dtype=float).reshape(4, 1)
@@ -266,12 +365,42 @@ def closed_loop_matrix(A, B, law: LinearLaw, drive: Drive, pade_order: int = PAD
 
 
 def is_stable(M) -> bool:
-    """Every eigenvalue in the open left half plane (real part below -1e-9 1/s)."""
+    """Whether every eigenvalue lies in the open left half plane.
+
+    Parameters
+    ----------
+    M : numpy.ndarray
+        A state matrix, 1/s.
+
+    Returns
+    -------
+    bool
+        Real parts below -1e-9 1/s.
+    """
     return bool(np.linalg.eigvals(M).real.max() < -1e-9)
 
 
 def loop_gain(A, B, law: LinearLaw, drive: Drive, omega) -> np.ndarray:
-    """L(j omega) = -C(j omega) (j omega I - A)^-1 B G_lag(j omega) e^(-j omega tau), delay exact."""
+    """L(j omega) = -C(j omega) (j omega I - A)^-1 B G_lag(j omega) e^(-j omega tau), the delay exact.
+
+    Parameters
+    ----------
+    A : array_like, shape (4, 4)
+        The axis's plant, 1/s, for [m, m/s, rad, rad/s].
+    B : array_like, shape (4, 1)
+        Its input matrix for the force, N.
+    law : LinearLaw
+        The controller's linear part.
+    drive : Drive
+        The drive between command and force.
+    omega : numpy.ndarray
+        Frequencies, rad/s.
+
+    Returns
+    -------
+    numpy.ndarray of complex
+        Dimensionless, one per frequency.
+    """
     s = 1j * np.asarray(omega, dtype=float)
     A = np.asarray(A, dtype=float)
     B = np.asarray(B, dtype=float).reshape(4, 1)
@@ -280,6 +409,20 @@ def loop_gain(A, B, law: LinearLaw, drive: Drive, omega) -> np.ndarray:
 
 
 def omega_grid(lo: float = OMEGA_RANGE[0], hi: float = OMEGA_RANGE[1], per_decade: int = POINTS_PER_DECADE):
+    """A logarithmic frequency grid.
+
+    Parameters
+    ----------
+    lo, hi : float
+        rad/s.
+    per_decade : int
+        Points per decade.
+
+    Returns
+    -------
+    numpy.ndarray
+        rad/s.
+    """
     return np.logspace(math.log10(lo), math.log10(hi), int(per_decade * math.log10(hi / lo)) + 1)
 
 
@@ -375,7 +518,18 @@ def _disk(alpha: float) -> dict:
 
 
 def poles(M) -> list[tuple[float, float, float, float]]:
-    """(re, im, wn, zeta) of each eigenvalue of M, slowest first (zeta = -re / wn; 1 for a pole at 0)."""
+    """The eigenvalues of a state matrix, slowest first.
+
+    Parameters
+    ----------
+    M : numpy.ndarray
+        1/s.
+
+    Returns
+    -------
+    list of (float, float, float, float)
+        (re 1/s, im rad/s, wn rad/s, zeta), zeta = -re / wn (1 for a pole at 0).
+    """
     out = []
     for p in sorted(np.linalg.eigvals(M), key=lambda p: (abs(p), p.imag)):
         wn = abs(p)
@@ -384,11 +538,31 @@ def poles(M) -> list[tuple[float, float, float, float]]:
 
 
 def stable_range(stable_at, nominal: float, lo: float, hi: float, points: int = 49, rtol: float = 1e-6):
-    """[a, b]: the edges of the stable interval around ``nominal`` within
-    [lo, hi], found by walking a geometric grid out from ``nominal`` to the
-    first unstable point and bisecting (in log) between it and the last
-    stable one to ``rtol``. An edge equal to ``lo`` or ``hi`` means stable to
-    the end of the search; None if ``nominal`` itself is unstable."""
+    """The edges of the stable interval around ``nominal`` within [lo, hi].
+
+    Found by walking a geometric grid out from ``nominal`` to the first
+    unstable point and bisecting (in log) between it and the last stable one
+    to ``rtol``.
+
+    Parameters
+    ----------
+    stable_at : callable
+        value -> bool.
+    nominal : float
+        Where to start (in the value's unit).
+    lo, hi : float
+        The search's bounds.
+    points : int
+        The grid's points each way.
+    rtol : float
+        The edges' relative tolerance.
+
+    Returns
+    -------
+    list of float or None
+        [a, b]: an edge equal to ``lo`` or ``hi`` means stable to the end of
+        the search; None if ``nominal`` itself is unstable.
+    """
     if not stable_at(nominal):
         return None
     edges = []
@@ -410,10 +584,28 @@ def stable_range(stable_at, nominal: float, lo: float, hi: float, points: int = 
 
 
 def crane_range(params, axis: str, law_at, drive: Drive, what: str, search) -> list | None:
-    """The stable range of payload mass (``what`` = "payload_mass", kg) or
-    rope length ("rope_length", m) of the true linear plant
-    axis_matrices(params with that value, axis) under the law ``law_at(rope
-    length)`` and the drive (delay as Pade, :data:`PADE_ORDER`)."""
+    """The stable range of payload mass or rope length of the true linear plant.
+
+    Parameters
+    ----------
+    params : CraneParams
+        The true crane.
+    axis : {"x", "y"}
+        The axis.
+    law_at : callable
+        rope length m -> LinearLaw (a schedule redesigns; a fixed law ignores it).
+    drive : Drive
+        The drive (delay as Pade, :data:`PADE_ORDER`).
+    what : {"payload_mass", "rope_length"}
+        Which to vary (kg or m).
+    search : (float, float)
+        Its bounds.
+
+    Returns
+    -------
+    list of float or None
+        As :func:`stable_range`.
+    """
     def stable_at(v):
         p = params.replace(**{what: v})
         A, B = axis_matrices(p, axis)
