@@ -24,8 +24,20 @@ SEARCH_FACTOR = 100.0
 
 
 def drive_model(sc: Scenario, axis: str) -> mg.Drive:
-    """The scenario's drive on ``axis`` as the analysis models it: its lag,
-    and its delay in whole physics steps rounded up (as MuJoCo keeps it)."""
+    """The scenario's drive on an axis as the analysis models it.
+
+    Parameters
+    ----------
+    sc : Scenario
+        Its ``drive_x`` / ``drive_y``.
+    axis : {"x", "y"}
+
+    Returns
+    -------
+    crane_mj.analysis.margins.Drive
+        Its lag, and its delay in whole physics steps rounded up (as MuJoCo
+        keeps it), s.
+    """
     d = sc.drive(axis)
     steps = 0 if d.delay == 0 else max(1, math.ceil(d.delay / sc.sim.timestep - 1e-9))
     return mg.Drive(lag=d.lag, tau_lag=d.time_constant, wn=d.natural_frequency, zeta=d.damping_ratio,
@@ -33,6 +45,17 @@ def drive_model(sc: Scenario, axis: str) -> mg.Drive:
 
 
 def control_period(sc: Scenario) -> float:
+    """The control tick the designs run at.
+
+    Parameters
+    ----------
+    sc : Scenario
+
+    Returns
+    -------
+    float
+        ``sim.control_period``, else ``sim.timestep``, s.
+    """
     return sc.sim.control_period or sc.sim.timestep
 
 
@@ -73,7 +96,18 @@ def _scenario(scenario) -> Scenario:
 
 
 def scenarios_for(sc: Scenario, controller) -> list[tuple[str, Scenario]]:
-    """[(name, the scenario run by it)] for ``controller`` (a name, a list, None)."""
+    """The scenario run by each controller to analyse.
+
+    Parameters
+    ----------
+    sc : Scenario
+    controller : str, list of str or None
+        A name, names, or None for the scenario's own.
+
+    Returns
+    -------
+    list of (str, Scenario)
+    """
     from ..scenario.sections import CONTROLLERS
 
     names = [sc.controller.name] if controller is None else [controller] if isinstance(controller, str) else list(controller)
@@ -96,7 +130,24 @@ def _designs(sc: Scenario) -> dict:
 
 
 def analyze_axis(sc: Scenario, controller, axis: str, *, plots=None, name=None) -> dict:
-    """One axis's analysis (see :func:`analyze`); ``plots``: a folder for its figure."""
+    """One axis's analysis (see :func:`analyze`).
+
+    Parameters
+    ----------
+    sc : Scenario
+    controller : Controller or None
+        The axis's design (None: no controller).
+    axis : {"x", "y"}
+    plots : str, os.PathLike or None
+        A folder for its Bode and Nyquist figure.
+    name : str or None
+        The controller's name, for the figure.
+
+    Returns
+    -------
+    dict
+        As one axis of :func:`analyze`'s result.
+    """
     params = sc.design_params()
     drive = drive_model(sc, axis)
     A, B = axis_matrices(params, axis)
@@ -133,7 +184,25 @@ def analyze_axis(sc: Scenario, controller, axis: str, *, plots=None, name=None) 
 
 
 def robust_ranges(params, axis, controller, drive, period) -> dict:
-    """payload_range_kg and rope_range_m of the true linear plant, with their searches."""
+    """The stable payload and rope ranges of the true linear plant.
+
+    Parameters
+    ----------
+    params : CraneParams
+        The true crane.
+    axis : {"x", "y"}
+    controller : Controller
+        The design.
+    drive : crane_mj.analysis.margins.Drive
+    period : float
+        The control tick, s.
+
+    Returns
+    -------
+    dict
+        payload_range_kg ([low, high] kg) and rope_range_m ([low, high] m),
+        with their searches.
+    """
     def law_at(length):
         return mg.linear_law(controller, length, period)
 
@@ -182,7 +251,17 @@ def _clean(obj):
 
 
 def text_table(result: dict) -> str:
-    """The analysis as a Markdown table, one row per controller and axis."""
+    """The analysis as a Markdown table, one row per controller and axis.
+
+    Parameters
+    ----------
+    result : dict
+        :func:`analyze`'s.
+
+    Returns
+    -------
+    str
+    """
     from ..labels import LABELS
 
     lines = ["| controller | axis | stable | slowest pole wn rad/s, zeta | phase margin deg @ rad/s | delay margin s | "
@@ -195,7 +274,18 @@ def text_table(result: dict) -> str:
 
 
 def row_cells(r: dict) -> list[str]:
-    """One axis's cells of :func:`text_table`."""
+    """One axis's cells of :func:`text_table`.
+
+    Parameters
+    ----------
+    r : dict
+        One axis of :func:`analyze`'s result.
+
+    Returns
+    -------
+    list of str
+        Margins in deg, s, factors, rad/s; ranges in kg and m.
+    """
     if r.get("law") is None and not r.get("sliding_motion_poles"):
         return ["-", "-", "no linear part", "-", "-", "-", "-", "-", "-"]
     slow = r["poles_wn_zeta"][0] if r["poles_wn_zeta"] else None
@@ -224,8 +314,21 @@ def _range(r, search) -> str:
 
 
 def margins_markdown(sc: Scenario, names, *, axes=AXES) -> str:
-    """The margins table of ``names`` on ``sc`` for a report (a design that
-    cannot be made on the scenario gets a row saying so)."""
+    """The margins table of some controllers on a scenario, for a report.
+
+    Parameters
+    ----------
+    sc : Scenario
+    names : sequence of str
+        The controllers (a design that cannot be made on the scenario gets a
+        row saying so).
+    axes : sequence of str
+
+    Returns
+    -------
+    str
+        Markdown.
+    """
     result, failed = {}, []
     for name in names:
         try:
@@ -238,8 +341,19 @@ def margins_markdown(sc: Scenario, names, *, axes=AXES) -> str:
 
 
 def reproduce_margins_section(names) -> list[str]:
-    """The reproduction report's margins section: the thesis's designs (made
-    on the x-axis model) on x and y, on the thesis crane's linear model."""
+    """The reproduction report's margins section.
+
+    Parameters
+    ----------
+    names : sequence of str
+        The thesis's designs (made on the x-axis model), analysed on x and y
+        on the thesis crane's linear model.
+
+    Returns
+    -------
+    list of str
+        Markdown lines.
+    """
     from ..scenario import load_scenario
 
     sc = load_scenario(None)
