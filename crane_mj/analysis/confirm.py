@@ -39,7 +39,15 @@ RTOL = 0.004
 
 
 class Scaled(ctl.Controller):
-    """The law's force times ``gain`` (the loop gain scaled at the plant input)."""
+    """The law's force times ``gain`` (the loop gain scaled at the plant input).
+
+    Parameters
+    ----------
+    law : Controller
+        The law (its force in N).
+    gain : float
+        The factor, dimensionless.
+    """
 
     def __init__(self, law, gain: float):
         self.law, self.gain = law, float(gain)
@@ -53,9 +61,20 @@ class Scaled(ctl.Controller):
 
 
 def small_step(controller) -> float:
-    """The step, m: :data:`STEP`, or less where the law is linear only in a
-    band of sigma (a fifth of the boundary layer; of the super-twisting
-    law's dead zone H^2 k2)."""
+    """The set-point step a confirmation run takes.
+
+    Parameters
+    ----------
+    controller : Controller
+        The design.
+
+    Returns
+    -------
+    float
+        m: :data:`STEP`, or less where the law is linear only in a band of
+        sigma (a fifth of the boundary layer; of the super-twisting law's dead
+        zone H^2 k2).
+    """
     law = getattr(controller, "law", controller)
     band = None
     if isinstance(law, ctl.BoundaryLayerSMC):
@@ -69,9 +88,28 @@ def small_step(controller) -> float:
 
 def confirm_run(sc: Scenario, axis: str, *, delay: float | None = None, gain: float = 1.0, step: float = STEP,
                 period: float = 2 * math.pi, seconds: float = RUN_SECONDS) -> dict:
-    """One MuJoCo run from rest with a step of ``step`` m on ``axis``, the
-    drive's delay set to ``delay`` s (None: the scenario's) and the axis's
-    controller scaled by ``gain``; ``period`` s is the critical oscillation's."""
+    """One MuJoCo run from rest with a small step, at a drive delay and loop gain.
+
+    Parameters
+    ----------
+    sc : Scenario
+    axis : {"x", "y"}
+    delay : float or None
+        The drive's delay, s (None: the scenario's).
+    gain : float
+        The axis controller's force times this.
+    step : float
+        The set-point step, m.
+    period : float
+        The critical oscillation's period, s (the growth windows are two).
+    seconds : float
+        The run's length, s.
+
+    Returns
+    -------
+    dict
+        :func:`grows`'s verdict: grows, rate 1/s, why.
+    """
     from ..scenario.sections import Disturbance, Hoist, Reference, Wind
     from ..sim.run import controllers_for, run_scenario
 
@@ -105,8 +143,27 @@ def confirm_run(sc: Scenario, axis: str, *, delay: float | None = None, gain: fl
 
 
 def grows(t, deviation, step: float, window: float) -> dict:
-    """The growth criterion: the per-window peaks of ``deviation`` (m) over the
-    second half of the run, fitted as log(peak) = a + rate t."""
+    """The growth criterion of a run.
+
+    The per-window peaks of ``deviation`` over the second half of the run,
+    fitted as log(peak) = a + rate t.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Times, s.
+    deviation : numpy.ndarray
+        m.
+    step : float
+        The step, m (a peak under a fraction of it is not growth).
+    window : float
+        s.
+
+    Returns
+    -------
+    dict
+        grows (bool), rate (1/s), last_peak_m, why.
+    """
     t = np.asarray(t)
     half = t >= t[-1] / 2
     edges = np.arange(t[half][0], t[-1], window)
@@ -125,9 +182,29 @@ def grows(t, deviation, step: float, window: float) -> dict:
 
 
 def bisect_limit(unstable, lo: float, hi: float, rtol: float = RTOL, log: bool = False, atol: float = 0.0):
-    """The boundary between ``lo`` (stable) and ``hi`` (unstable), each
-    widened outward (up to 4 times, by the bracket's width) until it is so.
-    Returns (estimate, lo, hi, runs) or None where no bracket was found."""
+    """The boundary between ``lo`` (stable) and ``hi`` (unstable), by bisection.
+
+    Each end is widened outward (up to 4 times, by the bracket's width) until
+    it is so.
+
+    Parameters
+    ----------
+    unstable : callable
+        value -> bool (a run).
+    lo, hi : float
+        The first bracket.
+    rtol : float
+        Relative tolerance.
+    log : bool
+        Bisect in log (for gains).
+    atol : float
+        Absolute tolerance.
+
+    Returns
+    -------
+    tuple or None
+        (estimate, lo, hi, runs); None where no bracket was found.
+    """
     runs = 0
     for _ in range(4):
         runs += 1
@@ -159,6 +236,24 @@ def confirm(sc: Scenario, name: str, axis: str, predicted: dict, *, seconds: flo
     Returns {"delay": {...}, "gain_up": {...}, "gain_down": {...}}, each with
     ``predicted``, ``found``, ``difference`` (relative), the bracket and the
     number of runs; ``found`` None where there was nothing to bisect.
+
+    Parameters
+    ----------
+    sc : Scenario
+    name : str
+        The controller.
+    axis : {"x", "y"}
+    predicted : dict
+        That axis's entry of crane_mj.analysis.analyze.analyze.
+    seconds : float
+        Each run's length, s.
+    log : callable or None
+        Called with a line of progress.
+
+    Returns
+    -------
+    dict
+        {"delay": {...} (s), "gain_up": {...}, "gain_down": {...}} (factors).
     """
     from ..sim.run import controllers_for
     from .analyze import control_period, drive_model
