@@ -43,7 +43,17 @@ class ForceToSpeed(Controller):
     its design model (the driven mass), T the control tick. The reference
     starts at the measured speed and never leaves the measured speed by more
     than ``slip`` m/s, so that a drive held at its force limit does not wind
-    the reference up."""
+    the reference up.
+
+    Parameters
+    ----------
+    law : Controller
+        The force law (N).
+    driven_mass : float
+        M, kg.
+    slip : float
+        The most the reference may leave the measured speed by, m/s.
+    """
 
     stateful = True
 
@@ -74,9 +84,27 @@ class ForceToSpeed(Controller):
 
 
 def speed_command(name: str, controller: Controller, A, B) -> Controller:
-    """The speed-commanding form of controller ``name`` designed on (A, B):
-    the position servo becomes a :class:`SpeedServo`, any other law a
-    :class:`ForceToSpeed` on the design's driven mass 1 / B[1]."""
+    """The speed-commanding form of a controller, for a ``mode = "speed"`` drive.
+
+    Parameters
+    ----------
+    name : str
+        The design's name.
+    controller : Controller
+        The design (its force in N).
+    A : array_like, shape (4, 4)
+        The axis's state matrix, 1/s, for [position m, velocity m/s, angle
+        rad, angular velocity rad/s].
+    B : array_like, shape (4, 1)
+        Its input matrix for the drive force, N.
+
+    Returns
+    -------
+    Controller
+        The position servo becomes a :class:`SpeedServo`, any other law a
+        :class:`ForceToSpeed` on the design's driven mass 1 / B[1]; its
+        output is a speed set point, m/s.
+    """
     A, B = check_model(A, B)
     if name == "servo":
         return SpeedServo()

@@ -65,10 +65,26 @@ def _alive(pid: int) -> bool:
 
 
 def remove_stale(folder, prefix: str, suffix: str = "") -> list[str]:
-    """Remove what a killed run of ours left in ``folder``: entries named
-    ``prefix + temp_tag() + "." ... + suffix`` of this host whose process is
-    gone (a file, or a staging folder with its contents). Returns their names.
-    Another host's or a live process's are kept; so is anything not so named."""
+    """Remove what a killed run of ours left in a folder.
+
+    Entries named ``prefix + temp_tag() + "." ... + suffix`` of this host whose
+    process is gone (a file, or a staging folder with its contents) go; another
+    host's or a live process's are kept; so is anything not so named.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        Where to look.
+    prefix : str
+        The names' start before :func:`temp_tag`.
+    suffix : str
+        Their end.
+
+    Returns
+    -------
+    list of str
+        The names removed.
+    """
     removed = []
     try:
         entries = list(os.scandir(folder))
@@ -96,7 +112,15 @@ def remove_stale(folder, prefix: str, suffix: str = "") -> list[str]:
 def naming(path, *, temp=None):
     """Inside, an OSError that names no file (a full disk's ENOSPC raised by
     a write) or names the temporary file ``temp`` is raised again naming
-    ``path``, the output the user asked for."""
+    ``path``, the output the user asked for.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The output the user asked for.
+    temp : str, os.PathLike or None
+        Its temporary file.
+    """
     try:
         yield
     except OSError as exc:
@@ -106,7 +130,17 @@ def naming(path, *, temp=None):
 
 
 def is_stdout(path) -> bool:
-    """``-`` and ``/dev/stdout`` name standard output (never replaced, written to)."""
+    """Whether a path names standard output.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        ``-`` and ``/dev/stdout`` do (never replaced, written to).
+
+    Returns
+    -------
+    bool
+    """
     return os.fspath(path) in STDOUT
 
 
@@ -123,9 +157,24 @@ def _what(mode: int) -> str:
 
 
 def output_target(path) -> Path:
-    """The file that writing ``path`` replaces: ``path`` itself, or a symlink's
-    target (followed to the end). UsageError, in one line, where that is
-    anything but a regular file or a name not taken yet."""
+    """The file that writing ``path`` replaces.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The output.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path`` itself, or a symlink's target (followed to the end).
+
+    Raises
+    ------
+    crane_mj.errors.UsageError
+        In one line, where that is anything but a regular file or a name not
+        taken yet.
+    """
     path = Path(path)
     try:
         st = os.lstat(path)
@@ -198,6 +247,22 @@ def atomic_path(path: os.PathLike | str, *, _in_set: bool = False):
     extension (imageio, matplotlib, rerun) see the real one. Through a symlink
     the file replaced is the link's target; ``-`` (or ``/dev/stdout``) copies
     what was written to standard output.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The output.
+
+    Yields
+    ------
+    pathlib.Path
+        The temporary path to write.
+
+    Raises
+    ------
+    crane_mj.errors.UsageError
+        Where ``path`` is not a regular file or a free name
+        (:func:`output_target`).
     """
     if is_stdout(path):
         with tempfile.TemporaryDirectory(prefix="crane-mj-stdout.") as tmpdir:
@@ -236,7 +301,18 @@ def output_set(*paths):
     """Temporary paths for a set of outputs (None left out), renamed into
     place together once the block has written them all: if any writer fails,
     none of the set's files appear. An error that names no file cannot be
-    told to one output of the set: wrap each writer in :func:`naming`."""
+    told to one output of the set: wrap each writer in :func:`naming`.
+
+    Parameters
+    ----------
+    *paths : str, os.PathLike or None
+        The outputs.
+
+    Yields
+    ------
+    list
+        Their temporary paths (None where a path is None), in order.
+    """
     with contextlib.ExitStack() as stack:
         # Each atomic_path renames as its context exits, after the whole block.
         yield [None if p is None else stack.enter_context(atomic_path(p, _in_set=True)) for p in paths]
@@ -253,6 +329,15 @@ def _naming_temp(path, tmp):
 
 
 def write_text(path, text: str) -> None:
+    """Write ``text`` to ``path`` whole or not at all (:func:`atomic_path`).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file (``-``: standard output).
+    text : str
+        UTF-8.
+    """
     if is_stdout(path):
         sys.stdout.write(text)
         sys.stdout.flush()
@@ -262,6 +347,15 @@ def write_text(path, text: str) -> None:
 
 
 def write_json(path, obj) -> None:
+    """Write ``obj`` as indented JSON to ``path`` whole or not at all.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file (``-``: standard output).
+    obj : object
+        JSON-serialisable (NaN and infinities refused).
+    """
     write_text(path, json.dumps(obj, indent=2, allow_nan=False) + "\n")
 
 
@@ -300,6 +394,13 @@ class signals_deferred:
             signal.raise_signal(signum)
 
     def take(self) -> list[int]:
+        """What came while held, forgotten here.
+
+        Returns
+        -------
+        list of int
+            The signal numbers, in order.
+        """
         caught, self.caught = self.caught, []
         return caught
 
@@ -448,6 +549,24 @@ def staged_folder(path, names=()):
     Where ``path`` cannot be renamed (the current directory or one above it, a
     mount point, a parent we may not write), the stage goes inside ``path``
     and the files are renamed in one by one at the end.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The results folder.
+    names : iterable of str
+        The files the run will write.
+
+    Yields
+    ------
+    pathlib.Path
+        The stage to write into.
+
+    Raises
+    ------
+    crane_mj.errors.UsageError
+        Where ``path`` is not a folder, or one of ``names`` in it is not a
+        regular file.
     """
     output = path
     target = Path(os.path.realpath(path))  # a symlinked results folder: swap its target, keep the link

@@ -19,7 +19,24 @@ from ..scenario import AXES, INTEGRATORS, CraneParams, Hoist, Scenario, Sim, Win
 
 @dataclasses.dataclass(frozen=True)
 class Motor:
-    """One axis's motor as compiled. None / 0 mean the thesis's ideal actuator."""
+    """One axis's motor as compiled. None / 0 mean the thesis's ideal actuator.
+
+    Attributes
+    ----------
+    force_limit : float or None
+        N, applied to ctrlrange and forcerange (command plus matched
+        disturbance).
+    lag_time_constant : float or None
+        s, first-order lag of the force (MuJoCo's ``filter`` dynamics under
+        RK4, ``filterexact`` otherwise; actearly).
+    delay : float
+        s, transport delay (the actuator's ``delay`` with a history of
+        ``nsample``, :func:`delay_samples`).
+    viscous : float
+        Slide damping, N s/m.
+    coulomb : float
+        Slide frictionloss, N.
+    """
 
     #: N, applied to ctrlrange and forcerange (command plus matched disturbance).
     force_limit: float | None = None
@@ -34,8 +51,17 @@ class Motor:
 
 @dataclasses.dataclass(frozen=True)
 class HoistServo:
-    """A slide along the rope with a critically damped position servo
-    (natural frequency ``bandwidth`` rad/s) tuned for ``payload_mass``."""
+    """A slide along the rope with a critically damped position servo.
+
+    Attributes
+    ----------
+    payload_mass : float
+        The mass it is tuned for, kg.
+    bandwidth : float
+        The servo's natural frequency, rad/s.
+    force_limit : float or None
+        The hoist's force limit, N.
+    """
 
     payload_mass: float
     bandwidth: float = Hoist.bandwidth  # the defaults are the scenario schema's
@@ -49,7 +75,17 @@ class HoistServo:
 
 @dataclasses.dataclass(frozen=True)
 class FluidDrag:
-    """Drag 1/2 rho C_d A |v_rel| v_rel on the payload, v_rel = wind - payload velocity."""
+    """Drag 1/2 rho C_d A |v_rel| v_rel on the payload, v_rel = wind - payload velocity.
+
+    Attributes
+    ----------
+    air_density : float
+        rho, kg/m^3.
+    drag_coefficient : float
+        C_d, dimensionless.
+    area : float
+        A, the payload's area across the wind, m^2.
+    """
 
     air_density: float = Wind.air_density  # the defaults are the scenario schema's
     drag_coefficient: float = Wind.drag_coefficient
@@ -63,7 +99,34 @@ class FluidDrag:
 
 @dataclasses.dataclass(frozen=True)
 class Plant:
-    """The crane's parameters, the numerics, and what the model compiles in."""
+    """The crane's parameters, the numerics, and what the model compiles in.
+
+    Built from a scenario by :func:`plant_from_scenario`; compiled by
+    :func:`crane_mj.plant.build_model`. The defaults are the thesis's ideal
+    crane.
+
+    Attributes
+    ----------
+    crane : CraneParams
+        Masses (kg), rope length (m) and gravity (m/s^2).
+    timestep : float
+        The physics step, s.
+    integrator : str
+        MuJoCo's integrator (``"RK4"``, ``"Euler"``, ...).
+    motor_x, motor_y : Motor
+        Each drive as compiled: force limit N, first-order lag s, delay s,
+        viscous (N s/m) and Coulomb (N) friction; None or 0 for ideal.
+    hoist : HoistServo or None
+        The hoist's position servo, None for a fixed rope.
+    wind : FluidDrag or None
+        Drag on the payload, None in calm air.
+
+    Raises
+    ------
+    ValueError
+        For a timestep that is not a positive number or an unknown
+        integrator.
+    """
 
     crane: CraneParams = dataclasses.field(default_factory=CraneParams)
     timestep: float = Sim.timestep
@@ -80,6 +143,7 @@ class Plant:
             raise ValueError(f"Plant.integrator must be one of {', '.join(INTEGRATORS)}, got {self.integrator!r}")
 
     def motor(self, axis: str) -> Motor:
+        """The :class:`Motor` of ``axis`` ("x" or "y")."""
         check_axis(axis)
         return self.motor_x if axis == "x" else self.motor_y
 
@@ -89,7 +153,13 @@ class Plant:
         return self.motor_x == Motor() and self.motor_y == Motor() and self.hoist is None and self.wind is None
 
     def variant(self) -> str:
-        """A short name of what is compiled in (for reports and tests)."""
+        """A short name of what is compiled in (for reports and tests).
+
+        Returns
+        -------
+        str
+            ``"limit_x+lag_y+hoist+wind"`` and the like; ``"ideal"`` for none.
+        """
         parts = []
         for axis in AXES:
             m = self.motor(axis)
@@ -100,7 +170,21 @@ class Plant:
 
 
 def plant_from_scenario(sc: Scenario) -> Plant:
-    """The plant a scenario asks for."""
+    """The plant a scenario asks for.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario: its crane, drives (the tighter of ``force_limit`` and
+        ``accel_limit`` times the moved mass, N), friction, hoist and wind.
+
+    Returns
+    -------
+    Plant
+        What :func:`crane_mj.plant.build_model` compiles. A drive delay
+        longer than the run is cut to one step past it (no command reaches
+        either).
+    """
     c = sc.crane
     # MuJoCo keeps delay / timestep samples of each delayed command. One
     # longer than the run cannot act (Scenario.warnings says so): it is cut to
@@ -128,7 +212,26 @@ def plant_from_scenario(sc: Scenario) -> Plant:
 
 
 def delay_samples(delay: float, timestep: float) -> int:
-    """History samples MuJoCo keeps for a delay (whole steps, at least one)."""
+    """History samples MuJoCo keeps for a delay.
+
+    Parameters
+    ----------
+    delay : float
+        The delay, s.
+    timestep : float
+        The physics step, s.
+
+    Returns
+    -------
+    int
+        ceil(delay / timestep) whole steps, at least one (a delay is rounded
+        up, never down).
+
+    Raises
+    ------
+    ValueError
+        Where the ratio is not a finite number.
+    """
     steps = delay / timestep
     if not math.isfinite(steps):  # math.ceil would raise OverflowError
         raise ValueError(f"a delay of {delay:g} s at {timestep:g} s steps is no number of samples")

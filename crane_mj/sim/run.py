@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -22,15 +24,30 @@ from .sensing import build_observer
 from .streamed import streamed_inputs
 from .trajectory import Trajectory
 
+if TYPE_CHECKING:
+    from ..controllers.base import CraneController
+
 
 def controllers_for(sc: Scenario, limits=None):
-    """{axis: Controller} designed as the scenario asks; on an axis whose
-    drive takes a speed reference, the design's speed-commanding form. For
-    ``controller.name = "package.module:factory"`` (or ``file.py:factory``),
-    the whole-crane controller the user's factory makes for the scenario
-    (crane_mj.sim.design.user_controller). ``limits``: the rails ({axis:
-    (low m, high m)}, travel_limits of the compiled model) for the designs
-    that plan; None compiles the model for them."""
+    """The controllers a scenario asks for.
+
+    Parameters
+    ----------
+    sc : Scenario
+        ``controller.name`` and its options, the drives' modes.
+    limits : dict or None
+        The rails, {axis: (low m, high m)} (travel_limits of the compiled
+        model), for the designs that plan; None compiles the model for them.
+
+    Returns
+    -------
+    dict or CraneController
+        {axis: Controller}, on an axis whose drive takes a speed reference the
+        design's speed-commanding form (m/s); for ``controller.name =
+        "package.module:factory"`` (or ``file.py:factory``) the whole-crane
+        controller the user's factory makes for the scenario
+        (crane_mj.sim.design.user_controller).
+    """
     c = sc.controller
     if is_factory_name(c.name):
         return user_controller(c.name, sc)
@@ -83,23 +100,52 @@ def _planning(sc: Scenario, limits):
 
 
 def run_scenario(sc: Scenario, *, model: mujoco.MjModel | None = None, data: mujoco.MjData | None = None,
-                 progress=None, controller=None, sink=None) -> Trajectory | None:
-    """The trajectory of a scenario (``model``: one compiled for its plant, to
-    reuse; ``progress``: see crane_mj.sim.loop.run_closed_loop).
+                 progress: Callable[[int, int], object] | None = None,
+                 controller: CraneController | dict | Callable | None = None,
+                 sink=None) -> Trajectory | None:
+    """Run a scenario in closed loop: its trajectory, without the metrics.
 
-    ``controller``: in place of the scenario's, a whole-crane controller
-    (crane_mj.controllers.base.CraneController, or any object called as
-    ``c(t, state_x, state_y, rope_length, reference_x, reference_y)`` with a
-    ``reset()``), or per-axis controllers {"x": Controller, "y": Controller};
-    None for the one ``sc.controller`` names. Its commands go to the drives
-    as they are (a force in N, or a speed in m/s on a speed drive).
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario.
+    model : mujoco.MjModel or None
+        One compiled for its plant, to reuse; None compiles one.
+    data : mujoco.MjData or None
+        Data for ``model`` to run in; None makes one.
+    progress : callable or None
+        Called as ``progress(samples_done, samples)`` (see
+        crane_mj.sim.loop.run_closed_loop).
+    controller : CraneController, dict or None
+        In place of the scenario's: a whole-crane controller
+        (crane_mj.controllers.base.CraneController, or any object called as
+        ``c(t, state_x, state_y, rope_length, reference_x, reference_y)``
+        with a ``reset()``), or per-axis controllers ``{"x": Controller,
+        "y": Controller}``; None for the one ``sc.controller`` names. Its
+        commands go to the drives as they are (a force in N, or a speed in
+        m/s on a speed drive).
 
-    ``sink``: None to return the trajectory; else the run is streamed: its
-    inputs computed per block (crane_mj.sim.streamed), each block's
-    recorded samples handed to the sink (crane_mj.sim.stream), nothing of
-    the run's length kept, and None returned (the MPC's solve-time columns
-    are not among the streamed ones).
+    sink : crane_mj.sim.stream sink or None
+        None to return the trajectory; else the run is streamed: its inputs
+        computed per block (crane_mj.sim.streamed), each block's recorded
+        samples handed to the sink (crane_mj.sim.stream), nothing of the
+        run's length kept, and None returned (the MPC's solve-time columns
+        are not among the streamed ones).
 
+    Returns
+    -------
+    Trajectory or None
+        The recorded columns (SI units); None for a streamed run.
+
+    Raises
+    ------
+    ValueError
+        For a model compiled for another plant.
+    crane_mj.errors.UsageError
+        For a controller of the wrong shape or set points beyond the travel.
+
+    Notes
+    -----
     OpenBLAS runs on one thread meanwhile: the designs' and the Kalman
     filter's matrices are 4x4 to 10x10, and on a busy machine its threads
     waiting for a core made one such matrix exponential take 10 ms instead of
