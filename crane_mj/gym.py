@@ -2,11 +2,12 @@
 
 ``CraneEnv`` is built from any scenario. Each ``env.step`` is one control
 tick of ``sim.control_ratio`` physics steps (0.1 s by default, 100 steps of
-1 ms), the action held over them (zero-order hold), stepped by the same
-per-step code as ``crane-mj run`` (the scenario's inputs, step hook and
-observer on the model compiled for its plant): driven by the scenario's
-LQR, its trajectory is the one ``crane-mj run`` gives (tests/test_gym.py
-holds the two to 1e-9).
+1 ms), the action held over them (zero-order hold), stepped through the
+closed loop's own tick (:mod:`crane_mj.sim.tick`: prepared, started and
+stepped as ``crane-mj run`` steps it, with the scenario's inputs, step hook
+and observer, its divergence checks and its capture of MuJoCo's warnings):
+driven by the scenario's LQR, its trajectory is the one ``crane-mj run``
+gives (tests/test_gym.py holds the two to 1e-9).
 
 Importing this module defaults MUJOCO_GL to "egl" when it is unset and
 MuJoCo is not imported yet (as ``crane-mj render`` does), so that rendering,
@@ -47,9 +48,10 @@ term (``reward_error``, ``reward_sway``, ``reward_effort``,
 
 ``terminated`` on arrival (``info["is_success"]``: the payload within 50 mm
 of the set point, the slides and the payload's swing slower than
-:data:`crane_mj.analysis.metrics.STOP_SPEED`), or on failure (MuJoCo
-warned, a value became non-finite, a sway past ``sim.max_sway_deg``, a
-slide past its rails; ``info["diverged"]`` says which). ``truncated`` at
+:data:`crane_mj.analysis.metrics.STOP_SPEED`), or on failure (the loop's
+:meth:`crane_mj.sim.tick.Tick.diverged`: MuJoCo warned, a value became
+non-finite, a sway past ``sim.max_sway_deg``, a slide past its rails;
+``info["diverged"]`` says which). ``truncated`` at
 ``sim.duration`` (and by the registration's ``max_episode_steps``).
 """
 
@@ -61,6 +63,7 @@ import sys
 if "mujoco" not in sys.modules:  # as crane_mj.media.video.default_gl_backend: EGL serves headless machines
     os.environ.setdefault("MUJOCO_GL", "egl")
 
+import contextlib  # noqa: E402
 import dataclasses  # noqa: E402
 import math  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -76,12 +79,13 @@ except ImportError as exc:  # an optional dependency: say which install brings i
 
 from .analysis.metrics import PAYLOAD_BAND, STOP_SPEED  # noqa: E402
 from .plant import CraneState, build_model, plant_from_scenario  # noqa: E402
-from .plant.analytic import payload_offset  # noqa: E402
-from .plant.model import AXIS_ACTUATORS, travel_limits  # noqa: E402
+from .plant.analytic import payload_offset_xyz  # noqa: E402
+from .plant.model import travel_limits  # noqa: E402
 from .scenario import Scenario, load_scenario  # noqa: E402
 from .sim.hooks import build_hook  # noqa: E402
-from .sim.inputs import inputs_from_scenario, per_axis  # noqa: E402
+from .sim.inputs import inputs_from_scenario  # noqa: E402
 from .sim.sensing import build_observer  # noqa: E402
+from .sim.tick import Prepared, Tick, capture_warnings, make_tick, prepare, start  # noqa: E402
 
 #: Arrival: the payload within this of the final set point, m (the buyer's band of the metrics) ...
 ARRIVAL_DISTANCE = PAYLOAD_BAND
@@ -209,25 +213,23 @@ def draw_scenario(base: Scenario, rng: np.random.Generator, ranges: dict | None 
     return load_scenario(base.to_mapping(), change)
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(eq=False)
 class _Episode:
-    """What one episode steps with (built by :meth:`CraneEnv.reset`)."""
+    """What one episode steps with (built by :meth:`CraneEnv.reset`): the
+    closed loop's prepared run and its tick (crane_mj.sim.tick), the step
+    reached, the scalar reads of the payload, the reward's constants."""
 
     scenario: Scenario
-    inputs: object
-    hook: object
-    observer: object
+    prep: Prepared
+    tick: Tick
+    settings: contextlib.ExitStack
     k: int
-    reference: list
-    matched: list
+    steps: int
+    reads: tuple
     target: tuple
-    warnings: int
-    indices: tuple
-    hoist: int | None
-    actuators: tuple
-    travel: dict
     c_max: float
     duration: float
+    reference: tuple
 
 
 class CraneEnv(gymnasium.Env):
@@ -276,6 +278,7 @@ class CraneEnv(gymnasium.Env):
         self._compiled = None
         self._compile(sc)
         self.action_scale = action_scale(sc, self.plant)
+        self._scale = tuple(self.action_scale.tolist())
 
     def _compile(self, sc: Scenario) -> None:
         """The plant, model and data of ``sc`` (kept while the plant is the same)."""
@@ -288,7 +291,7 @@ class CraneEnv(gymnasium.Env):
         self.model = build_model(plant)
         self.data = mujoco.MjData(self.model)
         self.crane = CraneState(self.model, self.data)
-        self._ctrl = memoryview(self.data.ctrl)  # MuJoCo's controls, written without numpy's per-item dispatch
+        self._h = float(self.model.opt.timestep)  # s per physics step
         self.has_hoist = plant.hoist is not None
 
     @property
@@ -338,36 +341,36 @@ class CraneEnv(gymnasium.Env):
                                                         sway_y=i.sway_y + ay))
         self._compile(sc)
         self.action_scale = action_scale(sc, self.plant)
+        self._scale = tuple(self.action_scale.tolist())
         self._start(sc)
-        self._sensed = self._sense()
+        self._sensed = self._episode.tick.sense(0)
         return self._observation(), {"t": 0.0, "payload_error": self._payload_error()}
 
     def _start(self, sc: Scenario) -> None:
-        """Reset MuJoCo to the start of ``sc`` and build the episode's pieces."""
-        m, d = self.model, self.data
-        inputs = inputs_from_scenario(sc, self.plant)
-        with _quiet(d):
-            mujoco.mj_resetData(m, d)
-            m.opt.wind[:] = 0.0
-            self.crane.set_generalized(inputs.initial)
-            mujoco.mj_forward(m, d)
-        hook = build_hook(sc, self.plant, inputs, m, d)
+        """Put MuJoCo at the start of ``sc`` and prepare the episode's closed
+        loop as ``crane-mj run`` prepares it (its inputs, step hook and
+        observer; crane_mj.sim.tick.prepare and start), with no controllers:
+        the actions command the drives."""
+        if self._episode is not None:
+            self._episode.settings.close()  # the last episode's model settings put back
+        m, d, plant = self.model, self.data, self.plant
+        inputs = inputs_from_scenario(sc, plant)
+        hook = build_hook(sc, plant, inputs, m, d)
         observer = build_observer(sc, m, d, self.crane, has_hoist=self.has_hoist)
-        if observer is not None:
-            observer.reset()
-        zeros = np.zeros(len(inputs.t))
+        prep = prepare(m, plant, None, inputs, hook=hook, data=d, observer=observer)
+        prep.free = False  # commanded by the actions: not the loop's free swing (no energy check)
+        settings = contextlib.ExitStack()
+        settings.enter_context(prep.model_settings())  # the env's own model: held until the next episode
+        with capture_warnings(d):
+            start(prep)
+        tick = make_tick(prep)
         target = destination(sc)
-        travel = travel_limits(m)
+        (iqx, ivx, iax, ivax), (iqy, ivy, iay, ivay) = prep.indices["x"], prep.indices["y"]
+        reads = (iqx, ivx, iax, ivax, iqy, ivy, iay, ivay, prep.hoist_index, plant.crane.rope_length)
         self._episode = _Episode(
-            scenario=sc, inputs=inputs, hook=hook, observer=observer, k=0,
-            reference=[per_axis(inputs.reference, a, zeros).tolist() for a in ("x", "y")],
-            matched=[per_axis(inputs.matched, a, zeros).tolist() for a in ("x", "y")],
-            target=target, warnings=int(d.warning.number.sum()),
-            indices=(self.crane.axis_indices("x"), self.crane.axis_indices("y")),
-            hoist=self.crane.qpos_index["hoist"] if self.has_hoist else None,
-            actuators=tuple(m.actuator(AXIS_ACTUATORS[a]).id for a in ("x", "y")), travel=travel,
-            c_max=cost_bound(travel, target, float(np.max(inputs.rope_length)), self.effort),
-            duration=inputs.steps * float(m.opt.timestep))
+            scenario=sc, prep=prep, tick=tick, settings=settings, k=0, steps=inputs.steps, reads=reads,
+            target=target, c_max=cost_bound(prep.travel, target, float(np.max(inputs.rope_length)), self.effort),
+            duration=inputs.steps * self._h, reference=tuple(prep.window.arrays[:2]))
 
     def step(self, action):
         """One control tick: hold the commands ``action * action_scale`` over
@@ -377,7 +380,7 @@ class CraneEnv(gymnasium.Env):
             raise RuntimeError("call reset() before step()")
         a0, a1 = float(action[0]), float(action[1])
         a0, a1 = min(max(a0, -1.0), 1.0), min(max(a1, -1.0), 1.0)  # NaN passes: MuJoCo refuses it, the episode fails
-        sx, sy = self.action_scale.tolist()
+        sx, sy = self._scale
         return self._tick(a0 * sx, a1 * sy, a0 * a0 + a1 * a1)
 
     def step_commands(self, ux: float, uy: float):
@@ -385,66 +388,46 @@ class CraneEnv(gymnasium.Env):
         speed drive), unscaled and unclipped: what a controller outputs."""
         if self._episode is None:
             raise RuntimeError("call reset() before step()")
-        sx, sy = self.action_scale.tolist()
-        return self._tick(float(ux), float(uy), (ux / sx) ** 2 + (uy / sy) ** 2)
+        sx, sy = self._scale
+        ux, uy = float(ux), float(uy)
+        return self._tick(ux, uy, (ux / sx) ** 2 + (uy / sy) ** 2)
 
     def _tick(self, ux: float, uy: float, effort: float):
-        """Step the physics of one tick with the commands held, then the
+        """One tick of the closed loop (crane_mj.sim.tick.Tick: the commands
+        held over its physics steps, MuJoCo's warnings captured), then the
         episode's bookkeeping: (observation, reward, terminated, truncated, info)."""
         e = self._episode
-        start = e.k
-        self._physics(ux, uy)
-        dt = (e.k - start) * float(self.model.opt.timestep)
-        diverged = self._diverged()
-        if not diverged:
-            self._sensed = self._sense()
+        before = e.k
+        with capture_warnings(self.data) as caught:
+            e.k = e.tick(before, ux, uy)
+        diverged = e.tick.diverged()
+        if diverged:
+            if caught and diverged.startswith("MuJoCo warned"):
+                diverged += ": " + caught[0][0].split(" Time =")[0].strip()
+        else:
+            self._sensed = e.tick.sense(e.k)
+        dt = (e.k - before) * self._h
         err, sway, rest = self._payload()
-        costs = (err, sway, self.effort * effort)
-        c = sum(costs)
-        info = {"t": e.k * float(self.model.opt.timestep), "payload_error": math.sqrt(err) if err == err else math.nan}
-        scale = dt * (min(1.0, e.c_max / c) if c > 0 and math.isfinite(c) else (0.0 if c == 0 else math.nan))
-        terms = [-scale * v for v in costs] if math.isfinite(scale) else [-dt * e.c_max, 0.0, 0.0]
-        failure = -e.c_max * (2.0 * e.duration - info["t"]) if diverged else 0.0
+        w = self.effort * effort
+        c = err + sway + w
+        t = e.k * self._h
+        info = {"t": t, "payload_error": math.sqrt(err) if err == err else math.nan}
+        if c <= e.c_max:  # (False for NaN)
+            terms = (-dt * err, -dt * sway, -dt * w)
+        elif math.isfinite(c):  # beyond the bound (a state off the rails): each term scaled down, c_max in all
+            scale = dt * e.c_max / c
+            terms = (-scale * err, -scale * sway, -scale * w)
+        else:
+            terms = (-dt * e.c_max, 0.0, 0.0)
+        failure = -e.c_max * (2.0 * e.duration - t) if diverged else 0.0
         info.update(reward_error=terms[0], reward_sway=terms[1], reward_effort=terms[2], reward_failure=failure)
-        arrived = not diverged and math.sqrt(err) < ARRIVAL_DISTANCE and rest < REST_SPEED
+        arrived = not diverged and info["payload_error"] < ARRIVAL_DISTANCE and rest < REST_SPEED
         info["is_success"] = arrived
         if diverged:
             info["diverged"] = diverged
-        truncated = e.k >= e.inputs.steps and not diverged and not arrived
-        return self._observation(), sum(terms) + failure, bool(arrived or diverged), truncated, info
-
-    def _physics(self, ux: float, uy: float) -> None:
-        """One tick's physics: the commands held over ``control_ratio`` steps,
-        each through the step hook with the matched disturbance, as the
-        closed loop steps them; MuJoCo's warnings captured as the loop does."""
-        e, m, d = self._episode, self.model, self.data
-        hook = e.hook
-        ctrl = self._ctrl
-        iux, iuy = e.actuators
-        wx, wy = e.matched
-        stop = min(e.k + e.inputs.control_ratio, e.inputs.steps)
-        step = mujoco.mj_step
-        with _quiet(d):
-            for k in range(e.k, stop):
-                if hook is None:
-                    ctrl[iux] = ux + wx[k]
-                    ctrl[iuy] = uy + wy[k]
-                else:
-                    ctrl[iux], ctrl[iuy] = hook(k, ux, uy, wx[k], wy[k])
-                step(m, d)
-        e.k = stop
-
-    def _sense(self):
-        """(state_x, state_y, rope_length) the controllers see at this tick,
-        as the closed loop computes them."""
-        e, d = self._episode, self.data
-        q, v = d.qpos.tolist(), d.qvel.tolist()
-        if e.observer is not None:
-            return e.observer(e.k, q, v)
-        (iqx, ivx, iax, ivax), (iqy, ivy, iay, ivay) = e.indices
-        l0 = self.plant.crane.rope_length
-        l = l0 + q[e.hoist] if e.hoist is not None else l0
-        return (q[iqx], v[ivx], q[iax], v[ivax]), (q[iqy], v[ivy], q[iay], v[ivay]), l
+        truncated = e.k >= e.steps and not diverged and not arrived
+        reward = terms[0] + terms[1] + terms[2] + failure
+        return self._observation(), reward, bool(arrived or diverged), truncated, info
 
     def _observation(self) -> np.ndarray:
         (a, b, c, d), (f, g, h, i), l = self._sensed
@@ -456,44 +439,27 @@ class CraneEnv(gymnasium.Env):
         at this tick: what a whole-crane controller is called with (the
         current set points, not the final ones of the observation)."""
         e = self._episode
-        k = min(e.k, e.inputs.steps)
+        k = min(e.k, e.steps)
         sx, sy, l = self._sensed
-        return k * float(self.model.opt.timestep), sx, sy, l, e.reference[0][k], e.reference[1][k]
+        return k * self._h, sx, sy, l, float(e.reference[0][k]), float(e.reference[1][k])
 
     def _payload(self):
         """(|e|^2, |d|^2 m^2, largest rest speed m/s) of the exact state: the
         payload's squared error from the final set point and squared offset
-        from under the trolley (:func:`crane_mj.plant.analytic.payload_offset`),
-        and the largest of both slides' speeds and the payload's swing speeds."""
+        from under the trolley (:func:`crane_mj.plant.analytic.payload_offset_xyz`),
+        and the largest of both slides' speeds and the payload's swing
+        speeds; from scalar reads (no array made)."""
         e = self._episode
         q, v = self.data.qpos.tolist(), self.data.qvel.tolist()
-        (iqx, ivx, iax, ivax), (iqy, ivy, iay, ivay) = e.indices
-        l = self.plant.crane.rope_length + (q[e.hoist] if e.hoist is not None else 0.0)
-        ox, oy, _ = payload_offset(l, q[iax], q[iay]).tolist()
+        iqx, ivx, iax, ivax, iqy, ivy, iay, ivay, ih, l0 = e.reads
+        l = l0 + q[ih] if ih is not None else l0
+        ox, oy, _ = payload_offset_xyz(l, q[iax], q[iay], math.sin, math.cos)
         ex, ey = q[iqx] + ox - e.target[0], q[iqy] + oy - e.target[1]
         rest = max(abs(v[ivx]), abs(v[ivy]), abs(l * v[ivax]), abs(l * v[ivay]))
         return ex * ex + ey * ey, ox * ox + oy * oy, rest
 
     def _payload_error(self) -> float:
         return math.sqrt(self._payload()[0])
-
-    def _diverged(self) -> str:
-        """Why the episode cannot go on ("" if it can): the closed loop's causes, from scalar reads."""
-        e, d = self._episode, self.data
-        if int(d.warning.number.sum()) != e.warnings:
-            return f"MuJoCo warned ({_quiet.last or 'no message'})"
-        q, v = d.qpos.tolist(), d.qvel.tolist()
-        if not all(map(math.isfinite, q)) or not all(map(math.isfinite, v)):
-            return "the state became non-finite"
-        (iqx, _, iax, _), (iqy, _, iay, _) = e.indices
-        sway = max(abs(q[iax]), abs(q[iay]))
-        if sway > e.inputs.max_sway:
-            return f"the sway reached {math.degrees(sway):.1f} deg, beyond sim.max_sway_deg = {math.degrees(e.inputs.max_sway):g}"
-        for axis, i, where in (("x", iqx, "the bridge left its runway"), ("y", iqy, "the trolley left its girders")):
-            low, high = e.travel[axis]
-            if not low <= q[i] <= high:
-                return f"{where}: {axis} = {q[i]:.6g} m, beyond [{low:g}, {high:g}] m"
-        return ""
 
     def render(self):
         """The current frame, (height, width, 3) uint8, for render_mode "rgb_array" (else None)."""
@@ -518,37 +484,12 @@ class CraneEnv(gymnasium.Env):
         return self._renderer.render().copy()
 
     def close(self):
+        """The renderer closed and the episode's model settings put back."""
+        if self._episode is not None:
+            self._episode.settings.close()
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-
-
-class _Quiet:
-    """MuJoCo's warnings while stepping caught, as the closed loop catches
-    them (crane_mj.sim.loop: nothing on stderr, no MUJOCO_LOG.TXT), MuJoCo's
-    own handler put back after; ``last``: the last warning's text."""
-
-    def __init__(self):
-        self.last = ""
-        self.data = None
-
-    def __call__(self, data):
-        self.data = data
-        return self
-
-    def _on_warning(self, message: str) -> None:
-        self.last = message.split(" Time =")[0].strip()
-
-    def __enter__(self):
-        mujoco.set_mju_user_warning(self._on_warning)
-        return self
-
-    def __exit__(self, *exc):
-        mujoco.set_mju_user_warning(None)
-        return False
-
-
-_quiet = _Quiet()
 
 
 def scenario_policy(env: CraneEnv, name: str | None = None):

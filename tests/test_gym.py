@@ -151,7 +151,7 @@ def test_ending_early_never_pays():
     overrides = ["initial.y=15.9", "sim.duration=20"]
     env = CraneEnv(REALISTIC, [*overrides])
     crash, info = _episode(env, lambda e: np.array([0.0, 1.0], dtype=np.float32), seed=0)
-    assert "the trolley left its girders" in info["diverged"] and info["t"] < 5
+    assert "the trolley left its rails" in info["diverged"] and info["t"] < 5
     stay, info = _episode(env, lambda e: np.zeros(2, dtype=np.float32), seed=0)
     assert "diverged" not in info and info["reward_failure"] == 0.0 and crash < stay
 

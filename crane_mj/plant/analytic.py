@@ -42,11 +42,20 @@ def pendulum_frequency(params: CraneParams, axis: str) -> float:
     return float(np.sqrt(-A[3, 2]))
 
 
-def payload_offset(rope_length, theta_x, theta_y):
-    """Payload position relative to the pivot, thesis eq. 3.1 (m): the one
-    place the formula is written. Takes scalars or arrays."""
+def payload_offset_xyz(rope_length, theta_x, theta_y, sin=np.sin, cos=np.cos) -> tuple:
+    """Payload position relative to the pivot, thesis eq. 3.1, as the tuple
+    (dx, dy, dz) in m: the one place the formula is written. ``rope_length``
+    in m, the sway angles in rad; ``sin``/``cos``: numpy's (scalars or
+    arrays) or ``math``'s (Python floats, no array made: a per-tick reader's)."""
     l, a, b = rope_length, theta_x, theta_y
-    return np.stack([l * np.sin(a), l * np.cos(a) * np.sin(b), -l * np.cos(a) * np.cos(b)])
+    ca = cos(a)
+    return l * sin(a), l * ca * sin(b), -l * ca * cos(b)
+
+
+def payload_offset(rope_length, theta_x, theta_y):
+    """Payload position relative to the pivot, thesis eq. 3.1 (m), stacked:
+    shape (3,) or (3, ...) (:func:`payload_offset_xyz`). Takes scalars or arrays."""
+    return np.stack(payload_offset_xyz(rope_length, theta_x, theta_y))
 
 
 def payload_position(params: CraneParams, s) -> np.ndarray:
