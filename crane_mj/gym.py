@@ -400,7 +400,7 @@ class CraneEnv(gymnasium.Env):
         before = e.k
         with capture_warnings(self.data) as caught:
             e.k = e.tick(before, ux, uy)
-        diverged = e.tick.diverged()
+        diverged = "" if e.tick.fine() else e.tick.diverged()
         if diverged:
             if caught and diverged.startswith("MuJoCo warned"):
                 diverged += ": " + caught[0][0].split(" Time =")[0].strip()

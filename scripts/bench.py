@@ -21,7 +21,10 @@ and `crane-mj run --quiet` (the thesis's x-axis LQR run, 30 s) with the
 designs' Riccati memo warm and off (controllers/riccati.py), beside the
 floor of `run`: the closed loop of that run alone, timed in this process.
 With --reproduce, last, `crane-mj reproduce` against its floor (scripts/bench_reproduce.py).
+With --gym, only the Gymnasium env (:func:`gym_bench`): env.step against the
+bare physics of its tick, and AsyncVectorEnv's scaling over two workers.
 Run: python scripts/bench.py [--seconds 10] [--repeats 5] [--mpc-seconds 30] [--startup-repeats 7] [--reproduce]
+     python scripts/bench.py --gym [--repeats 5]
 """
 
 from __future__ import annotations
@@ -91,7 +94,12 @@ def main(argv=None):
     ap.add_argument("--startup-repeats", type=int, default=7, help="interleaved trials of each process (0: skip)")
     ap.add_argument("--reproduce", action="store_true",
                     help="last, crane-mj reproduce against its floor (scripts/bench_reproduce.py, about a minute)")
+    ap.add_argument("--gym", action="store_true",
+                    help="only the Gymnasium env: env.step against its tick's bare physics, AsyncVectorEnv's scaling")
     args = ap.parse_args(argv)
+    if args.gym:
+        gym_bench(args.repeats)
+        return
     if args.startup_repeats > 0:
         _startup(args.startup_repeats)
     duration = [f"sim.duration={args.seconds}"]
@@ -184,6 +192,114 @@ def _mpc_solve_times(seconds):
     print(f"mpc solve per tick (realistic, {seconds:g} s, {rate:g} Hz, {s['solves']} solves of both axes): "
           f"median {s['median']:.3f} ms, p99 {s['p99']:.3f} ms, max {s['max']:.3f} ms, {s['over_period']} over the "
           f"{1e3 / rate:g} ms period, {s['held']} dropped; whole run {wall:.2f} s")
+
+
+def _gym_actions(n):
+    """A fixed sequence of ``n`` actions that moves both drives back and
+    forth within the rails (a policy's kind of input, no divergence)."""
+    import numpy as np
+
+    t = np.arange(n) * 0.1
+    return np.column_stack([0.6 * np.sign(np.sin(t / 3.0)), -0.5 * np.sign(np.sin(t / 2.0))]).astype(np.float32)
+
+
+def _gym_single(period, blocks, block_ticks, actions):
+    """Best seconds per tick over ``blocks`` interleaved blocks of
+    ``block_ticks`` ticks of CraneMJ-v0 at ``period`` (s): (env.step; the
+    tick's bare mj_steps, on a copy of the env's state; those mj_steps with
+    the scenario's step hook writing the commands first, as every run's
+    physics does). Resets happen outside the timed blocks."""
+    import gymnasium
+
+    import crane_mj.gym  # noqa: F401 - registers the ids
+
+    env = gymnasium.make("CraneMJ-v0", control_period=period).unwrapped
+    env.reset(seed=0)
+    ratio = env.scenario.sim.control_ratio
+    m, d = env.model, env.data
+    bare_data = mujoco.MjData(m)
+    step = mujoco.mj_step
+    best = [math.inf] * 3
+    i = 0
+    for _ in range(blocks):
+        acts = [actions[(i + j) % len(actions)] for j in range(block_ticks)]
+        i += block_ticks
+        done = False
+        t0 = time.perf_counter()
+        for a in acts:
+            if env.step(a)[2]:
+                done = True
+                break
+        if not done:
+            best[0] = min(best[0], (time.perf_counter() - t0) / block_ticks)
+        mujoco.mj_copyData(bare_data, m, d)  # the moving state the env reached
+        t0 = time.perf_counter()
+        for _ in range(block_ticks * ratio):
+            step(m, bare_data)
+        best[1] = min(best[1], (time.perf_counter() - t0) / block_ticks)
+        prep = env._episode.prep
+        hook, ctrl, (ix, iy) = prep.hook, memoryview(d.ctrl), prep.actuators
+        k0 = env._episode.k
+        t0 = time.perf_counter()
+        for k in range(k0, k0 + block_ticks * ratio):
+            ctrl[ix], ctrl[iy] = (1000.0, 1000.0) if hook is None else hook(k, 1000.0, 1000.0, 0.0, 0.0)
+            step(m, d)
+        best[2] = min(best[2], (time.perf_counter() - t0) / block_ticks)
+        env.reset()  # the hooked steps moved the env's data: a fresh episode
+    env.close()
+    return best
+
+
+def _gym_vector(workers, ticks, actions):
+    """Seconds of ``ticks`` steps of an AsyncVectorEnv of ``workers`` CraneMJ-v0 (subprocesses), after a warm-up."""
+    import gymnasium
+    import numpy as np
+
+    import crane_mj.gym  # noqa: F401
+
+    envs = gymnasium.vector.AsyncVectorEnv([lambda: gymnasium.make("CraneMJ-v0") for _ in range(workers)])
+    envs.reset(seed=0)
+    batch = [np.repeat(a[None], workers, axis=0) for a in actions[:ticks]]
+    for a in batch[:5]:
+        envs.step(a)
+    t0 = time.perf_counter()
+    for a in batch:
+        envs.step(a)
+    sec = time.perf_counter() - t0
+    envs.close()
+    return sec
+
+
+def gym_bench(repeats: int = 5, ticks: int = 600) -> None:
+    """The Gymnasium env's speed, side by side in one process (see the
+    module): per tick, ``env.step`` of CraneMJ-v0 at its 0.1 s tick and at a
+    1 ms tick against (a) the bare ``mj_step`` calls of the tick and (b)
+    those with the scenario's step hook (its speed governor: Python per
+    physics step, part of the drive's physics in every run), the best of
+    interleaved blocks; then env steps per second of AsyncVectorEnv with 1
+    and 2 workers against one env stepped in this process, best of
+    ``repeats``. The load average is printed before and after: on a shared
+    machine the scaling is bounded by the cores free."""
+    actions = _gym_actions(ticks)
+    load0 = os.getloadavg()
+    cases = {"0.1 s tick (default)": _gym_single(0.1, 8 * repeats, 20, actions),
+             "1 ms tick": _gym_single(0.001, 8 * repeats, 500, actions)}
+    vec = {1: math.inf, 2: math.inf}
+    for _ in range(repeats):
+        for w in vec:
+            vec[w] = min(vec[w], _gym_vector(w, ticks // 3, actions))
+    load1 = os.getloadavg()
+    print(f"gym: CraneMJ-v0 (realistic, speed governor hook); load average {load0[0]:.2f} before, "
+          f"{load1[0]:.2f} after, {os.cpu_count()} CPUs")
+    print(f"  {'per tick':22s} {'env.step us':>11s} {'bare mj_step us':>15s} {'ratio':>6s} {'with hook us':>12s} {'ratio':>6s}")
+    for name, (stepped, bare, hooked) in cases.items():
+        print(f"  {name:22s} {stepped * 1e6:11.1f} {bare * 1e6:15.1f} {stepped / bare:6.2f} {hooked * 1e6:12.1f} "
+              f"{stepped / hooked:6.2f}")
+    one = cases["0.1 s tick (default)"][0]
+    rate = {w: w * (ticks // 3) / sec for w, sec in vec.items()}
+    print(f"  AsyncVectorEnv, 0.1 s tick, env steps/s: 1 env in process {1 / one:7.0f}, 1 worker {rate[1]:7.0f}, "
+          f"2 workers {rate[2]:7.0f}")
+    print(f"  scaling of 2 workers: {rate[2] / rate[1]:.2f}x of 1 worker, {rate[2] * one:.2f}x of 1 env in process")
 
 
 if __name__ == "__main__":

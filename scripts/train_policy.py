@@ -125,10 +125,11 @@ def train(args) -> None:
     import torch
     from stable_baselines3 import SAC
     from stable_baselines3.common.callbacks import BaseCallback
-    from stable_baselines3.common.vec_env import SubprocVecEnv
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     torch.set_num_threads(1)
-    envs = SubprocVecEnv([make_env(i, args.seed) for i in range(args.envs)])
+    vec = SubprocVecEnv if args.envs > 1 else DummyVecEnv  # one env: one process, nothing forked
+    envs = vec([make_env(i, args.seed) for i in range(args.envs)])
     model = SAC("MlpPolicy", envs, gamma=GAMMA, learning_rate=args.lr, buffer_size=300_000, batch_size=128,
                 learning_starts=args.warmup, train_freq=1, gradient_steps=1, tau=0.01,
                 policy_kwargs={"net_arch": [128, 128]}, seed=args.seed, verbose=0)
@@ -243,7 +244,8 @@ def main(argv=None) -> int:
     t = sub.add_parser("train", help="train SAC for a wall-clock budget")
     t.add_argument("--minutes", type=float, default=25.0, help="wall-clock budget (default 25)")
     t.add_argument("--steps", type=int, default=2_000_000, help="at most this many environment steps")
-    t.add_argument("--envs", type=int, default=2, help="subprocess environments (default 2)")
+    t.add_argument("--envs", type=int, default=2,
+                   help="environments (default 2, in subprocesses; 1: in this process, for a shared machine)")
     t.add_argument("--lr", type=float, default=3e-4)
     t.add_argument("--warmup", type=int, default=3_000, help="random steps before learning")
     t.add_argument("--seed", type=int, default=0)

@@ -353,3 +353,31 @@ def test_the_example_script_runs(capsys):
     module["main"](["--seconds", "0.5"])
     out = capsys.readouterr().out.splitlines()
     assert out[1].split()[:2] == ["policy", "return"] and [line.split()[0] for line in out[2:]] == ["random", "lqr"]
+
+
+def test_the_ticks_scalar_check_agrees_with_diverged():
+    # Tick.fine() (the env's per-tick check, scalar reads) must be False exactly where Tick.diverged() names a cause.
+    env = CraneEnv(REALISTIC, ["sim.duration=2"])
+    env.reset(seed=0)
+    tick, d = env._episode.tick, env.data
+    (iqx, _, iax, _), (iqy, _, iay, _) = (env.crane.axis_indices(a) for a in ("x", "y"))
+    low_y, high_y = env._episode.prep.travel["y"]
+    max_sway = env.scenario.sim.max_sway
+    saved = d.qpos.copy(), d.qvel.copy()
+    bad = {"nan qpos": lambda: d.qpos.__setitem__(iqx, np.nan), "inf qvel": lambda: d.qvel.__setitem__(0, np.inf),
+           "sway": lambda: d.qpos.__setitem__(iay, -1.001 * max_sway),
+           "rails": lambda: d.qpos.__setitem__(iqy, high_y + 1e-6), "rails low": lambda: d.qpos.__setitem__(iqy, low_y - 1e-6)}
+    assert tick.fine() and tick.diverged() == ""
+    for name, spoil in bad.items():
+        spoil()
+        assert not tick.fine() and tick.diverged(), name
+        d.qpos[:], d.qvel[:] = saved
+        assert tick.fine(), name
+    # At the bound itself it goes on (as diverged's "past the bound").
+    d.qpos[iax], d.qpos[iqy] = max_sway, high_y
+    assert tick.fine() and tick.diverged() == ""
+    d.qpos[:], d.qvel[:] = saved
+    # A MuJoCo warning (a NaN command).
+    _, _, terminated, _, info = env.step(np.array([np.nan, 0.0], dtype=np.float32))
+    assert terminated and not tick.fine() and info["diverged"].startswith("MuJoCo warned")
+    assert "Nan, Inf or huge value" in info["diverged"]  # the message captured, not printed

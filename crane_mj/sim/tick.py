@@ -275,6 +275,24 @@ class Tick:
         self.hold(k, stop)
         return stop
 
+    def fine(self) -> bool:
+        """Whether the run can go on: :meth:`diverged`'s checks as one bool
+        from scalar reads (no array made: a per-tick stepper's check, a few
+        times cheaper); :meth:`diverged` says why when it is False."""
+        p, d = self.prep, self.prep.data
+        counts = self.__dict__.get("_counts")
+        if counts is None:  # a view of MuJoCo's warning counts, made once (2 us a read)
+            counts = self._counts = d.warning.number
+        if sum(counts.tolist()) != p.warnings_before:
+            return False
+        q = d.qpos.tolist()
+        if not math.isfinite(sum(q) + sum(d.qvel.tolist())):  # NaN and inf propagate through a sum
+            return False
+        (iqx, _, iax, _), (iqy, _, iay, _) = p.indices["x"], p.indices["y"]
+        (xlo, xhi), (ylo, yhi) = p.travel["x"], p.travel["y"]
+        return (abs(q[iax]) <= p.inputs.max_sway and abs(q[iay]) <= p.inputs.max_sway
+                and xlo <= q[iqx] <= xhi and ylo <= q[iqy] <= yhi)
+
     def diverged(self) -> str:
         """Why the run cannot go on from the current state ("" if it can):
         MuJoCo warned, a non-finite state, a sway past the bound, a slide
