@@ -1,9 +1,9 @@
-"""Train a SAC policy on CraneMJRandom-v0 and measure it beside LQR-SMC and the planned tracker.
+"""Train a SAC policy on CraneMJRandom-v0 (scripts/eval_policy.py measures it).
 
     pip install torch --index-url https://download.pytorch.org/whl/cpu   # the CPU build (docs/gym.md)
     pip install -e '.[rl]'
     python scripts/train_policy.py train --minutes 25        # writes scripts/policy_weights.npz (+ the SB3 zip)
-    python scripts/train_policy.py evaluate --episodes 100   # the table of docs/gym.md
+    python scripts/eval_policy.py --episodes 100             # the table of docs/gym.md
 
 Training: stable-baselines3's SAC on two subprocess copies of
 CraneMJRandom-v0 (domain randomisation: every episode draws its start,
@@ -15,20 +15,14 @@ millimetres near the goal weigh alike), with a failure paying the worst
 rate for ever after, discounted, ``-dt log(1 + c_max / c0) / (1 - gamma)``:
 as in the environment's own reward, ending early never pays.
 
-Evaluation: held-out episodes (seeds 1 000 000 and up; training draws from
-seeds 0 and 1 on), each run by ``crane-mj run``'s loop (run_scenario) for
-the trained policy (scripts/policy_controller.py:factory), LQR-SMC and the
-planned tracker, scored by crane_mj.analysis.metrics.payload_metrics.
-Arrival: the payload ends within 50 mm of the goal and stays (time to
-+/- 50 mm exists) and the slides stop (slower than 2 cm/s). A run that
-diverges (leaves the rails, ...) counts as not arrived.
+Evaluation: scripts/eval_policy.py (held-out episodes, the policy beside
+LQR-SMC and the planned tracker).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib.util
-import json
 import math
 import os
 import sys
@@ -40,8 +34,6 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 C0 = 0.05**2  # m^2: the arrival band squared
 GAMMA = 0.99
-HELD_OUT = 1_000_000
-RESULTS = HERE / "policy_eval.json"
 
 
 def _controller_module():
@@ -169,75 +161,6 @@ def train(args) -> None:
     envs.close()
 
 
-def _episode_metrics(sc) -> dict:
-    """Arrival, time to +/- 50 mm (s) and residual sway (mm) of one run of ``sc``."""
-    from crane_mj.analysis.metrics import payload_metrics
-    from crane_mj.errors import DivergenceError, UsageError
-    from crane_mj.sim.run import run_scenario
-
-    try:
-        traj = run_scenario(sc)
-    except (DivergenceError, UsageError) as exc:
-        return {"arrived": False, "why": str(exc).splitlines()[0]}
-    m = payload_metrics(traj)
-    arrived = m["time_to_50mm"] is not None and m["stop_time"] is not None
-    return {"arrived": arrived, "time_to_50mm": m["time_to_50mm"], "residual_sway_mm": m["residual_sway_mm"]}
-
-
-def evaluate(args) -> dict:
-    """Each controller on the same held-out episodes; the table printed and saved."""
-    import gymnasium
-
-    import crane_mj.gym  # noqa: F401 - registers the ids
-    from crane_mj.scenario import load_scenario
-
-    os.environ["CRANE_MJ_POLICY"] = str(Path(args.weights).resolve())
-    env = gymnasium.make("CraneMJRandom-v0").unwrapped
-    names = {"SAC policy": f"{HERE / 'policy_controller.py'}:factory", "LQR-SMC": "lqr-smc", "planned tracker": "planned"}
-    names = {k: v for k, v in names.items() if k in args.controllers}
-    rows = {k: [] for k in names}
-    for i in range(args.episodes):
-        env.reset(seed=HELD_OUT + i)
-        sc = env.episode_scenario
-        sc = load_scenario(sc.to_mapping(), {"sim": {"record_every": 10}})  # metrics at 10 ms: 10x less to keep
-        for label, name in names.items():
-            rows[label].append(_episode_metrics(sc.with_controller(name)))
-        print(f"episode {i + 1}/{args.episodes}: " + ", ".join(
-            f"{k} {'arrived' if v[-1]['arrived'] else 'missed'}" for k, v in rows.items()), flush=True)
-    table = {label: summarise(r) for label, r in rows.items()}
-    previous = json.loads(RESULTS.read_text()) if RESULTS.is_file() else {}
-    previous.update({"episodes": args.episodes, "table": {**previous.get("table", {}), **table}})
-    tmp = RESULTS.with_suffix(".tmp")
-    tmp.write_text(json.dumps(previous, indent=1))
-    os.replace(tmp, RESULTS)
-    print_table(previous["table"], args.episodes)
-    return table
-
-
-def summarise(rows: list) -> dict:
-    """Arrival rate, the median and 90th percentile of the time to +/- 50 mm
-    (s) and the median residual sway (mm) over the arrived episodes."""
-    ok = [r for r in rows if r["arrived"]]
-    t50 = [r["time_to_50mm"] for r in ok]
-    sway = [r["residual_sway_mm"] for r in ok if r["residual_sway_mm"] is not None]
-    return {"arrival": len(ok) / len(rows), "t50_median": float(np.median(t50)) if t50 else None,
-            "t50_p90": float(np.percentile(t50, 90)) if t50 else None,
-            "sway_median_mm": float(np.median(sway)) if sway else None,
-            "diverged": sum(1 for r in rows if "why" in r)}
-
-
-def print_table(table: dict, episodes: int) -> None:
-    def f(v, fmt):
-        return "-" if v is None else format(v, fmt)
-
-    print(f"\n{episodes} held-out CraneMJRandom-v0 episodes")
-    print("| controller | arrival | time to +/- 50 mm, median (p90) s | residual sway, median mm | diverged |")
-    print("| --- | --- | --- | --- | --- |")
-    for label, s in table.items():
-        print(f"| {label} | {s['arrival']:.0%} | {f(s['t50_median'], '.1f')} ({f(s['t50_p90'], '.1f')}) | "
-              f"{f(s['sway_median_mm'], '.0f')} | {s['diverged']} |")
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -250,18 +173,8 @@ def main(argv=None) -> int:
     t.add_argument("--warmup", type=int, default=3_000, help="random steps before learning")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--weights", default=str(HERE / "policy_weights.npz"))
-    e = sub.add_parser("evaluate", help="the held-out table")
-    e.add_argument("--episodes", type=int, default=100)
-    e.add_argument("--weights", default=str(HERE / "policy_weights.npz"))
-    e.add_argument("--controllers", nargs="+", default=["SAC policy", "LQR-SMC", "planned tracker"])
     args = ap.parse_args(argv)
-    if args.command == "train":
-        train(args)
-    else:
-        if "SAC policy" in args.controllers and not Path(args.weights).is_file():
-            print(f"error: {args.weights}: no trained policy (run the train command first)", file=sys.stderr)
-            return 2
-        evaluate(args)
+    train(args)
     return 0
 
 
