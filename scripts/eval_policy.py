@@ -2,6 +2,7 @@
 
     python scripts/eval_policy.py --episodes 100                  # all three, the table of docs/gym.md
     python scripts/eval_policy.py --controllers policy            # one of them; merged into the saved rows
+    python scripts/eval_policy.py --table                         # the saved rows' table
 
 Episode i is the scenario CraneMJRandom-v0 draws at ``reset(seed=1_000_000 + i)``
 (training seeds its environments from 0 on, so these are held out): start,
@@ -121,7 +122,14 @@ def main(argv=None) -> int:
     ap.add_argument("--start", type=int, default=0, help="first episode to run (to go on with a saved run)")
     ap.add_argument("--weights", default=str(HERE / "policy_weights.npz"), help="the policy's .npz")
     ap.add_argument("--out", default=str(RESULTS), help="the rows, JSON (merged with what is there)")
+    ap.add_argument("--table", action="store_true", help="print the table of the saved rows (--out) and stop")
     args = ap.parse_args(argv)
+    if args.table:
+        if not Path(args.out).is_file():
+            print(f"error: {args.out}: no saved rows (run the evaluation first)", file=sys.stderr)
+            return 2
+        print("\n".join(table_lines(json.loads(Path(args.out).read_text()))))
+        return 0
     if args.episodes < 1 or not 0 <= args.start < args.episodes:
         print(f"error: --episodes must be at least 1 and --start in [0, episodes), got {args.episodes} and "
               f"{args.start}", file=sys.stderr)

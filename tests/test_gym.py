@@ -381,3 +381,24 @@ def test_the_ticks_scalar_check_agrees_with_diverged():
     _, _, terminated, _, info = env.step(np.array([np.nan, 0.0], dtype=np.float32))
     assert terminated and not tick.fine() and info["diverged"].startswith("MuJoCo warned")
     assert "Nan, Inf or huge value" in info["diverged"]  # the message captured, not printed
+
+
+def test_the_shipped_policy_runs_as_a_user_controller(tmp_path):
+    # The trained actor fits the env's layout: the controller's command from the loop's arguments is the
+    # policy's action on the env's observation times the action scale (the same 11 numbers, in the same order).
+    import runpy
+
+    module = runpy.run_path(str(ROOT / "scripts" / "policy_controller.py"))
+    policy = module["MLPPolicy"]()
+    assert policy.layers[0][0].shape[0] == module["FEATURES"] and policy.mu[0].shape[1] == 2
+    env = CraneEnv(REALISTIC, ["sim.duration=1"], start_noise=(0.5, 1.0))
+    obs, _ = env.reset(seed=3)
+    controller = module["factory"](env.episode_scenario)
+    controller.reset()
+    u = controller(*env.sensed())
+    np.testing.assert_allclose(u, policy(obs) * env.action_scale, rtol=1e-6)
+    # and `crane-mj run --controller scripts/policy_controller.py:factory` takes it.
+    csv = tmp_path / "policy.csv"
+    assert main(["run", REALISTIC, "--set", "sim.duration=1", "--controller",
+                 str(ROOT / "scripts" / "policy_controller.py") + ":factory", "--csv", str(csv), "--quiet"]) == 0
+    assert len(csv.read_text().splitlines()) > 100
