@@ -98,15 +98,22 @@ def summarise(rows: list) -> dict:
             "wall_median_s": float(np.median([r["wall_s"] for r in rows])) if rows else None}
 
 
-def table_lines(saved: dict) -> list[str]:
-    """The Markdown table of the saved rows (the controllers in CONTROLLERS' order)."""
+def common_episodes(saved: dict) -> set:
+    """The episodes every saved controller has run."""
+    sets = [{r["episode"] for r in rows} for rows in saved.get("rows", {}).values()]
+    return set.intersection(*sets) if sets else set()
+
+
+def table_lines(saved: dict, episodes: set | None = None) -> list[str]:
+    """The Markdown table of the saved rows (the controllers in CONTROLLERS'
+    order), over ``episodes`` only where given (e.g. :func:`common_episodes`)."""
     def f(v, fmt):
         return "-" if v is None else format(v, fmt)
 
     out = ["| controller | episodes | arrival | time to +/- 50 mm, median (p90) s | residual sway, median mm "
            "| diverged | wall per run, median s |", "| --- | --- | --- | --- | --- | --- | --- |"]
     for label in CONTROLLERS:
-        rows = saved.get("rows", {}).get(label)
+        rows = [r for r in saved.get("rows", {}).get(label, []) if episodes is None or r["episode"] in episodes]
         if rows:
             s = summarise(rows)
             out.append(f"| {label} | {s['episodes']} | {s['arrival']:.0%} | {f(s['t50_median'], '.1f')} "
@@ -128,7 +135,12 @@ def main(argv=None) -> int:
         if not Path(args.out).is_file():
             print(f"error: {args.out}: no saved rows (run the evaluation first)", file=sys.stderr)
             return 2
-        print("\n".join(table_lines(json.loads(Path(args.out).read_text()))))
+        saved = json.loads(Path(args.out).read_text())
+        both = common_episodes(saved)
+        print(f"the {len(both)} episodes every controller ran:")
+        print("\n".join(table_lines(saved, both)))
+        print("every saved row:")
+        print("\n".join(table_lines(saved)))
         return 0
     if args.episodes < 1 or not 0 <= args.start < args.episodes:
         print(f"error: --episodes must be at least 1 and --start in [0, episodes), got {args.episodes} and "
