@@ -124,19 +124,20 @@ RANDOM_RANGES = {
 
 def shipped_scenario(name: str) -> Path:
     """The path of a shipped scenario file, ``name`` without ".toml"
-    (scripts/scenarios/ of the repository: the one place the environments
-    find their scenarios).
+    (scripts/scenarios/ of the repository, installed as the package data of
+    ``crane_mj.scenarios``: :func:`crane_mj.scenario.shipped.find_shipped`,
+    the one place the environments and the CLI find their scenarios).
 
     Raises
     ------
     ValueError : no shipped scenario of that name (the names allowed listed).
     """
-    folder = Path(__file__).resolve().parent.parent / "scripts" / "scenarios"
-    path = folder / f"{name}.toml"
-    if not path.is_file():
-        names = sorted(p.stem for p in folder.glob("*.toml")) if folder.is_dir() else []
-        raise ValueError(f"no shipped scenario {name!r}; shipped: {', '.join(names) or 'none found'}")
-    return path
+    from .scenario.shipped import find_shipped, shipped_scenarios
+
+    item = find_shipped(name)
+    if item is None:
+        raise ValueError(f"no shipped scenario {name!r}; shipped: {', '.join(shipped_scenarios()) or 'none found'}")
+    return Path(os.fspath(item))
 
 
 def _scenario(source, overrides) -> Scenario:
