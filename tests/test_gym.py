@@ -151,7 +151,7 @@ def test_ending_early_never_pays():
     overrides = ["initial.y=15.9", "sim.duration=20"]
     env = CraneEnv(REALISTIC, [*overrides])
     crash, info = _episode(env, lambda e: np.array([0.0, 1.0], dtype=np.float32), seed=0)
-    assert "the trolley left its girders" in info["diverged"] and info["t"] < 5
+    assert "the trolley left its rails" in info["diverged"] and info["t"] < 5
     stay, info = _episode(env, lambda e: np.zeros(2, dtype=np.float32), seed=0)
     assert "diverged" not in info and info["reward_failure"] == 0.0 and crash < stay
 
@@ -353,3 +353,52 @@ def test_the_example_script_runs(capsys):
     module["main"](["--seconds", "0.5"])
     out = capsys.readouterr().out.splitlines()
     assert out[1].split()[:2] == ["policy", "return"] and [line.split()[0] for line in out[2:]] == ["random", "lqr"]
+
+
+def test_the_ticks_scalar_check_agrees_with_diverged():
+    # Tick.fine() (the env's per-tick check, scalar reads) must be False exactly where Tick.diverged() names a cause.
+    env = CraneEnv(REALISTIC, ["sim.duration=2"])
+    env.reset(seed=0)
+    tick, d = env._episode.tick, env.data
+    (iqx, _, iax, _), (iqy, _, iay, _) = (env.crane.axis_indices(a) for a in ("x", "y"))
+    low_y, high_y = env._episode.prep.travel["y"]
+    max_sway = env.scenario.sim.max_sway
+    saved = d.qpos.copy(), d.qvel.copy()
+    bad = {"nan qpos": lambda: d.qpos.__setitem__(iqx, np.nan), "inf qvel": lambda: d.qvel.__setitem__(0, np.inf),
+           "sway": lambda: d.qpos.__setitem__(iay, -1.001 * max_sway),
+           "rails": lambda: d.qpos.__setitem__(iqy, high_y + 1e-6), "rails low": lambda: d.qpos.__setitem__(iqy, low_y - 1e-6)}
+    assert tick.fine() and tick.diverged() == ""
+    for name, spoil in bad.items():
+        spoil()
+        assert not tick.fine() and tick.diverged(), name
+        d.qpos[:], d.qvel[:] = saved
+        assert tick.fine(), name
+    # At the bound itself it goes on (as diverged's "past the bound").
+    d.qpos[iax], d.qpos[iqy] = max_sway, high_y
+    assert tick.fine() and tick.diverged() == ""
+    d.qpos[:], d.qvel[:] = saved
+    # A MuJoCo warning (a NaN command).
+    _, _, terminated, _, info = env.step(np.array([np.nan, 0.0], dtype=np.float32))
+    assert terminated and not tick.fine() and info["diverged"].startswith("MuJoCo warned")
+    assert "Nan, Inf or huge value" in info["diverged"]  # the message captured, not printed
+
+
+def test_the_shipped_policy_runs_as_a_user_controller(tmp_path):
+    # The trained actor fits the env's layout: the controller's command from the loop's arguments is the
+    # policy's action on the env's observation times the action scale (the same 11 numbers, in the same order).
+    import runpy
+
+    module = runpy.run_path(str(ROOT / "scripts" / "policy_controller.py"))
+    policy = module["MLPPolicy"]()
+    assert policy.layers[0][0].shape[0] == module["FEATURES"] and policy.mu[0].shape[1] == 2
+    env = CraneEnv(REALISTIC, ["sim.duration=1"], start_noise=(0.5, 1.0))
+    obs, _ = env.reset(seed=3)
+    controller = module["factory"](env.episode_scenario)
+    controller.reset()
+    u = controller(*env.sensed())
+    np.testing.assert_allclose(u, policy(obs) * env.action_scale, rtol=1e-6)
+    # and `crane-mj run --controller scripts/policy_controller.py:factory` takes it.
+    csv = tmp_path / "policy.csv"
+    assert main(["run", REALISTIC, "--set", "sim.duration=1", "--controller",
+                 str(ROOT / "scripts" / "policy_controller.py") + ":factory", "--csv", str(csv), "--quiet"]) == 0
+    assert len(csv.read_text().splitlines()) > 100

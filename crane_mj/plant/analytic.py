@@ -66,10 +66,33 @@ def pendulum_frequency(params: CraneParams, axis: str) -> float:
     return float(np.sqrt(-A[3, 2]))
 
 
+def payload_offset_xyz(rope_length, theta_x, theta_y, sin=np.sin, cos=np.cos) -> tuple:
+    """Payload position relative to the pivot, thesis eq. 3.1: the one place
+    the formula is written.
+
+    Parameters
+    ----------
+    rope_length : float or numpy.ndarray
+        The rope length l, m.
+    theta_x, theta_y : float or numpy.ndarray
+        The sway angles, rad.
+    sin, cos : callable
+        numpy's (scalars or arrays) or ``math``'s (Python floats, no array
+        made: a per-tick reader's).
+
+    Returns
+    -------
+    tuple of 3
+        (l sin(theta_x), l cos(theta_x) sin(theta_y), -l cos(theta_x) cos(theta_y)), m.
+    """
+    l, a, b = rope_length, theta_x, theta_y
+    ca = cos(a)
+    return l * sin(a), l * ca * sin(b), -l * ca * cos(b)
+
+
 def payload_offset(rope_length: float | np.ndarray, theta_x: float | np.ndarray,
                    theta_y: float | np.ndarray) -> np.ndarray:
-    """Payload position relative to the pivot, thesis eq. 3.1: the one place the
-    formula is written.
+    """Payload position relative to the pivot, thesis eq. 3.1 (:func:`payload_offset_xyz`), stacked.
 
     Parameters
     ----------
@@ -83,8 +106,7 @@ def payload_offset(rope_length: float | np.ndarray, theta_x: float | np.ndarray,
     numpy.ndarray, shape (3,) or (3, n)
         [l sin(theta_x), l cos(theta_x) sin(theta_y), -l cos(theta_x) cos(theta_y)], m.
     """
-    l, a, b = rope_length, theta_x, theta_y
-    return np.stack([l * np.sin(a), l * np.cos(a) * np.sin(b), -l * np.cos(a) * np.cos(b)])
+    return np.stack(payload_offset_xyz(rope_length, theta_x, theta_y))
 
 
 def payload_position(params: CraneParams, s: np.ndarray) -> np.ndarray:
