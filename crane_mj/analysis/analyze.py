@@ -83,7 +83,8 @@ def sampled_extra_delay(sc: Scenario, axis: str, *, delayed: bool | None = None)
     return extra
 
 
-def analyze(scenario=None, controller=None, *, axes=AXES, plots=None) -> dict:
+def analyze(scenario: "Scenario | str | dict | None" = None, controller: "str | list[str] | None" = None, *,
+            axes: tuple = AXES, plots: "str | None" = None) -> dict:
     """Loop analysis of each controller and axis on the scenario's linear model.
 
     Parameters

@@ -11,7 +11,7 @@ from .profiles import minimum_jerk, trapezoid
 from .shaping import compression, shape
 
 
-def _unit_move(t, start, profile, smooth_time, distance, speed, accel):
+def unit_move(t, start, profile, smooth_time, distance, speed, accel):
     """0 -> 1 from ``start`` s in the given profile."""
     if profile == "step":
         return (t - start >= 0).astype(float)
@@ -81,7 +81,7 @@ def references(sc: Scenario, t: np.ndarray, rope_length_plan: np.ndarray) -> dic
         for target in targets:
             delta = target[1 + k] - previous
             if delta:
-                r += delta * _unit_move(t, target[0], ref.profile, ref.smooth_time, delta, speed, accel)
+                r += delta * unit_move(t, target[0], ref.profile, ref.smooth_time, delta, speed, accel)
             previous = target[1 + k]
         out[axis] = shape(r, dt, sc.shaping.shaper, rope_length_plan, shaping_gravity(sc, axis), sc.shaping.vtol,
                           before=start)

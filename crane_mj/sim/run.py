@@ -26,6 +26,7 @@ from .trajectory import Trajectory
 
 if TYPE_CHECKING:
     from ..controllers.base import CraneController
+    from . import stream
 
 
 def controllers_for(sc: Scenario, limits=None):
@@ -102,7 +103,7 @@ def _planning(sc: Scenario, limits):
 def run_scenario(sc: Scenario, *, model: mujoco.MjModel | None = None, data: mujoco.MjData | None = None,
                  progress: Callable[[int, int], object] | None = None,
                  controller: CraneController | dict | Callable | None = None,
-                 sink=None) -> Trajectory | None:
+                 sink: stream.ParquetSink | stream.CsvSink | stream.Tee | None = None) -> Trajectory | None:
     """Run a scenario in closed loop: its trajectory, without the metrics.
 
     Parameters

@@ -29,7 +29,7 @@ from ..scenario import AXES, Scenario
 from .disturbance import hold_steps, wind_velocity
 from .inputs import Inputs, hoist_control, hoist_plan, references
 from .profiles import pieces_at
-from .reference import _unit_move, shaping_gravity
+from .reference import unit_move, shaping_gravity
 from .shaping import impulses, pendulum_half_period
 
 #: Samples per block when a whole-run quantity is scanned in blocks.
@@ -212,7 +212,7 @@ class InputSource:
         for target in [(0.0, ref.x, ref.y), *ref.waypoints]:
             delta = target[1 + i] - previous
             if delta:
-                r += delta * _unit_move(t, target[0], ref.profile, ref.smooth_time, delta, speed, accel)
+                r += delta * unit_move(t, target[0], ref.profile, ref.smooth_time, delta, speed, accel)
             previous = target[1 + i]
         return r
 
