@@ -339,11 +339,18 @@ class _Stretched:
 def _sample(sol: ocp.Solution, start, sign, distance, step, n, objective) -> AxisPlan:
     """The solution on a uniform grid of ``step`` s: states interpolated from
     the fine re-integration, the held command; at rest at the goal after the end."""
+    from scipy.interpolate import CubicHermiteSpline, CubicSpline
+
     grid = np.arange(n) * step
     inside = grid < sol.end
     cols = np.zeros((5, n))
-    for row in range(4):
-        cols[row] = np.interp(grid, sol.t_fine, sol.states[row])
+    t = np.clip(grid, 0.0, sol.t_fine[-1])
+    x, v, th, w = sol.states[:4]
+    # Cubic between the fine steps (a few ms apart): positions and angles
+    # with their rates as slopes, so that the plan's second differences are
+    # its accelerations (linear interpolation would make them zero and spikes).
+    cols[0], cols[2] = CubicHermiteSpline(sol.t_fine, x, v)(t), CubicHermiteSpline(sol.t_fine, th, w)(t)
+    cols[1], cols[3] = CubicSpline(sol.t_fine, v)(t), CubicSpline(sol.t_fine, w)(t)
     cols[0, ~inside], cols[1:4, ~inside] = distance, 0.0
     k = np.clip(np.searchsorted(sol.t_nodes, grid, side="right") - 1, 0, len(sol.command) - 1)
     cols[4] = np.where(inside, sol.command[k], 0.0)
