@@ -195,6 +195,9 @@ def _trapezoid_bound(p: AxisOCP) -> float:
     return 2.0 * math.sqrt(d / a) if d <= v * v / a else d / v + v / a
 
 
+#: IPOPT's iterations per solve before it gives up (and the next guess is tried).
+MAX_ITER = 3000
+
 #: Problems by structure (lag, objective, intervals, substeps). A structure
 #: met the first time is solved as CasADi's expression graph (MX: cheap to
 #: build, its derivatives slower to evaluate); met again (a sweep, a
@@ -221,9 +224,9 @@ class _Problem:
         self.period = opti.parameter()
         X = self.Xs * ca.repmat(self.scale, 1, n + 1)
         self.h, t0, self.t_opt, self.free = self._grid(ca)
-        step = _stepper(rhs, nx, substeps, ca).map(n)
+        step = _stepper(rhs, nx, substeps, ca, dense=True).map(n)
         u = self.Us * self.force
-        nxt = step(X[:, :-1], u, t0, self.h, self.par)
+        nxt, dense = step(X[:, :-1], u, t0, self.h, self.par)
         opti.subject_to(self.Xs[:, 1:] == nxt / ca.repmat(self.scale, 1, n))
         opti.subject_to(self.Xs[:, 0] == 0)
         opti.subject_to(self.Xs[0, n] == self.goal / self.scale[0])
@@ -231,10 +234,28 @@ class _Problem:
         opti.subject_to(opti.bounded(-1.0, self.Us, 1.0))
         opti.subject_to(opti.bounded(-1.0, self.Xs[1, :], 1.0))
         opti.subject_to(opti.bounded(-1.0, xdd.map(n)(X[:, :-1], u, t0, self.par) / self.accel, 1.0))
+        self._between_nodes(ca, xdd, dense, u, t0, substeps)
         if objective == "band":
             self._band(ca, X, t0)
-        opti.solver("ipopt", {"print_time": False, "expand": expand, "ipopt.sb": "yes"},
-                    {"print_level": 0, "max_iter": 3000, "tol": 1e-9, "acceptable_tol": 1e-6})
+        self.expand = expand
+        self.set_max_iter(MAX_ITER)
+
+    def set_max_iter(self, max_iter: int):
+        """IPOPT's options, with at most ``max_iter`` iterations per solve."""
+        self.opti.solver("ipopt", {"print_time": False, "expand": self.expand, "ipopt.sb": "yes"},
+                         {"print_level": 0, "max_iter": int(max_iter), "tol": 1e-9, "acceptable_tol": 1e-6})
+
+    def _between_nodes(self, ca, xdd, dense, u, t0, substeps):
+        """Speed and acceleration bounded in the middle of every interval too:
+        bounded at the nodes alone, a minimum-time solution exceeds them in
+        between (measured 0.5 % over the speed bound while coasting: the
+        held force lets the speed bulge between two nodes at the bound).
+        Every substep bounded cost 6x the solve time for the last 0.1 %."""
+        j = substeps // 2 - 1  # the substep ending nearest the middle
+        mid = dense[:, j::substeps]
+        t = t0 + self.h * ((j + 1) / substeps)
+        self.opti.subject_to(self.opti.bounded(-1.0, mid[1, :] / self.scale[1], 1.0))
+        self.opti.subject_to(self.opti.bounded(-1.0, xdd.map(self.n)(mid, u, t, self.par) / self.accel, 1.0))
 
     def _grid(self, ca):
         """(h per interval, interval start times, the objective's time, the free times)."""
@@ -348,12 +369,26 @@ def _solve_once(ca, p: AxisOCP, n: int, guess) -> Solution:
     problem = _problem(ca, p, n, substeps_for(p, guess.duration / n))
     try:
         h, u, optimum = problem.solve(p, guess)
-    except RuntimeError:
-        raise SolveFailed(f"IPOPT: {problem.opti.stats().get('return_status', 'failed')}") from None
+    except RuntimeError as exc:
+        raise SolveFailed(f"IPOPT: {_how_it_ended(problem.opti, exc)}") from None
     t_nodes = np.concatenate([[0.0], np.cumsum(h)])
     t_fine, states = integrate(p, u, h)
     end = float(t_nodes[-1])
     return Solution(t_nodes, u, t_fine, states, optimum, end, _end_sway(p, states[:, -1], end), 0.0)
+
+
+def _how_it_ended(opti, exc: Exception) -> str:
+    """IPOPT's return status, or (where it never ran: invalid numbers in the
+    initial guess) the first line of CasADi's error."""
+    for stats in (lambda: opti.stats(), lambda: opti.debug.stats()):
+        try:
+            return str(stats()["return_status"])
+        except (RuntimeError, KeyError):
+            pass
+    else:
+        lines = [s.strip() for s in str(exc).splitlines() if s.strip()]
+        useful = [s for s in lines if not s.startswith(("Error in", "Notify"))]
+        return (useful or lines or ["failed"])[0][:160]
 
 
 class _Resume:

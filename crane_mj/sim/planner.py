@@ -1,31 +1,23 @@
-"""Near-minimum-time travel with zero residual sway: the plan the planned
+"""Minimum-time travel with zero residual sway: the plan the planned
 tracker and the MPC follow.
 
-Per axis the drive speeds up, coasts at the speed v and slows down. Each
-phase is one of two shapes (:func:`phase_segments`): a constant
-acceleration v / T (bang-coast-bang), which on a rope of constant length l
-leaves no residual sway exactly when T is a whole number of pendulum
-periods 2 pi sqrt(l / g) (the closed form the tests check), or a rectangle
-convolved with two half impulses half a period apart (ZV), longer by half a
-period but with no overshoot of the payload's acceleration, so that its
-rectangle may be higher. The shorter of the two whose planned force M x'' +
-m p'' (the horizontal momentum of drive and payload, p the payload's
-position) stays within its share of the drive's force limit is taken.
-While the rope is hoisted the period changes during each phase, so the
-phases' free lengths are found by shooting: the exact planar pendulum on a
-moving pivot with a varying rope,
+Each axis's move is a minimum-time optimal-control problem
+(crane_mj.sim.ocp: CasADi + IPOPT, direct multiple shooting): the exact
+planar pendulum on a moving pivot with the hoist's known rope plan
+(:func:`crane_mj.sim.inputs.hoist_plan`; its l' and l'' enter the
+equations), the drive's lag and the scenario's friction (smoothed), bounds
+on the force (its share ``plan_force_fraction`` of the drive's limit),
+speed (``plan_speed_fraction``) and acceleration, free final time, rest to
+rest. ``objective = "band"`` minimises instead the time after which the
+payload stays within ``band`` of the goal. The axis that is not binding is
+planned again to arrive with the binding one at the least squared force.
 
-    l theta'' + 2 l' theta' + x'' cos(theta) + g sin(theta) = 0,
-
-is integrated (scipy's DOP853) from rest, and scipy.optimize.least_squares
-drives the sway angle and rate at the end of the move to zero.
-
-The payload's position is the pendulum-on-cart's flat output: the trolley
-position follows from it as x = p + h p'' / (g - h''), h the payload's depth
-below the pivot (a test checks the plan against it on a constant rope). The
-plan is made from the trolley's side because the hoist's trapezoid has
-steps in l'': through the flat map those are steps in the trolley's
-position, which no drive can make.
+The solve is warm-started from the closed forms of a constant rope
+(:func:`closed_form_move`): a constant acceleration over whole pendulum
+periods (bang-coast-bang), or a ZV-shaped rectangle; if IPOPT does not
+converge from one, the next is tried. The bang-coast-bang closed form is the
+tests' oracle: where the acceleration bound binds it is the optimum; where
+the force binds the OCP beats it (it shapes the payload's acceleration).
 
 The axes are planned apart: in eq. 3.1 the sway of one axis enters the
 other's only through products of both angles (below 1e-3 of the terms kept
@@ -44,8 +36,8 @@ from ..scenario import Scenario, check_axis
 from . import ocp
 from .inputs import hoist_plan
 
-#: Grid of the sampled plan, s: 100 samples per second, interpolated linearly
-#: (the planned force's corners are the only non-smooth points).
+#: Grid of the sampled plan, s: 100 samples per second (cubic between the
+#: solver's fine re-integration, linear between the samples in AxisPlan.at).
 PLAN_STEP = 0.01
 
 
@@ -351,6 +343,14 @@ def _sample(sol: ocp.Solution, start, sign, distance, step, n, objective) -> Axi
     # its accelerations (linear interpolation would make them zero and spikes).
     cols[0], cols[2] = CubicHermiteSpline(sol.t_fine, x, v)(t), CubicHermiteSpline(sol.t_fine, th, w)(t)
     cols[1], cols[3] = CubicSpline(sol.t_fine, v)(t), CubicSpline(sol.t_fine, w)(t)
+    # The fine re-integration ends within a fraction of a mm of the goal (the
+    # solve's coarser steps reach it exactly): that error spread smoothly over
+    # the move (zero speed change at both ends), so the plan does not jump
+    # onto the goal at its end (0.15 mm in one 10 ms step is 1.5 m/s^2).
+    tau = np.clip(t / sol.end, 0.0, 1.0) if sol.end > 0 else np.ones_like(t)
+    miss = distance - x[-1]
+    cols[0] += miss * tau * tau * (3.0 - 2.0 * tau)
+    cols[1] += miss * 6.0 * tau * (1.0 - tau) / max(sol.end, 1e-9)
     cols[0, ~inside], cols[1:4, ~inside] = distance, 0.0
     k = np.clip(np.searchsorted(sol.t_nodes, grid, side="right") - 1, 0, len(sol.command) - 1)
     cols[4] = np.where(inside, sol.command[k], 0.0)
