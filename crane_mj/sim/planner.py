@@ -132,6 +132,10 @@ KINDS = ("bang", "zv")
 #: The plan objectives (controller.plan_objective): at rest at the goal, or
 #: the payload within controller.plan_band of it for good.
 OBJECTIVES = ("rest", "band")
+#: The share of the band each axis's "band" plan keeps to (the rest is the tracker's):
+#: at the full band the payload entered it at the plan's edge, and closed-loop
+#: errors of a few mm pushed it out again (a 17 m rope: 1.30x the plan's optimum).
+BAND_SHARE = 0.7
 #: The default of controller.plan_band, m: the +/- 50 mm a crane's arrival is measured by.
 PLAN_BAND = 0.05
 
@@ -366,9 +370,16 @@ def plan_axes(sc: Scenario, limits, force_fraction: float, speed_fraction: float
     every axis that is not binding (its optimum 1 % or more below the
     slowest's) planned again to arrive at rest with the binding axis's T_opt
     at the least squared force (less sway, less energy). Its ``optimum``
-    stays its own minimum time."""
+    stays its own minimum time.
+
+    With ``objective = "band"`` each axis is planned within
+    :data:`BAND_SHARE` of ``band`` over sqrt(moving axes): the band is a
+    circle at the payload (both axes' errors together), and the tracker's
+    error must find room inside it."""
+    moving = sum(getattr(sc.reference, a) != getattr(sc.initial, a) for a in ("x", "y"))
+    axis_band = band * BAND_SHARE / math.sqrt(max(moving, 1))
     plans = {axis: plan_axis(sc, axis, limits, force_fraction, speed_fraction, step=step, objective=objective,
-                             band=band) for axis in ("x", "y")}
+                             band=axis_band) for axis in ("x", "y")}
     binding = max(plan.optimum for plan in plans.values())
     for axis, plan in plans.items():
         if 0.0 < plan.optimum < 0.99 * binding:
