@@ -1,0 +1,53 @@
+"""A 20-case subset of the planner's envelope (scripts/bench_planning.py):
+the first 20 of its Sobol sample (seed 0), each planned and run with the
+planned tracker ("rest", "band") and the MPC."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "bench_planning.py"
+
+
+def _bench():
+    spec = importlib.util.spec_from_file_location("bench_planning", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_sample_spans_the_envelope():
+    bench = _bench()
+    cases = bench.sample_cases(200, 0)
+    assert cases[:20] == bench.sample_cases(20, 0)  # the subset is the bench's first 20 cases
+    for key, lo, hi in (("x", 2, 40), ("y", 0, 15), ("rope", 4, 20), ("payload_t", 2, 40), ("speed_x", 0.5, 2.5),
+                        ("accel_y", 0.1, 0.6)):
+        values = [c[key] for c in cases]
+        assert lo <= min(values) < lo + 0.05 * (hi - lo) and hi - 0.05 * (hi - lo) < max(values) <= hi, key
+    hoisted = [c["hoist_to"] / c["rope"] for c in cases if c["hoist_to"] is not None]
+    assert 0.25 < 1 - len(hoisted) / len(cases) < 0.35 and min(hoisted) < 0.45 and max(hoisted) > 1.1
+    assert 0.4 < sum(c["gust"] for c in cases) / 200 < 0.6 and 0.4 < sum(c["friction"] for c in cases) / 200 < 0.6
+    sc = bench.scenario(cases[1], "planned-band")
+    assert sc.controller.plan_objective == "band" and sc.crane.rope_length == cases[1]["rope"]
+    assert sc.wind.gust_speed == 0 and sc.friction.coulomb_x == 0  # case 1: no gust, no friction
+
+
+@pytest.mark.slow
+def test_envelope_subset():
+    # Every case designed by every controller, within 50 mm by the end and
+    # with <= 20 mm of residual sway (the issue's targets). The time ratios
+    # are bounded near what the bench measured on these cases: time / T_opt
+    # below 1 where the payload enters the band before the crane is at rest.
+    bench = _bench()
+    rows = [bench.run_case(case) for case in bench.sample_cases(20, 0)]
+    for row in rows:
+        for name in bench.CONTROLLERS:
+            r = row[name]
+            assert "design_failed" not in r, (row["case"], name, r.get("design_failed"))
+            assert r["time_to_50mm"] is not None, (row["case"], name)
+            assert r["residual_sway_mm"] <= 20.0, (row["case"], name, r["residual_sway_mm"])
+            limit = 1.05 if row["gust"] else 1.02
+            assert bench.ratio(row, name) <= limit + 0.03, (row["case"], name, bench.ratio(row, name))
