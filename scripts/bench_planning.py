@@ -25,6 +25,7 @@ Each finished case is appended to OUT/cases.jsonl (a rerun with the same
 OUT/heatmap.png are written at the end (temporary names, then renamed).
 
     python scripts/bench_planning.py --out bench-planning [--cases 200] [--seed 0] [--jobs 1] [--report-only]
+    python scripts/bench_planning.py --out bench-planning --planner-timing   # the planner alone, cold and warm
 """
 
 from __future__ import annotations
@@ -193,6 +194,34 @@ def _timing(rows) -> str:
             f"(target 0.5 s); side by side, the closed loop costs median {_pct(loops, 50):.3f} s per simulated second.")
 
 
+def planner_timing(rounds: int = 4) -> str:
+    """realistic.toml's x move planned ``rounds`` times in this process,
+    process time each, beside the closed loop of the same scenario (LQR, the
+    MuJoCo run alone): the first solve of a structure (CasADi's MX graph),
+    the second (expanded to SX once and kept), then warm ones."""
+    from crane_mj.plant import build_model, plant_from_scenario
+    from crane_mj.plant.model import travel_limits
+    from crane_mj.scenario import load_scenario
+    from crane_mj.sim.planner import plan_axis
+    from crane_mj.sim.run import run_scenario
+
+    sc = load_scenario("realistic", ["sim.duration=30"])
+    model = build_model(plant_from_scenario(sc))
+    rails = travel_limits(model)
+    times = []
+    for _ in range(rounds):
+        t0 = time.process_time()
+        plan_axis(sc, "x", rails, 0.85, 0.97)
+        times.append(time.process_time() - t0)
+    t0 = time.process_time()
+    run_scenario(sc, model=model)
+    loop = time.process_time() - t0
+    return (f"Planner, realistic.toml's x axis, process time per solve: first {times[0]:.2f} s (MX), second "
+            f"{times[1]:.2f} s (SX built), then {', '.join(f'{t:.2f}' for t in times[2:])} s (target 0.5 s); "
+            f"the 30 s LQR closed loop on the same scenario {loop:.2f} s (warm planner / closed loop "
+            f"{times[-1] / loop:.2f}).")
+
+
 def heatmap(rows: list[dict], path: Path) -> None:
     """time / T_opt over x travel and rope length, one panel per controller
     (median per cell; a cross where a case was not designed or never arrived)."""
@@ -241,7 +270,11 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--report-only", action="store_true", help="summarise the cases already in OUT, run none")
+    ap.add_argument("--planner-timing", action="store_true", help="only time the planner on realistic.toml")
     args = ap.parse_args(argv)
+    if args.planner_timing:
+        print(planner_timing())
+        return 0
     if args.cases < 1 or args.jobs < 1:
         print("bench_planning: --cases and --jobs must be at least 1", file=sys.stderr)
         return 2
