@@ -51,3 +51,40 @@ def test_envelope_subset():
             assert r["residual_sway_mm"] <= 20.0, (row["case"], name, r["residual_sway_mm"])
             limit = 1.05 if row["gust"] else 1.02
             assert bench.ratio(row, name) <= limit + 0.03, (row["case"], name, bench.ratio(row, name))
+
+
+def _row(case, gust, planned, band, mpc):
+    """A finished case: (t_opt, time to 50 mm, residual mm) per controller, or a design failure's reason."""
+    row = {"case": case, "x": 10.0, "y": 2.0, "rope": 8.0, "gust": gust}
+    for name, v in zip(("planned", "planned-band", "mpc"), (planned, band, mpc)):
+        row[name] = {"design_failed": v} if isinstance(v, str) else {
+            "t_opt": v[0], "time_to_50mm": v[1], "residual_sway_mm": v[2], "plan_cpu_s": 2.0,
+            "plan_wall_per_axis_s": {"x": 1.0, "y": 1.0}, "sim_cpu_s": 3.0, "sim_duration_s": 30.0}
+    return row
+
+
+def test_summary_ratios_targets_and_failures(tmp_path, capsys):
+    import json
+
+    bench = _bench()
+    rows = [_row(0, False, (10.0, 10.5, 3.0), (9.0, 9.0, 2.0), (10.0, 9.0, 25.0)),
+            _row(1, True, (20.0, 20.8, 5.0), (18.0, 19.8, 4.0), "the planner found no move")]
+    # The band row is measured against its own optimum; planned and MPC against the rest optimum.
+    assert bench.ratio(rows[0], "planned") == pytest.approx(1.05)
+    assert bench.ratio(rows[1], "planned-band") == pytest.approx(1.1)
+    assert bench.ratio(rows[0], "mpc") == pytest.approx(0.9) and bench.ratio(rows[1], "mpc") is None
+    text = bench.summary(rows)
+    table = {line.split(" | ")[0].strip("| "): line.split(" | ") for line in text.splitlines() if line.startswith("| ")}
+    assert table["planned"][1:3] == ["2/2", "2/2"] and table["mpc"][1] == "1/2"
+    assert table["planned"][-3:] == ["1", "0", "0 |"]  # 1.05 > 1.02 without gust; 1.04 <= 1.05 with it
+    assert table["planned-band"][-3:] == ["0", "1", "0 |"] and table["mpc"][-1] == "1 |"  # 25 mm > 20 mm
+    assert "- case 1 mpc: the planner found no move" in text
+    assert "median 1.00 s" in text  # 2 s of planning over 2 moving axes
+    out = tmp_path / "bench"
+    out.mkdir()
+    (out / "cases.jsonl").write_text("".join(json.dumps({**r, **bench.sample_cases(2, 0)[r["case"]]}) + "\n"
+                                             for r in rows) + '{"case": 5, "cut sh')
+    assert bench.main(["--out", str(out), "--cases", "2", "--report-only"]) == 0
+    assert (out / "summary.md").read_text().startswith("2 cases") and (out / "heatmap.png").stat().st_size > 10_000
+    assert bench.main(["--out", str(out), "--cases", "0"]) == 2
+    assert capsys.readouterr().err.strip().splitlines()[-1] == "bench_planning: --cases and --jobs must be at least 1"
