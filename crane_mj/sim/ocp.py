@@ -14,7 +14,8 @@ M x'' + m p'' = F - friction with p = x + l sin theta eliminated by it).
 The controls are the drive's commanded force, held over each of N intervals
 of a grid that stretches with the free final time T (direct multiple
 shooting, RK4 with substeps). Bounds: |command| <= the force share, |x'| <=
-the speed share, |x''| <= the drive's acceleration limit at every node;
+the speed share, |x''| <= the drive's acceleration limit at every node and in
+the middle of every interval;
 rest-to-rest: x(T) = D, x' = theta = theta' = 0 and the drive's force at rest.
 
 Objectives (:class:`AxisOCP`): ``"rest"`` minimises T; ``"band"`` minimises
