@@ -11,7 +11,10 @@ atlas, ``crane-mj sweep scripts/scenarios/atlas.toml --vary
 crane.payload_mass=2000:40000:8 --vary crane.rope_length=3:20:8 --controllers
 lqr,lqr-smc,smc-boundary,smc-twisting`` (256 runs, a few minutes on 2 cores;
 the finished cases are kept in results/atlas/cases, so a second run only
-redraws), its four heat maps copied to docs/atlas_*.png.
+redraws), its four heat maps copied to docs/atlas_*.png. ``envelope``: the
+planner's envelope, ``python scripts/bench_planning.py --out
+results/envelope`` (200 cases, hours on 2 cores, resumed from
+results/envelope/cases.jsonl), its heat map copied to docs/planning_envelope.png.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ FIGURES = {
     "atlas_residual_sway.png": "atlas",
     "atlas_peak_force.png": "atlas",
     "atlas_chattering.png": "atlas",
+    "planning_envelope.png": "envelope",
 }
 ATLAS = ["scripts/scenarios/atlas.toml", "--vary", "crane.payload_mass=2000:40000:8", "--vary", "crane.rope_length=3:20:8",
          "--controllers", "lqr,lqr-smc,smc-boundary,smc-twisting"]
@@ -68,6 +72,18 @@ def atlas(jobs: int | None) -> None:
         print(f"wrote docs/{name}")
 
 
+def envelope(jobs: int | None) -> None:
+    """The planner's envelope into results/envelope (resumed), its heat map into docs/."""
+    import subprocess
+
+    out = ROOT / "results" / "envelope"
+    cmd = [sys.executable, str(ROOT / "scripts" / "bench_planning.py"), "--out", str(out), "--jobs", str(jobs or 1)]
+    if subprocess.run(cmd).returncode != 0:
+        raise SystemExit("the envelope bench failed")
+    shutil.copyfile(out / "heatmap.png", DOCS / "planning_envelope.png")
+    print("wrote docs/planning_envelope.png")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", choices=sorted(set(FIGURES.values())), help="make only these figures")
@@ -80,6 +96,8 @@ def main(argv=None) -> int:
         crane()
     if args.only in (None, "atlas"):
         atlas(args.jobs)
+    if args.only in (None, "envelope"):
+        envelope(args.jobs)
     return 0
 
 
