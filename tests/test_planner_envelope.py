@@ -1,10 +1,16 @@
 """A 20-case subset of the planner's envelope (scripts/bench_planning.py):
 the first 20 of its Sobol sample (seed 0), each planned and run with the
-planned tracker ("rest", "band") and the MPC."""
+planned tracker ("rest", "band") and the MPC.
+
+The subset itself (60 designs and runs, 10-60 minutes on 2 cores) runs only
+with ``CRANE_MJ_ENVELOPE=1`` set: it is the planner's acceptance check, not
+part of the suite's few minutes; the sample's coverage and the summary's
+arithmetic are checked always."""
 
 from __future__ import annotations
 
 import importlib.util
+import os
 from pathlib import Path
 
 import pytest
@@ -36,6 +42,8 @@ def test_sample_spans_the_envelope():
 
 
 @pytest.mark.slow
+@pytest.mark.skipif(os.environ.get("CRANE_MJ_ENVELOPE") != "1",
+                    reason="the 20-case envelope runs 10-60 minutes: set CRANE_MJ_ENVELOPE=1")
 def test_envelope_subset():
     # Every case designed by every controller and within 50 mm by the end.
     # Without the gust the issue's targets hold: <= 20 mm of residual sway,
