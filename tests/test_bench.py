@@ -10,6 +10,7 @@ import pytest
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.slow  # runs the whole benchmark script in a fresh process (about 10 CPU s)
 def test_bench_prints_both_cranes_baselines_and_closed_loops():
     out = subprocess.run([sys.executable, str(ROOT / "scripts" / "bench.py"), "--seconds", "0.05", "--repeats", "1",
                           "--startup-repeats", "1"],

@@ -471,6 +471,10 @@ def test_realistic_scenario_is_as_the_issue_says():
     assert sc == scn.resolve((scn.load_toml(REALISTIC), "realistic"))
 
 
+# 14 runs of 32 s on the realistic crane (about 30 CPU s): the developer's loop
+# (-m "not slow") has compare's structure in test_workers and test_sensing and
+# the chattering of each SMC variant in test_controllers; this is the whole claim.
+@pytest.mark.slow
 def test_compare_command(tmp_path):
     out = tmp_path / "cmp"
     # 32 s: every feedback controller is within 50 mm by 30.04 s (LQR, the last).

@@ -15,7 +15,9 @@ FILES = ["report.md", "metrics.json", "kinematic_theta_x.png", "kinematic_theta_
 CONTROLLERS = ("lqr", "lqr-pid", "lqr-smc", "smc-boundary", "smc-twisting")
 
 
-def test_reduced_matrix_writes_every_file(tmp_path):
+def test_reduced_matrix_writes_every_file(tmp_path, stub_figures):
+    # What the matrix runs and writes; the case figures themselves are drawn in
+    # test_reproduce_speed (pixel checks) and test_media.
     out = tmp_path / "reduced"
     assert main(["reproduce", "--out", str(out), "--duration", "2", "--jobs", "2"]) == 0
     for name in FILES:

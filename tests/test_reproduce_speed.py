@@ -112,7 +112,7 @@ class _InlinePool:
             yield i, fn(*args)
 
 
-def test_each_case_is_drawn_as_soon_as_its_runs_are_in(tmp_path, monkeypatch):
+def test_each_case_is_drawn_as_soon_as_its_runs_are_in(tmp_path, monkeypatch, stub_figures):
     from crane_mj.analysis import reproduce as rep
 
     monkeypatch.setattr(rep, "WorkerPool", _InlinePool)

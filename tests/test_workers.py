@@ -198,7 +198,7 @@ def test_jobs_are_capped_at_tasks_and_cores(monkeypatch):
     assert n == 3 and "3 runs" in note
 
 
-def test_reproduce_metrics_are_byte_identical_and_in_task_order(tmp_path, capsys):
+def test_reproduce_metrics_are_byte_identical_and_in_task_order(tmp_path, capsys, stub_figures):
     from crane_mj.analysis.reproduce import reproduce
 
     controllers = ("lqr",)  # six runs, on every core: they complete in no fixed order
@@ -215,9 +215,13 @@ def test_reproduce_metrics_are_byte_identical_and_in_task_order(tmp_path, capsys
     assert _hidden(tmp_path) == [] and _hidden(tmp_path / "a") == []
 
 
-def test_compare_rewrites_its_folder_as_a_whole(tmp_path, capsys):
+def test_compare_rewrites_its_folder_as_a_whole(tmp_path, capsys, stub_figures):
+    # The thesis's crane: twelve runs finishing in no fixed order (the realistic
+    # crane's planner and MPC rows are compared in test_beyond and test_mpc).
+    scenario = tmp_path / "s.toml"
+    scenario.write_text("[sim]\nduration = 0.5\n")
     out = tmp_path / "cmp"
-    argv = ["compare", str(REALISTIC), "--out", str(out), "--set", "sim.duration=0.5"]
+    argv = ["compare", str(scenario), "--out", str(out)]
     assert main([*argv, "--jobs", "2"]) == 0
     first = (out / "metrics.json").read_bytes()
     keys = list(json.loads(first)["runs"])
