@@ -8,7 +8,9 @@ are copied into a temporary folder, the replacement is made there (the
 working tree is never touched), and the listed tests run in that copy with
 ``pytest -x``; a mutant is *killed* when they fail (or time out), *survives*
 when they pass, and is *stale* when its old text is no longer in the file
-(the code moved on: update the list). Every mutant here changes behaviour;
+(the code moved on: update the list). Before any mutant, the listed tests
+must collect on the unmutated tree (a broken test file would "kill" every
+mutant that lists it): otherwise exit 2, naming it. Every mutant here changes behaviour;
 the kill ratio is killed / (killed + survived).
 
     python scripts/mutants.py                 # all, one at a time
@@ -63,6 +65,7 @@ def M(name, area, file, old, new, *tests):
 
 DRIVE = ("test_pins_drive.py", "test_beyond.py")
 KALMAN = ("test_pins_kalman.py", "test_sensing.py")
+PLANNED = ("test_pins_planned.py", "test_mpc.py")
 
 MUTANTS: list[Mutant] = [
     # ---- plant: what MuJoCo compiles -------------------------------------------------
@@ -88,8 +91,10 @@ MUTANTS: list[Mutant] = [
     M("analytic-input-sign", "analytic", "crane_mj/plant/analytic.py", "[0.0], [-1.0 / (M * l)]]",
       "[0.0], [1.0 / (M * l)]]", "test_plant.py"),
     # ---- the tick, the lag, the governor, the speed loop --------------------------------
-    M("tick-off-by-one", "tick", "crane_mj/sim/loop.py", "if tick or k % ratio == 0:", "if tick or k % ratio == 1:",
-      "test_controllers.py", "test_loop.py"),
+    M("tick-off-by-one", "tick", "crane_mj/sim/tick.py",
+      "if every or j % ratio == 0:\n                    law(j, i)\n                try:",
+      "if every or j % ratio == 1:\n                    law(j, i)\n                try:",
+      "test_controllers.py", "test_loop.py", "test_tick.py"),
     M("lag-actearly-off", "lag", "crane_mj/plant/model.py", "act.actearly = True", "act.actearly = False",
       "test_beyond.py"),
     M("lag-time-constant", "lag", "crane_mj/plant/model.py", "act.dynprm[0] = m.lag_time_constant",
@@ -170,16 +175,18 @@ MUTANTS: list[Mutant] = [
       "return resolution * math.floor(value / resolution)", *KALMAN),
     # ---- the planner and the MPC ----------------------------------------------------------
     M("planner-force-fraction", "planner", "controllers/planned.py", "PLAN_FORCE_FRACTION = 0.85",
-      "PLAN_FORCE_FRACTION = 0.9", "test_planner.py", "test_mpc.py"),
+      "PLAN_FORCE_FRACTION = 0.9", *PLANNED),
     M("planner-speed-fraction", "planner", "controllers/planned.py", "PLAN_SPEED_FRACTION = 0.97",
-      "PLAN_SPEED_FRACTION = 1.0", "test_planner.py", "test_mpc.py"),
+      "PLAN_SPEED_FRACTION = 1.0", *PLANNED),
     M("planner-integral-weight", "planner", "controllers/planned.py", "INTEGRAL_WEIGHT = 1e8", "INTEGRAL_WEIGHT = 1e6",
-      "test_planner.py", "test_mpc.py"),
-    M("planner-hoist-ramp-doubled", "planner", "crane_mj/sim/planner.py", "ta = h.speed_limit / h.accel_limit",
-      "ta = 2.0 * h.speed_limit / h.accel_limit", "test_planner.py", "test_mpc.py"),
+      *PLANNED),
+    # The one hoist plan (the servo's and the planner's): its ramp twice as long.
+    M("planner-hoist-ramp-doubled", "planner", "crane_mj/sim/inputs.py",
+      "h.target_length - l0, h.speed_limit, h.accel_limit)", "h.target_length - l0, h.speed_limit, 0.5 * h.accel_limit)",
+      *PLANNED, "test_beyond.py"),
     M("mpc-force-bound-1.2", "mpc", "controllers/mpc.py",
       ("-np.ones(nu), np.zeros(2 * ns)", "np.ones(nu), np.full(2 * ns, inf)"),
-      ("-1.2 * np.ones(nu), np.zeros(2 * ns)", "1.2 * np.ones(nu), np.full(2 * ns, inf)"), "test_mpc.py"),
+      ("-1.2 * np.ones(nu), np.zeros(2 * ns)", "1.2 * np.ones(nu), np.full(2 * ns, inf)"), *PLANNED),
     # ---- controllers -------------------------------------------------------------------------
     M("smc-boundary-default", "controllers", "controllers/smc.py", "BOUNDARY_LAYER = 0.01", "BOUNDARY_LAYER = 0.02",
       "test_pins_metrics.py", "test_controllers.py"),
@@ -188,7 +195,7 @@ MUTANTS: list[Mutant] = [
       "test_pins_metrics.py", "test_controllers.py"),
     # ---- the sweep's store ------------------------------------------------------------------
     M("sweep-key-without-version", "sweep", "crane_mj/analysis/sweep.py",
-      'json.dumps({"scenario": sc.to_json(), "version": version}', 'json.dumps({"scenario": sc.to_json()}',
+      'record = {"scenario": sc.to_json(), "version": version}', 'record = {"scenario": sc.to_json()}',
       "test_pins_sweep.py", "test_sweep.py"),
     M("sweep-resume-ignores-version", "sweep", "crane_mj/analysis/sweep.py",
       'not isinstance(stored, dict) or stored.get("version") != version', "not isinstance(stored, dict)",
@@ -231,6 +238,23 @@ def _check_import(copy: Path) -> None:
                          check=True).stdout.split()
     if not all(Path(p).resolve().is_relative_to(copy.resolve()) for p in out):
         raise SystemExit(f"mutants: the copy does not import itself ({out}); the check would test the working tree")
+
+
+def check_collects(files: list[str], tests: list[str]) -> str | None:
+    """Why the unmutated tree's ``tests`` do not collect, or None. A mutant
+    counts as killed when pytest stops on an error, so a test file that is
+    already broken would kill every mutant listing it: refuse instead."""
+    with tempfile.TemporaryDirectory(prefix="crane-mj-mutant.") as tmp:
+        copy = Path(tmp)
+        _copy_tree(copy, files)
+        _check_import(copy)
+        cmd = [sys.executable, "-m", "pytest", "--collect-only", "-q", "-p", "no:cacheprovider", "-o", "addopts=",
+               *tests]
+        proc = subprocess.run(cmd, cwd=copy, env=_env(copy), capture_output=True, text=True)
+    if proc.returncode == 0:
+        return None
+    errors = [ln for ln in proc.stdout.splitlines() if ln.startswith("ERROR")]
+    return "; ".join(errors) or (proc.stdout.strip().splitlines() or [proc.stderr.strip()])[-1]
 
 
 def run_one(mutant: Mutant, files: list[str], timeout: float) -> dict:
@@ -315,6 +339,11 @@ def main(argv=None) -> int:
             print(f"{'ok   ' if ok else 'STALE'} {m.area:13s} {m.name:40s} {m.file}  <- {' '.join(m.tests)}")
         return 0
     files = _tree_files()
+    broken = check_collects(files, sorted({t for m in chosen for t in m.tests}))
+    if broken:
+        print(f"mutants: the unmutated tests do not collect ({broken}): fix them or take them off the list",
+              file=sys.stderr)
+        return 2
     results = []
     with concurrent.futures.ThreadPoolExecutor(args.jobs) as pool:
         futures = {pool.submit(run_one, m, files, args.timeout): m for m in chosen}

@@ -97,7 +97,9 @@ def test_against_python_control(name, axis, lag):
     assert r["gain_margin_down"] == (pytest.approx(max(downs), rel=1e-6) if downs else 0.0)
     # python-control's disk margin on our grid plus a dense one over the sway resonance (the servo's closed-loop
     # sway pole has zeta = 0.002: its peak is 4e-3 rad/s wide, which ours finds by refining between grid points).
-    dm, _, _ = ct.disk_margins(loop, np.union1d(mg.omega_grid(), np.linspace(0.95, 1.05, 200001)))
+    # 5e-6 rad/s apart, a sample lies within 2.5e-6 of the peak: (2.5e-6 / 2e-3)^2 = 1.6e-6 of it, inside the
+    # 1e-5 below (200001 points cost 8 CPU s a case for no more).
+    dm, _, _ = ct.disk_margins(loop, np.union1d(mg.omega_grid(), np.linspace(0.95, 1.05, 20001)))
     assert r["disk_margin"] == pytest.approx(float(dm), rel=1e-5)
 
 
