@@ -134,12 +134,18 @@ def test_cli_runs_a_user_file(user_file, tmp_path, capsys):
     ("raises", "failed at t = 0.000 s: ZeroDivisionError: float division by zero"),
     ("one_number", "returned 0.0; a whole-crane controller returns (u_x, u_y)"),
 ])
-def test_cli_one_line_errors(user_file, factory, message):
-    proc = subprocess.run([sys.executable, "-m", "crane_mj", "run", "--set", "sim.duration=0.1",
-                           "--controller", f"{user_file}:{factory}"], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and message in lines[0] and "Traceback" not in proc.stderr, proc.stderr
+def test_cli_one_line_errors(user_file, factory, message, capsys):
+    argv = ["run", "--set", "sim.duration=0.1", "--controller", f"{user_file}:{factory}"]
+    if factory == "nope":  # once through the real entry point, in a fresh process
+        proc = subprocess.run([sys.executable, "-m", "crane_mj", *argv], capture_output=True, text=True, timeout=120)
+        code, stderr = proc.returncode, proc.stderr
+    else:  # the rest in this process (an escaping exception fails the test as a traceback would)
+        from crane_mj.cli import main
+
+        code, stderr = main(argv), capsys.readouterr().err
+    assert code == 2
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0] and "Traceback" not in stderr, stderr
     if factory == "raises":
         assert f"{user_file}:" in lines[0]  # the file and line that raised
 
