@@ -66,6 +66,7 @@ def M(name, area, file, old, new, *tests):
 DRIVE = ("test_pins_drive.py", "test_beyond.py")
 KALMAN = ("test_pins_kalman.py", "test_sensing.py")
 PLANNED = ("test_pins_planned.py", "test_mpc.py")
+NOISE = ("test_pins_noise.py", "test_scenarios.py", "test_noise.py")  # white_noise's std: test_scenarios
 
 MUTANTS: list[Mutant] = [
     # ---- plant: what MuJoCo compiles -------------------------------------------------
@@ -116,10 +117,10 @@ MUTANTS: list[Mutant] = [
     M("wind-gust-shape", "wind", "crane_mj/sim/disturbance.py", "(1 - np.cos(2 * np.pi * s))",
       "(1 - np.cos(np.pi * s))", "test_beyond.py"),
     M("noise-filter-order", "noise", "crane_mj/sim/disturbance.py", "scipy.signal.butter(4, bandwidth",
-      "scipy.signal.butter(2, bandwidth", "test_noise.py"),
+      "scipy.signal.butter(2, bandwidth", *NOISE),
     M("noise-unnormalised", "noise", "crane_mj/sim/disturbance.py",
       "gain = np.sqrt(np.sum(scipy.signal.sosfilt(sos, impulse) ** 2))",
-      "gain = np.sum(scipy.signal.sosfilt(sos, impulse) ** 2)", "test_noise.py"),
+      "gain = np.sum(scipy.signal.sosfilt(sos, impulse) ** 2)", *NOISE),
     # ---- step metrics (the thesis's definitions) --------------------------------------------
     M("metric-rise-90", "step-metrics", "crane_mj/analysis/metrics.py", "(position - x0) / step >= 1.0)",
       "(position - x0) / step >= 0.9)", "test_validation.py", "test_outputs.py"),
