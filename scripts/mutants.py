@@ -123,7 +123,7 @@ MUTANTS: list[Mutant] = [
       "gain = np.sum(scipy.signal.sosfilt(sos, impulse) ** 2)", *NOISE),
     # ---- step metrics (the thesis's definitions) --------------------------------------------
     M("metric-rise-90", "step-metrics", "crane_mj/analysis/metrics.py", "(position - x0) / step >= 1.0)",
-      "(position - x0) / step >= 0.9)", "test_validation.py", "test_outputs.py"),
+      "(position - x0) / step >= 0.9)", "test_pins_metrics.py", "test_validation.py", "test_outputs.py"),
     M("metric-settling-band", "step-metrics", "crane_mj/analysis/metrics.py", "SETTLING_BAND = 0.02",
       "SETTLING_BAND = 0.05", "test_validation.py", "test_outputs.py"),
     M("metric-mse-root", "step-metrics", "crane_mj/analysis/metrics.py",

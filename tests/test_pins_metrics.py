@@ -105,3 +105,17 @@ def test_the_default_boundary_layer_holds_sigma_at_its_documented_offset():
     assert abs(expected) < 0.01  # inside the layer
     # The 1 kHz loop's fixed point is the continuous one's to O(eta0 h / phi).
     assert c.sigma == pytest.approx(expected, rel=0.02)
+
+
+# ---- the rise time: 0-100 % of the step (the thesis's), not 10-90 % or 0-90 % -------------
+
+@pytest.mark.parametrize("x0, goal", [(0.0, 2.0), (3.0, -1.0)], ids=["up", "down"])
+def test_rise_time_is_when_the_position_first_reaches_the_reference(x0, goal):
+    """A ramp from x0 reaching the goal at 8 s (0.9 of the way at 7.2 s),
+    overshooting and coming back: the rise time is 8 s, in either direction."""
+    t = np.arange(0.0, 12.0 + 1e-9, 1e-3)
+    s = np.where(t < 10.0, t / 8.0, 1.25 - 0.1 * (t - 10.0))  # 1.25 at 10 s, then back towards the goal
+    x = x0 + (goal - x0) * s
+    ref = np.full_like(t, goal)
+    assert metrics.rise_time(t, x, ref) == pytest.approx(8.0, abs=1e-3)  # the first sample at or past it
+    assert metrics.rise_time(t, np.full_like(t, x0), ref) is None  # never there
