@@ -66,6 +66,7 @@ def M(name, area, file, old, new, *tests):
 DRIVE = ("test_pins_drive.py", "test_beyond.py")
 KALMAN = ("test_pins_kalman.py", "test_sensing.py")
 PLANNED = ("test_pins_planned.py", "test_mpc.py")
+STEP = ("test_pins_metrics.py", "test_validation.py", "test_outputs.py")
 NOISE = ("test_pins_noise.py", "test_scenarios.py", "test_noise.py")  # white_noise's std: test_scenarios
 
 MUTANTS: list[Mutant] = [
@@ -123,17 +124,15 @@ MUTANTS: list[Mutant] = [
       "gain = np.sum(scipy.signal.sosfilt(sos, impulse) ** 2)", *NOISE),
     # ---- step metrics (the thesis's definitions) --------------------------------------------
     M("metric-rise-90", "step-metrics", "crane_mj/analysis/metrics.py", "(position - x0) / step >= 1.0)",
-      "(position - x0) / step >= 0.9)", "test_pins_metrics.py", "test_validation.py", "test_outputs.py"),
+      "(position - x0) / step >= 0.9)", *STEP),
     M("metric-settling-band", "step-metrics", "crane_mj/analysis/metrics.py", "SETTLING_BAND = 0.02",
-      "SETTLING_BAND = 0.05", "test_validation.py", "test_outputs.py"),
+      "SETTLING_BAND = 0.05", *STEP),
     M("metric-mse-root", "step-metrics", "crane_mj/analysis/metrics.py",
       "return float(np.mean((np.asarray(reference) - np.asarray(position)) ** 2))",
-      "return float(np.sqrt(np.mean((np.asarray(reference) - np.asarray(position)) ** 2)))",
-      "test_validation.py", "test_outputs.py"),
+      "return float(np.sqrt(np.mean((np.asarray(reference) - np.asarray(position)) ** 2)))", *STEP),
     M("metric-overshoot-direction", "step-metrics", "crane_mj/analysis/metrics.py",
       "direction = 1.0 if r >= x0 else -1.0\n    return float(max(0.0, np.max((position - r) * direction)))",
-      "direction = 1.0\n    return float(max(0.0, np.max((position - r) * direction)))",
-      "test_validation.py", "test_outputs.py"),
+      "direction = 1.0\n    return float(max(0.0, np.max((position - r) * direction)))", *STEP),
     # ---- the buyer's and effort metrics -----------------------------------------------------
     M("metric-residual-window", "metrics", "crane_mj/analysis/metrics.py", "float(sway[t >= ts].max())",
       "float(sway[t > ts].max())", "test_pins_metrics.py", "test_outputs.py"),

@@ -119,3 +119,28 @@ def test_rise_time_is_when_the_position_first_reaches_the_reference(x0, goal):
     ref = np.full_like(t, goal)
     assert metrics.rise_time(t, x, ref) == pytest.approx(8.0, abs=1e-3)  # the first sample at or past it
     assert metrics.rise_time(t, np.full_like(t, x0), ref) is None  # never there
+
+
+# ---- the settling band, the overshoot's direction, the mean squared error ---------------
+
+def test_settling_time_is_the_last_entry_into_the_2_percent_tube():
+    """x = 2 (1 - e^-t): within 2 % of the 2 m step from ln 50 = 3.912 s on
+    (5 % would be ln 20 = 3.0 s); the first 1 ms sample inside it."""
+    t = np.arange(0.0, 10.0 + 1e-9, 1e-3)
+    x = 2.0 * (1.0 - np.exp(-t))
+    assert metrics.settling_time(t, x, np.full_like(t, 2.0)) == pytest.approx(math.log(50.0), abs=1e-3)
+    assert axis_metrics(t, x, np.full_like(t, 2.0), 0 * t, 0 * t, np.gradient(x, t))["settling_time"] == \
+        pytest.approx(math.log(50.0), abs=1e-3)
+
+
+def test_overshoot_is_measured_in_the_steps_direction():
+    """A step down from 3 m to -1 m that dips to -1.5 m: 0.5 m of overshoot
+    (the excursion past -1 m downwards), not the start's 4 m above it."""
+    t = np.linspace(0.0, 10.0, 1001)
+    x = np.where(t < 5.0, 3.0 - 0.9 * t, -1.5 + 0.1 * (t - 5.0))
+    assert metrics.overshoot(x, np.full_like(t, -1.0)) == pytest.approx(0.5, abs=1e-12)
+
+
+def test_mse_is_the_mean_of_the_squared_error_not_its_root():
+    # Errors of 2 m and 0 m in equal parts: mean of squares 2 m^2 (its root would be 1.41 m).
+    assert metrics.mse(np.array([0.0, 2.0, 0.0, 2.0]), np.array([2.0, 2.0, 2.0, 2.0])) == pytest.approx(2.0, rel=1e-15)
