@@ -147,7 +147,8 @@ MUTANTS: list[Mutant] = [
     M("metric-payload-band", "metrics", "crane_mj/analysis/metrics.py", "PAYLOAD_BAND = 0.05", "PAYLOAD_BAND = 0.04",
       "test_beyond.py", "test_pins_metrics.py"),
     M("metric-energy-signed", "metrics", "crane_mj/analysis/metrics.py", "np.trapezoid(np.abs(u * velocity), t)",
-      "np.trapezoid(u * velocity, t)", "test_outputs.py", "test_validation.py"),
+      "np.trapezoid(u * velocity, t)", "test_pins_metrics.py", "test_outputs.py",
+      "test_validation.py"),
     # ---- sensing and estimation -------------------------------------------------------------
     M("kalman-process-noise-halved", "sensing", "controllers/estimators.py",
       "Qc = np.diag([self.force_noise**2, self.payload_noise**2, 0.0])",

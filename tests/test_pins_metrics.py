@@ -144,3 +144,11 @@ def test_overshoot_is_measured_in_the_steps_direction():
 def test_mse_is_the_mean_of_the_squared_error_not_its_root():
     # Errors of 2 m and 0 m in equal parts: mean of squares 2 m^2 (its root would be 1.41 m).
     assert metrics.mse(np.array([0.0, 2.0, 0.0, 2.0]), np.array([2.0, 2.0, 2.0, 2.0])) == pytest.approx(2.0, rel=1e-15)
+
+
+def test_drive_energy_counts_braking_as_energy_spent():
+    # 1 kN for 10 s while moving at 1 m/s, the last 5 s of it against the motion
+    # (braking): 10 kJ through the drive, not the signed 0 J.
+    t = np.linspace(0.0, 10.0, 10001)
+    v = np.where(t <= 5.0, 1.0, -1.0)
+    assert metrics.drive_energy(t, np.full_like(t, 1e3), v) == pytest.approx(1e4, rel=1e-3)
