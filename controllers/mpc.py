@@ -297,16 +297,7 @@ class MPC(Controller):
         Bu = -sp.kron(sp.vstack([sp.csc_matrix((1, N)), sp.eye(N)]), mark_b)
         A_eq = sp.hstack([Ax, Bu, sp.csc_matrix((nx, 2 * ns))])
         # |v_k| <= v_lim (1 + s_v,k), |theta_k| <= theta_lim (1 + s_a,k), the slacks scaled to the limits.
-        sel_v = sp.kron(sp.eye(N + 1), np.array([[0.0, 1.0, 0.0, 0.0]]))
-        sel_a = sp.kron(sp.eye(N + 1), np.array([[0.0, 0.0, 1.0, 0.0]]))
-        zu, zs = sp.csc_matrix((N + 1, nu)), sp.csc_matrix((N + 1, ns))
-        vs, as_ = self.speed_limit * sp.eye(N + 1), self.max_sway * sp.eye(N + 1)
-        rows = [sp.hstack([sel_v, zu, -vs, zs]), sp.hstack([sel_v, zu, vs, zs]),
-                sp.hstack([sel_a, zu, zs, -as_]), sp.hstack([sel_a, zu, zs, as_])]
-        inf = np.inf
-        lo = [np.full(N + 1, -inf), np.full(N + 1, -self.speed_limit), np.full(N + 1, -inf), np.full(N + 1, -self.max_sway)]
-        hi = [np.full(N + 1, self.speed_limit), np.full(N + 1, inf), np.full(N + 1, self.max_sway), np.full(N + 1, inf)]
-        bounds = sp.hstack([sp.csc_matrix((nu + 2 * ns, nx)), sp.eye(nu + 2 * ns)])
+        rows, lo, hi, bounds = soft_bound_rows(N, nx, nu, ns, self.speed_limit, self.max_sway)
         A = sp.vstack([A_eq, *rows, bounds], format="csc")
         A.sort_indices()
         Pm.sort_indices()
@@ -315,7 +306,7 @@ class MPC(Controller):
         self._slots_b = [np.nonzero(A.data == -v)[0] for v in mark_b.flat]
         self._slots_p = [(np.nonzero(Pm.data == v)[0], i) for i, v in enumerate(np.triu(mark_p).flat) if v]
         self._l = np.concatenate([np.zeros(nx), *lo, -np.ones(nu), np.zeros(2 * ns)])
-        self._u_bound = np.concatenate([np.zeros(nx), *hi, np.ones(nu), np.full(2 * ns, inf)])
+        self._u_bound = np.concatenate([np.zeros(nx), *hi, np.ones(nu), np.full(2 * ns, np.inf)])
         self._nvar = A.shape[1]
 
     def _setup(self):
@@ -473,3 +464,32 @@ def mpc(A, B, planner=None, model=None, limits=None, rope=None, *, Q=None, R=Non
                Q=TRACKING_Q if Q is None else Q, R=THESIS_R if R is None else R,
                rate=20.0 if mpc_rate is None else mpc_rate, horizon=3.0 if mpc_horizon is None else mpc_horizon,
                realtime=bool(mpc_realtime), rope=rope)
+
+
+def soft_bound_rows(N: int, nx: int, nu: int, ns: int, speed_limit: float, max_sway: float):
+    """The condensed QP's soft bounds (the linear and the nonlinear MPC share
+    them): |v_k| <= v_lim (1 + s_v,k) and |theta_k| <= theta_lim (1 + s_a,k),
+    the slacks scaled to the limits, over the N + 1 predicted states of 4
+    (the variables: nx states, nu inputs, ns speed and ns sway slacks).
+
+    Returns
+    -------
+    rows : list of scipy.sparse matrices
+        The four constraint row blocks (speed from below, above; sway from below, above).
+    lo, hi : list of numpy.ndarray
+        Their bounds (m/s, rad; inf where open).
+    bounds : scipy.sparse matrix
+        The rows that bound the inputs and slacks themselves.
+    """
+    import scipy.sparse as sp
+
+    sel_v = sp.kron(sp.eye(N + 1), np.array([[0.0, 1.0, 0.0, 0.0]]))
+    sel_a = sp.kron(sp.eye(N + 1), np.array([[0.0, 0.0, 1.0, 0.0]]))
+    zu, zs = sp.csc_matrix((N + 1, nu)), sp.csc_matrix((N + 1, ns))
+    vs, as_ = speed_limit * sp.eye(N + 1), max_sway * sp.eye(N + 1)
+    rows = [sp.hstack([sel_v, zu, -vs, zs]), sp.hstack([sel_v, zu, vs, zs]),
+            sp.hstack([sel_a, zu, zs, -as_]), sp.hstack([sel_a, zu, zs, as_])]
+    inf = np.inf
+    lo = [np.full(N + 1, -inf), np.full(N + 1, -speed_limit), np.full(N + 1, -inf), np.full(N + 1, -max_sway)]
+    hi = [np.full(N + 1, speed_limit), np.full(N + 1, inf), np.full(N + 1, max_sway), np.full(N + 1, inf)]
+    return rows, lo, hi, sp.hstack([sp.csc_matrix((nu + 2 * ns, nx)), sp.eye(nu + 2 * ns)])

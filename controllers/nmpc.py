@@ -41,7 +41,8 @@ import time
 import numpy as np
 
 from .base import Controller, check_positive, check_weight
-from .mpc import DISTURBANCE_GAIN, EPS, SLACK_LINEAR, SLACK_QUADRATIC, LinearModel, grid_index, grid_length, sample_plan
+from .mpc import (DISTURBANCE_GAIN, EPS, SLACK_LINEAR, SLACK_QUADRATIC, LinearModel, grid_index, grid_length, sample_plan,
+                  soft_bound_rows)
 from .planned import PLAN_FORCE_FRACTION, PLAN_SPEED_FRACTION, TRACKING_Q
 
 #: SQP iterations of the first solve (from the plan, no deadline).
@@ -199,16 +200,7 @@ class NMPC(Controller):
             Ax[4 * (k + 1):4 * (k + 2), 4 * k:4 * (k + 1)] = -mark_a[k]
             Bu[4 * (k + 1):4 * (k + 2), k] = -mark_b[k]
         A_eq = sp.hstack([Ax.tocsc(), Bu.tocsc(), sp.csc_matrix((nx, 2 * ns))])
-        sel_v = sp.kron(sp.eye(N + 1), np.array([[0.0, 1.0, 0.0, 0.0]]))
-        sel_a = sp.kron(sp.eye(N + 1), np.array([[0.0, 0.0, 1.0, 0.0]]))
-        zu, zs = sp.csc_matrix((N + 1, nu)), sp.csc_matrix((N + 1, ns))
-        vs, as_ = self.speed_limit * sp.eye(N + 1), self.max_sway * sp.eye(N + 1)
-        rows = [sp.hstack([sel_v, zu, -vs, zs]), sp.hstack([sel_v, zu, vs, zs]),
-                sp.hstack([sel_a, zu, zs, -as_]), sp.hstack([sel_a, zu, zs, as_])]
-        inf = np.inf
-        lo = [np.full(N + 1, -inf), np.full(N + 1, -self.speed_limit), np.full(N + 1, -inf), np.full(N + 1, -self.max_sway)]
-        hi = [np.full(N + 1, self.speed_limit), np.full(N + 1, inf), np.full(N + 1, self.max_sway), np.full(N + 1, inf)]
-        bounds = sp.hstack([sp.csc_matrix((nu + 2 * ns, nx)), sp.eye(nu + 2 * ns)])
+        rows, lo, hi, bounds = soft_bound_rows(N, nx, nu, ns, self.speed_limit, self.max_sway)
         A = sp.vstack([A_eq, *rows, bounds], format="csc")
         A.sort_indices()
         Pm.sort_indices()
@@ -219,7 +211,7 @@ class NMPC(Controller):
         self._slots = np.array([where[v] for v in marks])
         self._slots_p = [(np.nonzero(Pm.data == v)[0], i) for i, v in enumerate(np.triu(mark_p).flat) if v]
         self._l = np.concatenate([np.zeros(nx), *lo, -np.ones(nu), np.zeros(2 * ns)])
-        self._u_bound = np.concatenate([np.zeros(nx), *hi, np.ones(nu), np.full(2 * ns, inf)])
+        self._u_bound = np.concatenate([np.zeros(nx), *hi, np.ones(nu), np.full(2 * ns, np.inf)])
         self._nvar = A.shape[1]
 
     def _qp_step(self, X, U, W, w, rope, P):
