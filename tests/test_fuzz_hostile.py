@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 
 from crane_mj.errors import UsageError
 from crane_mj.scenario import load_scenario
-from crane_mj.sim.tick import _commands, _is_real
+from crane_mj.sim.tick import _commands
 
 FAST = settings(deadline=None, derandomize=True, database=None, max_examples=300,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
@@ -46,6 +46,17 @@ class _Ctl:
         self.commands_hoist = hoists
 
 
+def _real(v) -> bool:
+    """A real number as the issue allows one (written here, not the loop's
+    own predicate): an int or float of Python or numpy, or a 0-d numeric
+    array; not a bool, a string, None or an array of numbers."""
+    if isinstance(v, bool) or isinstance(v, np.bool_):
+        return False
+    if isinstance(v, (int, float, np.integer, np.floating)):
+        return True
+    return isinstance(v, np.ndarray) and v.ndim == 0 and v.dtype.kind in "fiu"
+
+
 def _numbers(u) -> list | None:
     """The items of ``u`` if it is a sequence of real numbers, else None."""
     if isinstance(u, (str, bytes, dict)) or getattr(u, "ndim", 1) != 1:
@@ -54,7 +65,7 @@ def _numbers(u) -> list | None:
         values = list(u)
     except TypeError:
         return None
-    return values if all(_is_real(v) for v in values) else None
+    return values if all(_real(v) for v in values) else None
 
 
 @FAST
