@@ -456,6 +456,9 @@ def _add_compare(sub):
     p.add_argument("--jobs", type=_positive(int), default=None, metavar="N", help="parallel processes (default: all cores)")
     p.add_argument("--sensing", default="", metavar="EST,...",
                    help="also run every feedback controller on these estimates (kalman, sensorless, measured, perfect)")
+    p.add_argument("--controllers", metavar="LIST", help="comma-separated controllers to compare: built-in names "
+                   "(e.g. nmpc, lqr-double) or factories, file.py:factory (default: servo, the LQR and SMC laws, "
+                   "planned, mpc)")
     _add_format_arg(p)
     p.set_defaults(func=_cmd_compare, preset=None)
 
@@ -465,7 +468,9 @@ def _cmd_compare(args) -> int:
 
     check_outputs(folders=(args.out,))
     sensing = [e.strip() for e in args.sensing.split(",") if e.strip()]
-    compare(resolve_scenario(args), args.out, jobs=args.jobs, shaper=args.shaper, sensing=sensing, fig_format=args.fig_format)
+    controllers = args.controllers.split(",") if args.controllers is not None else None
+    compare(resolve_scenario(args), args.out, jobs=args.jobs, shaper=args.shaper, sensing=sensing, fig_format=args.fig_format,
+            controllers=controllers)
     return 0
 
 

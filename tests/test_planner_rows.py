@@ -117,17 +117,16 @@ def test_held_out_crane_with_gust_planned_within_target():
 
 @pytest.mark.slow
 @pytest.mark.filterwarnings("ignore:hoist.start:UserWarning", "ignore:wind.gust_start:UserWarning")
-def test_a_design_failure_in_compare_leaves_the_other_rows(tmp_path, monkeypatch):
+def test_a_design_failure_in_compare_leaves_the_other_rows(tmp_path):
     # The planner cannot move x when its force share (0.85 of 76.8 kN) does
     # not overcome the slide friction (80 kN here): planned and MPC are
     # "design failed" rows, LQR runs (and stays stuck), exit status 0.
     from crane_mj.analysis import compare
 
-    monkeypatch.setattr(compare, "COMPARED", ("lqr", "planned", "mpc"))
     sc = load_scenario("realistic", ["sim.duration=2", "friction.coulomb_x=80000"])
-    runs = compare.compare(sc, tmp_path / "out", jobs=1, progress=False)
+    runs = compare.compare(sc, tmp_path / "out", jobs=1, progress=False, controllers=("lqr", "planned", "mpc", "nmpc"))
     assert "does not overcome the slide friction" in runs["planned/none"]["design_failed"]
-    assert "design_failed" in runs["mpc/none"]
+    assert "design_failed" in runs["mpc/none"] and "design_failed" in runs["nmpc/none"]
     assert runs["lqr/none"]["payload"]["max_sway_mm"] > 0 and "design_failed" not in runs["lqr/none"]
     report = (tmp_path / "out" / "report.md").read_text()
     assert "Could not be designed (the other controllers ran)" in report

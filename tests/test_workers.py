@@ -235,6 +235,52 @@ def test_compare_rewrites_its_folder_as_a_whole(tmp_path, capsys, stub_figures):
     assert _hidden(tmp_path) == [] and _hidden(out) == []
 
 
+IDLE_FACTORY = """
+import crane_mj as cm
+
+class Idle(cm.CraneController):  # holds both drives at zero force
+    def __call__(self, t, sx, sy, rope, rx, ry):
+        return [0.0, 0.0]
+
+def factory(scenario):
+    return Idle()
+"""
+
+
+def test_compare_runs_the_chosen_controllers_and_a_users_factory(tmp_path, stub_figures):
+    # --controllers picks the rows, in its order, repeats dropped; a factory runs
+    # shaped and unshaped like a feedback law and is its own row (the idle one
+    # never pushes: zero peak force, while LQR's is not).
+    (tmp_path / "idle.py").write_text(IDLE_FACTORY)
+    scenario = tmp_path / "s.toml"
+    scenario.write_text("[sim]\nduration = 0.5\n")
+    own = f"{tmp_path / 'idle.py'}:factory"
+    out = tmp_path / "cmp"
+    assert main(["compare", str(scenario), "--out", str(out), "--jobs", "1", "--controllers", f"{own},lqr,{own}"]) == 0
+    runs = json.loads((out / "metrics.json").read_text())["runs"]
+    assert list(runs) == [f"{own}/none", f"{own}/zvd", "lqr/none", "lqr/zvd"]
+    assert runs[f"{own}/none"]["x"]["u_peak"] == 0.0 and runs["lqr/none"]["x"]["u_peak"] > 1e3
+    report = (out / "report.md").read_text()
+    assert f"Not analysed, {own}: a user's factory" in report and "| LQR | x | yes" in report  # the margins table has LQR alone
+    assert "planner's own optimum" not in report and "need force-mode drives" not in report  # no planner chosen
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--controllers", "lqr,bogus"], "--controllers: unknown controller 'bogus'; allowed: none, lqr,"),
+    (["--controllers", " , "], "--controllers: give at least one controller name"),
+    (["--controllers", "servo", "--sensing", "kalman"], "--sensing runs the feedback controllers on each estimate"),
+    (["--controllers", "lqr,nofile.py:factory"], "controller 'nofile.py:factory': no file nofile.py"),
+])
+def test_compare_refuses_a_bad_controller_list_in_one_line(tmp_path, capsys, monkeypatch, argv, message):
+    monkeypatch.chdir(tmp_path)  # the missing factory file is looked for here
+    scenario = tmp_path / "s.toml"
+    scenario.write_text("[sim]\nduration = 0.5\n")
+    assert main(["compare", str(scenario), "--out", str(tmp_path / "cmp"), *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+    assert not (tmp_path / "cmp").exists()
+
+
 def test_a_single_run_stops_at_sigterm_and_leaves_no_files(tmp_path):
     # SIGTERM unwinds a plain run as Ctrl-C does: exit 130, no temporary outputs.
     proc = subprocess.Popen([sys.executable, "-m", "crane_mj", "run", "--set", "sim.duration=300", "--csv", "a.csv"],

@@ -21,7 +21,26 @@ COMPARED = ("servo", "lqr", "lqr-pid", "lqr-smc", "smc-boundary", "smc-twisting"
 FEEDBACK = ("lqr", "lqr-pid", "lqr-smc", "smc-boundary", "smc-twisting")
 #: Controllers that follow their own plan: the set point's shaping does not
 #: reach them, so they run unshaped only.
-PLANNING = ("planned", "mpc")
+PLANNING = ("planned", "mpc", "nmpc")
+
+
+def chosen(controllers=None) -> tuple[str, ...]:
+    """The controllers compare runs: ``controllers`` (built-in names of
+    crane_mj.scenario.CONTROLLERS or factories, ``file.py:factory``) checked
+    and without repeats, or COMPARED when None."""
+    from ..scenario import CONTROLLERS
+    from ..sim.design import is_factory_name
+
+    if controllers is None:
+        return COMPARED
+    names = tuple(dict.fromkeys(c.strip() for c in controllers if c.strip()))
+    if not names:
+        raise UsageError("--controllers: give at least one controller name")
+    for name in names:
+        if name not in CONTROLLERS and not is_factory_name(name):
+            raise UsageError(f"--controllers: unknown controller {name!r}; allowed: {', '.join(CONTROLLERS)} "
+                             "or a factory, file.py:factory")
+    return names
 
 
 def _plannable(sc) -> bool:
@@ -35,9 +54,9 @@ def _plannable(sc) -> bool:
     return not sc.reference.waypoints
 
 
-def _runs(sc, shaped):
+def _runs(sc, shaped, chosen_names=COMPARED):
     """(controller, shaper) of every run of the main table, in order."""
-    names = [n for n in COMPARED if n not in PLANNING or _plannable(sc)]
+    names = [n for n in chosen_names if n not in PLANNING or _plannable(sc)]
     return [(n, s) for n in names for s in (("none",) if n in PLANNING else ("none", shaped))]
 
 
@@ -71,7 +90,7 @@ def _estimators(sc, sensing) -> list[str]:
     return [e for e in wanted if e != own]
 
 
-def _sensing_report(sc, metrics, estimators) -> str:
+def _sensing_report(sc, metrics, estimators, feedback=FEEDBACK) -> str:
     """The sensing table: each feedback controller on each estimate, its
     time to 50 mm against the exact state's, and the estimate's errors."""
     own = sc.sensing.estimator
@@ -85,7 +104,7 @@ def _sensing_report(sc, metrics, estimators) -> str:
              "angle (deg) and the payload's offset from the trolley (mm), RMS / peak, x and y.", "",
              "| controller | estimate | time to 50 mm s | vs exact | residual sway mm | angle error x / y deg | "
              "offset error x / y mm |", "|---|---|---|---|---|---|---|"]
-    for name in FEEDBACK:
+    for name in feedback:
         exact = _sensed(metrics, name, "perfect", own)["payload"]["time_to_50mm"]
         for e in dict.fromkeys([own, *estimators]):
             m = _sensed(metrics, name, e, own)
@@ -107,8 +126,10 @@ def _sensed(metrics, name, estimator, own):
 
 
 def _run(args):
+    from ..sim.design import with_factory
+
     sc, name, shaper, estimator = args
-    one = sc.with_controller(name)
+    one = with_factory(sc, name) if ":" in name else sc.with_controller(name)
     one = one.replace(shaping=one.shaping.replace(shaper=shaper))
     if estimator is not None:
         one = one.replace(sensing=one.sensing.replace(estimator=estimator))
@@ -159,7 +180,8 @@ def _optimum(sc):
 OUTPUTS = ("report.md", "metrics.json", "compare.png", "sensing.png")
 
 
-def compare(sc, out_dir, *, jobs=None, shaper=None, progress=True, sensing=(), fig_format="png") -> dict:
+def compare(sc, out_dir, *, jobs=None, shaper=None, progress=True, sensing=(), fig_format="png",
+            controllers=None) -> dict:
     """Write report.md, metrics.json and the figures (compare, sensing) into ``out_dir``, as a
     set: they replace the folder's old ones only once all are written.
 
@@ -185,6 +207,11 @@ def compare(sc, out_dir, *, jobs=None, shaper=None, progress=True, sensing=(), f
     fig_format : {"png", "svg", "pdf"}
         The figures' format (compare and sensing; PNG at 200 dpi), linked by
         report.md.
+    controllers : sequence of str or None
+        The controllers to compare (built-in names or factories,
+        ``file.py:factory``; None: COMPARED). The planners ("planned",
+        "mpc", "nmpc") run unshaped only, the others with and without the
+        shaper.
 
     Returns
     -------
@@ -192,18 +219,27 @@ def compare(sc, out_dir, *, jobs=None, shaper=None, progress=True, sensing=(), f
         {"controller/shaper[/estimator]": metrics} (SI units).
     """
     from ..media.figures import check_format
+    from ..sim.design import load_factory
 
     fig_format = check_format(fig_format)  # png, svg or pdf: the figures' format, linked by the report
     shaped = shaper or (sc.shaping.shaper if sc.shaping.shaper != "none" else "zvd")
     sc.replace(shaping=sc.shaping.replace(shaper=shaped))  # a shaper the crane cannot take: one line before any run
-    tasks = [(sc, name, s, None) for name, s in _runs(sc, shaped)]
+    names = chosen(controllers)
+    for name in names:  # a factory that does not load: one line before any run
+        if ":" in name:
+            load_factory(name)
+    tasks = [(sc, name, s, None) for name, s in _runs(sc, shaped, names)]
     estimators = _estimators(sc, sensing)
-    tasks += [(sc, name, "none", e) for e in estimators for name in FEEDBACK]
+    feedback = [n for n in FEEDBACK if n in names]
+    if estimators and not feedback:
+        raise UsageError(f"--sensing runs the feedback controllers on each estimate: --controllers has none of "
+                         f"{', '.join(FEEDBACK)}")
+    tasks += [(sc, name, "none", e) for e in estimators for name in feedback]
     keys = [(name, s) if e is None else (name, s, e) for _, name, s, e in tasks]
     calls = [(_run, t) for t in tasks]
-    if _plannable(sc):
+    if _plannable(sc) and any(n in PLANNING for n in names):
         calls.append((_optimum, sc))
-    calls.append((_margins_task, sc))  # designs again (IPOPT, the MPC's models): beside the runs, not after them
+    calls.append((_margins_task, (sc, names)))  # designs again (IPOPT, the MPC's models): beside the runs, not after them
     jobs, note = capped_jobs(jobs, len(calls))
     if progress and note:
         print(f"crane-mj: {note}", file=sys.stderr)
@@ -224,16 +260,16 @@ def compare(sc, out_dir, *, jobs=None, shaper=None, progress=True, sensing=(), f
         optimum = metrics.pop(("T_opt",), None)
         margins = metrics.pop(("margins",))["text"]
         metrics = {key: metrics[key] for key in keys}  # task order: the same scenario gives the same bytes
-        _plot(stage / f"compare.{fig_format}", signals, shaped)
+        _plot(stage / f"compare.{fig_format}", signals, shaped, names)
         if estimators:
-            _plot_sensing(stage / f"sensing.{fig_format}", signals, sc.sensing.estimator, estimators)
+            _plot_sensing(stage / f"sensing.{fig_format}", signals, sc.sensing.estimator, estimators, feedback[0])
         flat = {"/".join(key): m for key, m in metrics.items()}
         extra = {} if optimum is None else {"plan_optimum_s": optimum}
         write_json(stage / "metrics.json", {"scenario": sc.to_json(), "runs": flat, **extra})
-        text = _report(sc, metrics, shaped, signals.get(("mpc", "none"), {}).get("solve_ms"), optimum)
+        text = _report(sc, metrics, shaped, _solve_signals(signals), optimum, names)
         text = text.replace("Scenario (resolved):", margins + "\n\nScenario (resolved):")
         if estimators:
-            text = text.replace("Scenario (resolved):", _sensing_report(sc, metrics, estimators)
+            text = text.replace("Scenario (resolved):", _sensing_report(sc, metrics, estimators, feedback)
                                 + f"\n\n![sensing](sensing.{fig_format})\n\nScenario (resolved):")
         write_text(stage / "report.md", text.replace("![comparison](compare.png)", f"![comparison](compare.{fig_format})"))
     if progress:
@@ -241,22 +277,33 @@ def compare(sc, out_dir, *, jobs=None, shaper=None, progress=True, sensing=(), f
     return flat
 
 
-def _margins_task(sc):
+def _solve_signals(signals):
+    """The solve-time statistics of the MPC's row, else the NMPC's (None without either)."""
+    for name in ("mpc", "nmpc"):
+        stats = signals.get((name, "none"), {}).get("solve_ms")
+        if stats:
+            return stats
+    return None
+
+
+def _margins_task(args):
     """The margins table as a pool task: (("margins",), {"text": markdown}, None, s)."""
     t0 = time.perf_counter()
-    return ("margins",), {"text": _margins_report(sc)}, None, time.perf_counter() - t0
+    return ("margins",), {"text": _margins_report(*args)}, None, time.perf_counter() - t0
 
 
-def _margins_report(sc) -> str:
-    """Each design's margins on this scenario's linear model (crane_mj.analysis.analyze)."""
+def _margins_report(sc, chosen_names=COMPARED) -> str:
+    """Each built-in design's margins on this scenario's linear model (crane_mj.analysis.analyze)."""
     from .analyze import margins_markdown
 
-    names = list(dict.fromkeys(name for name, _ in _runs(sc, "none")))
-    return "Margins of each design on this scenario's linear model (`crane-mj analyze`, docs/analysis.md):\n\n" + \
-        margins_markdown(sc, names)
+    names = list(dict.fromkeys(name for name, _ in _runs(sc, "none", chosen_names)))
+    own = [n for n in names if ":" in n]
+    text = margins_markdown(sc, [n for n in names if ":" not in n]) if len(own) < len(names) else ""
+    text += "".join(f"\nNot analysed, {n}: a user's factory has no linear design to analyse." for n in own)
+    return "Margins of each design on this scenario's linear model (`crane-mj analyze`, docs/analysis.md):\n\n" + text
 
 
-def _report(sc, metrics, shaped, solve_ms=None, optimum=None) -> str:
+def _report(sc, metrics, shaped, solve_ms=None, optimum=None, names=COMPARED) -> str:
     lines = ["# Controller comparison", "",
              "Every controller on the same scenario, without and with input shaping "
              f"(`{shaped}`, tuned on the pendulum frequency of the planned rope length). "
@@ -269,13 +316,13 @@ def _report(sc, metrics, shaped, solve_ms=None, optimum=None) -> str:
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     t_min = _minimum_time(sc)
     t_opt = None if optimum is None else optimum.get("move")
-    for name, s in _runs(sc, shaped):
+    for name, s in _runs(sc, shaped, names):
         lines.append(_row(name, s, metrics[(name, s)], t_min, t_opt))
     failed = [f"{LABELS.get(k[0], k[0])}{'' if k[1] == 'none' else f' ({k[1]})'}" for k, m in metrics.items()
               if len(k) == 2 and "design_failed" in m]
     if failed:
         lines += ["", f"Could not be designed (the other controllers ran): {', '.join(failed)}."]
-    lines += ["", _planning_note(sc, t_min, solve_ms, optimum)]
+    lines += ["", _planning_note(sc, t_min, solve_ms, optimum, any(n in PLANNING for n in names))]
     lines += _notes(metrics, shaped)
     lines += ["", "Scenario (resolved):", "", "```", _toml_like(sc), "```", "", "![comparison](compare.png)", ""]
     return "\n".join(lines)
@@ -329,13 +376,15 @@ def _minimum_time(sc) -> float | None:
         return None
 
 
-def _planning_note(sc, t_min, stats, optimum=None) -> str:
+def _planning_note(sc, t_min, stats, optimum=None, planners=True) -> str:
     if t_min is None:
         return ("The drive-limited minimum travel time needs every moving axis's speed and acceleration limits; "
                 "**vs minimum** is left out.")
     text = (f"**vs minimum** is the time to 50 mm over the drive-limited minimum travel time, {t_min:.2f} s: the longest "
             "of each moving axis's trapezoid at its drive's speed and acceleration limits (sway ignored; the hoist may "
             "still move when the payload arrives).")
+    if not planners:
+        return text
     if not _plannable(sc):
         return text + " The planner and the MPC need force-mode drives with speed and acceleration limits and one move: not run."
     if optimum and "move" in optimum:
@@ -361,7 +410,7 @@ def _toml_like(sc) -> str:
     return "\n".join(out)
 
 
-def _plot(path, signals, shaped):
+def _plot(path, signals, shaped, names=COMPARED):
     import matplotlib
 
     matplotlib.use("Agg")
@@ -372,7 +421,7 @@ def _plot(path, signals, shaped):
 
     fig, axes = plt.subplots(4, 2, figsize=(11, 10), constrained_layout=True, sharex=True)
     for col, s in enumerate(("none", shaped)):
-        for name in COMPARED:
+        for name in names:
             if (name, s) not in signals:  # the planners run unshaped only, where they can run
                 continue
             sig = signals[(name, s)]
@@ -402,8 +451,8 @@ def _plot(path, signals, shaped):
     plt.close(fig)
 
 
-def _plot_sensing(path, signals, own, estimators):
-    """LQR's sway on each estimate: MuJoCo's, the estimate it acted on, and the
+def _plot_sensing(path, signals, own, estimators, name="lqr"):
+    """One feedback controller's (LQR's by default) sway on each estimate: MuJoCo's, the estimate it acted on, and the
     sway sensor's samples, on the same axes (deg)."""
     import matplotlib
 
@@ -412,7 +461,7 @@ def _plot_sensing(path, signals, own, estimators):
 
     from ..media.figures import save
 
-    runs = [(e, signals[("lqr", "none")] if e == own else signals[("lqr", "none", e)])
+    runs = [(e, signals[(name, "none")] if e == own else signals[(name, "none", e)])
             for e in dict.fromkeys([own, *estimators])]
     runs = [(e, sig) for e, sig in runs if "est_theta_x" in sig]
     fig, axes = plt.subplots(2, len(runs), figsize=(5.5 * len(runs), 6), constrained_layout=True, sharex=True,
@@ -425,7 +474,7 @@ def _plot_sensing(path, signals, own, estimators):
             if len(sig[f"sample_{axis}"]):
                 ax.plot(sig[f"sample_t_{axis}"], np.degrees(sig[f"sample_{axis}"]), ".", color="tab:blue", ms=2,
                         label="sensor samples")
-            ax.set_title(f"LQR on the {e} estimate: theta_{axis}")
+            ax.set_title(f"{LABELS.get(name, name)} on the {e} estimate: theta_{axis}")
             ax.set_ylabel("sway [deg]")
             ax.grid(alpha=0.3)
         axes[0, col].legend(fontsize=8)
