@@ -283,6 +283,7 @@ class MPC(Controller):
         self.solve_times = []  # (t s, seconds the solve took, accepted)
         self.misses = 0  # solves dropped (failed, or too slow with realtime): the last plan held
         self.osqp_solves = 0  # solves where a bound bound and OSQP was called
+        self.unbounded_solves = 0  # OSQP did not converge: the unconstrained optimum, clipped, acted
         self._next = 0.0
         self._u = None  # the last accepted plan of inputs, N (a list)
         self.planned_force = None  # the last accepted solve's own input sequence, N, before any clipping
@@ -411,9 +412,14 @@ class MPC(Controller):
         lim = 1.0 + FEASIBLE
         if (np.abs(V).max() > lim or np.abs(rows[:N]).max() > self.speed_limit * lim
                 or np.abs(rows[N:]).max() > self.max_sway * lim):
-            V = self._osqp(W, w, state, c, m)
-            if V is None:
-                return None
+            bounded = self._osqp(W, w, state, c, m)
+            if bounded is None:
+                # OSQP did not converge (a soft bound far violated, e.g. from a large start sway: thousands
+                # of ADMM iterations): the tracking optimum without the soft bounds, its force clipped, acts
+                # rather than the last plan, which knows nothing of the state it meets.
+                self.unbounded_solves += 1
+            else:
+                V = bounded
         self.planned_force = V * self.force_limit
         u_seq = np.clip(V, -1.0, 1.0)  # OSQP meets the bound to its tolerance, EPS
         # What the model predicts for the next solve from the input applied.

@@ -168,3 +168,23 @@ def test_the_run_says_when_solves_were_missed(monkeypatch, capsys):
         tr = run_scenario(sc)
     assert tr["solve_held_x"].sum() + tr["solve_held_y"].sum() == len(calls) // 3
     assert np.isfinite(tr["x"]).all()
+
+
+def test_a_qp_that_does_not_converge_acts_on_the_unconstrained_optimum():
+    # From a 20 deg sway (four times the 5 deg soft bound) OSQP's ADMM does not
+    # converge within its iterations: the MPC used to drop every such solve and
+    # push the plan's force (zero here) for ever, the sway never damped. The
+    # tracking optimum without the soft bounds, clipped to the force limit,
+    # acts instead. OSQP's cap is cut to 100 iterations so that every bounded
+    # solve fails fast (at the default 4000, 403 of 480 fail, at 75 ms each).
+    c = _mpc(_still_plan(0.0))
+    c(0.0, (0.0, 0.0, np.radians(20.0), 0.0), 0.0, 10.0)
+    c._solver.update_settings(max_iter=100)
+    x, us = _run(c, (0.0, 0.0, np.radians(20.0), 0.0), 24.0)
+    assert c.unbounded_solves > 0 and c.misses == 0
+    assert np.abs(us).max() <= FORCE * (1 + 1e-12)  # the hard bound still holds
+    # Damped: the pendulum's amplitude (angle, and rate over its frequency) from 20 deg to 4.0 deg in
+    # 24 s as measured (the force limit, 0.3 g of the moving mass, paces it); 20 deg, undamped, when
+    # the solves were dropped. The bound at 1.5x what was measured.
+    omega = np.sqrt(9.81 / 10.0)
+    assert np.hypot(x[2], x[3] / omega) < np.radians(6.0)

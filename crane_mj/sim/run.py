@@ -229,6 +229,10 @@ def _with_solve_times(tr: Trajectory, controllers: dict) -> Trajectory:
                     + (f" (the last solver error: {c.last_error})" if getattr(c, "last_error", None) else ""))
             warn(f"{getattr(c, 'name', 'mpc')} {axis}: {int(slow.sum())} of {len(times)} solves took longer than the "
                  f"{1e3 * c.period:g} ms control period (wall clock); {held}")
+        if getattr(c, "unbounded_solves", 0):
+            warn(f"{getattr(c, 'name', 'mpc')} {axis}: OSQP did not converge in {c.unbounded_solves} of {len(times)} "
+                 "solves (a soft speed or sway bound far violated); the tracking optimum without those bounds, its "
+                 "force clipped to the drive's limit, acted there")
     if not extra:
         return tr
     return dataclasses.replace(tr, columns={**tr.columns, **extra})
