@@ -416,8 +416,10 @@ class MPC(Controller):
             if bounded is None:
                 # OSQP did not converge (a soft bound far violated, e.g. from a large start sway: thousands
                 # of ADMM iterations): the tracking optimum without the soft bounds, its force clipped, acts
-                # rather than the last plan, which knows nothing of the state it meets.
+                # rather than the last plan, which knows nothing of the state it meets. Its plan is the
+                # clipped sequence: planned_force is what a solve planned within the hard bound.
                 self.unbounded_solves += 1
+                V = np.clip(V, -1.0, 1.0)
             else:
                 V = bounded
         self.planned_force = V * self.force_limit
