@@ -189,8 +189,8 @@ MUTANTS: list[Mutant] = [
       "h.target_length - l0, h.speed_limit, h.accel_limit)", "h.target_length - l0, h.speed_limit, 0.5 * h.accel_limit)",
       *PLANNED, "test_beyond.py"),
     M("mpc-force-bound-1.2", "mpc", "controllers/mpc.py",
-      ("-np.ones(nu), np.zeros(2 * ns)", "np.ones(nu), np.full(2 * ns, inf)"),
-      ("-1.2 * np.ones(nu), np.zeros(2 * ns)", "1.2 * np.ones(nu), np.full(2 * ns, inf)"), *PLANNED),
+      ("-np.ones(nu), np.zeros(2 * ns)", "np.ones(nu), np.full(2 * ns, np.inf)"),
+      ("-1.2 * np.ones(nu), np.zeros(2 * ns)", "1.2 * np.ones(nu), np.full(2 * ns, np.inf)"), *PLANNED),
     # ---- controllers -------------------------------------------------------------------------
     M("smc-boundary-default", "controllers", "controllers/smc.py", "BOUNDARY_LAYER = 0.01", "BOUNDARY_LAYER = 0.02",
       "test_pins_metrics.py", "test_controllers.py"),
