@@ -25,11 +25,13 @@ dropouts, gating and a changing rope length needs. No MuJoCo here.
 
 from __future__ import annotations
 
+import bisect
 import math
 
 import numpy as np
 
 from .base import STATE_SIZE, check_positive
+from .covariance import Block, Maps, x_step
 
 ANGLE = 2  # index of the sway angle in the state
 #: How unsure of the sway a filter starts, rad: a crane may start swinging
@@ -70,6 +72,45 @@ def steady_state_covariance(Phi, Qd, H, R) -> np.ndarray:
     return solve_discrete_are(Phi.T, H.T, Qd, np.atleast_2d(R))
 
 
+class _Design:
+    """One discretised model of a filter (a rope length of its grid): Phi,
+    Gamma and Qd, Phi's rows and Gamma as floats (the estimate's tick), and
+    the encoder's block maps per encoder variance and scale (made when first
+    needed, :func:`~controllers.covariance.riccati_maps`)."""
+
+    __slots__ = ("Phi", "PhiT", "Gamma", "Qd", "rows", "gamma", "_maps")
+
+    def __init__(self, Phi, Gamma, Qd):
+        self.Phi, self.PhiT, self.Gamma, self.Qd = Phi, Phi.T.copy(), Gamma, Qd
+        self.rows, self.gamma = Phi.tolist(), Gamma.tolist()
+        self._maps = {}
+
+    def maps(self, r: float, scale) -> Maps:
+        key = (r, scale.tobytes())
+        if key not in self._maps:
+            self._maps[key] = Maps(self.Phi, self.Qd, r, scale)
+        return self._maps[key]
+
+
+class _Lane:
+    """One run of the filter's recursion from a tick on: the estimate, or a
+    branch with a sway sample on its way. ``x`` (floats) is known at
+    ``tick``; ``blocks`` hold its covariances from that tick on."""
+
+    __slots__ = ("tick", "x", "blocks")
+
+    def __init__(self, tick: int, x, blocks: list):
+        self.tick, self.x, self.blocks = tick, tuple(x), blocks
+
+    def block_at(self, t: int) -> Block:
+        """The block that holds tick ``t``'s prior and gain (t0 < t <= end),
+        or the lane's first where ``t`` is its start."""
+        for b in reversed(self.blocks):
+            if b.t0 < t <= b.end or b.t0 == t == self.blocks[0].t0:
+                return b
+        raise AssertionError(f"no block of this lane holds tick {t}")  # pragma: no cover - a bookkeeping bug
+
+
 class KalmanFilter:
     """A discrete Kalman filter for one axis at the control tick.
 
@@ -97,6 +138,14 @@ class KalmanFilter:
         (it starts at zero): on top of the steady state's covariance, so that
         the first sway samples of a crane that starts swinging are not gated
         out as outliers (and the rate's, times the 10 m pendulum's 1 rad/s).
+
+    Notes
+    -----
+    The recursion is the textbook one, computed in another order: the
+    covariances of each lane (the estimate, and a branch per sway sample on
+    its way) a block of ticks at once (:mod:`controllers.covariance`), the
+    estimate a tick at a time in floats, a branch's estimate only when it is
+    looked at (a sample is gated, or it arrives).
     """
 
     def __init__(self, model, period: float, *, force_noise: float, position_variance: float,
@@ -117,10 +166,11 @@ class KalmanFilter:
         self.initial_sway_std = check_positive(initial_sway_std, "initial_sway_std", allow_zero=True)
         self._cache = {}
         self._start = {}  # the steady state's covariance per design, where a filter starts
+        self.scale = None  # each state's standard deviation in the steady state: the blocks' coordinates
         self._schedule(rope_length)
         self.reset()
 
-    def _design(self, rope_length):
+    def _design(self, rope_length) -> _Design:
         A, B, E = (np.asarray(m, float) for m in self.model(rope_length))
         B, E = B.reshape(-1), E.reshape(-1)
         n = self.n
@@ -138,7 +188,7 @@ class KalmanFilter:
             if len(_DESIGNS) > 8192:
                 _DESIGNS.clear()
             Phi, Gamma, Qd = discretize(Aa, Ba, G, Qc, self.period)
-            _DESIGNS[key] = Phi, Phi.T.copy(), Gamma[:, 0].copy(), Qd, *_augmented(Phi, Gamma[:, 0], Qd)
+            _DESIGNS[key] = _Design(Phi, Gamma[:, 0].copy(), Qd)
         return _DESIGNS[key]
 
     def _schedule(self, rope_length):
@@ -158,8 +208,9 @@ class KalmanFilter:
         self.key = key
         self.design_length = rope_length
 
-    def _use(self, design):
-        self.Phi, self.PhiT, self.Gamma, self.Qd, self._PhiTa, self._Qa, self._Ga = design
+    def _use(self, design: _Design):
+        self.design = design
+        self.Phi, self.PhiT, self.Gamma, self.Qd = design.Phi, design.PhiT, design.Gamma, design.Qd
 
     def steady_state(self) -> np.ndarray:
         """The a-priori covariance of the steady-state filter with every
@@ -180,35 +231,72 @@ class KalmanFilter:
         if self.key not in self._start:  # a DARE per design, not per reset
             self._start[self.key] = self.steady_state()
         P = self._start[self.key].copy()
+        if self.scale is None:
+            d = np.sqrt(np.diag(P))
+            self.scale = np.where(d > 0.0, d, 1.0)
         P[ANGLE, ANGLE] += self.initial_sway_std**2
         P[ANGLE + 1, ANGLE + 1] += self.initial_sway_std**2
         x, P = self._update(x, P, 0, position, self.r_pos)
-        self._x = [x] * self.size
-        self._P = [P] * self.size
-        self._u = [0.0] * self.size
-        self._z = [position] * self.size
-        self._l = [self.key] * self.size
-        self._S = _joined(x, P)[None]  # the branches: the estimate, then one per sample on its way
-        self._due = []  # the tick each pending branch's sample arrives at, in order
-        self.k = 0
+        self.k = self._base = 0
+        self._u, self._z = [0.0], [position]  # each tick's force and encoder sample, from tick _base on
+        self._changes, self._keys = [0], [self.key]  # the ticks the design changed at, and to which
+        self._lane = _Lane(0, x.tolist(), [self._block(0, P, self.design)])  # the estimate
+        self._branches, self._due = [], []  # a lane per sample on its way, and the tick each arrives at
+        self._hist = [(self._lane.x, self._lane.blocks[0])] * self.size  # the estimate at past ticks
         self.rejected = self.accepted = self.reopened = self.streak = 0
 
     @property
     def state(self) -> np.ndarray:
         """The current estimate [position, velocity, angle, rate(, force)]."""
-        return self._x[self.k % self.size]
+        return np.array(self._lane.x)
 
-    def _predict_update(self, S, u, z):
-        """One tick of every branch at once: ``S`` (b, n, n + 1), each
-        branch's [P | x], predicted with the force ``u`` N and updated with
-        the encoder's ``z`` m (a new array; one set of numpy calls whatever b
-        is): P and x from one product, Phi [P | x] diag(Phi', 1) + [Qd | Gamma u],
-        then [P | x] -= gain ([P | x]'s first row - [0 | z])."""
-        S = self.Phi @ S @ self._PhiTa + (self._Qa + self._Ga * u)
-        column = S[:, :, :1]
-        gain = column / (column[:, :1] + self.r_pos)
-        S -= gain * (S[:, :1] - _LAST[self.n] * z)
-        return S
+    @property
+    def estimate(self) -> tuple:
+        """:attr:`state` as a tuple of floats (m, m/s, rad, rad/s(, N))."""
+        return self._lane.x
+
+    def _block(self, t0: int, P, design: _Design) -> Block:
+        return Block(t0, P, design, design.maps(self.r_pos, self.scale), self.r_pos)
+
+    def _design_at(self, t: int) -> _Design:
+        """The design of tick ``t``'s prediction (the latest for ticks to come)."""
+        return self._cache[self._keys[bisect.bisect_right(self._changes, t) - 1]]
+
+    def _extend(self, lane: _Lane, upto: int) -> None:
+        """Blocks for ``lane`` up to tick ``upto``, each on the design of its
+        ticks (a new block where the rope's design changed)."""
+        b = lane.blocks[-1]
+        while b.end < upto:
+            t0 = b.end
+            b = self._block(t0, b.posterior(t0), self._design_at(t0 + 1))
+            i = bisect.bisect_right(self._changes, t0 + 1)
+            if i < len(self._changes):
+                b.end = min(b.end, self._changes[i] - 1)
+            lane.blocks.append(b)
+        while len(lane.blocks) > 1 and lane.blocks[0].end < lane.tick:
+            del lane.blocks[0]
+
+    def _changed(self, k: int) -> None:
+        """The design changed at tick ``k``: every lane's covariances from
+        tick k on again, on the new design."""
+        self._changes.append(k)
+        self._keys.append(self.key)
+        for lane in (self._lane, *self._branches):
+            lane.blocks = [b for b in lane.blocks if b.t0 < k]
+            lane.blocks[-1].end = k - 1
+            self._extend(lane, k)
+
+    def _advance(self, lane: _Lane, t: int) -> None:
+        """A branch's estimate carried to tick ``t`` through the inputs and
+        encoder samples since its last."""
+        self._extend(lane, t)
+        x, a, base = lane.x, lane.tick, self._base
+        for b in lane.blocks:
+            rows, gamma, gains = b.design.rows, b.design.gamma, b.rows
+            for s in range(max(a, b.t0) + 1, min(t, b.end) + 1):
+                x = x_step(rows, gamma, gains[s - b.t0 - 1], x, self._u[s - base], self._z[s - base])
+                a = s
+        lane.x, lane.tick = x, t
 
     @staticmethod
     def _update(x, P, i, z, r):
@@ -222,21 +310,48 @@ class KalmanFilter:
         over the last tick, then fuse the encoder's ``position`` m (in the
         estimate and in every branch of a sample on its way, see
         :meth:`sample_angle`; a branch whose sample arrives now becomes the
-        estimate)."""
+        estimate). Returns the new estimate (see :meth:`advance`)."""
+        return np.array(self.advance(u, position, rope_length))
+
+    def advance(self, u: float, position: float, rope_length: float | None = None) -> tuple:
+        """:meth:`step`, the estimate returned as a tuple of floats
+        [position m, velocity m/s, angle rad, rate rad/s(, force N)] (no numpy)."""
+        k = self.k = self.k + 1
         if rope_length is not None and rope_length != self.design_length:
+            key = self.key
             self._schedule(rope_length)
-        self.k += 1
-        j = self.k % self.size
-        self._u[j], self._z[j], self._l[j] = u, position, self.key
-        S = self._predict_update(self._S, u, position)
+            if self.key != key:
+                self._changed(k)
+        self._u.append(u)
+        self._z.append(position)
         due = self._due
-        if due and due[0] <= self.k:
-            arrived = sum(d <= self.k for d in due)
-            S, self._due = S[arrived:], due[arrived:]
-        self._S = S
-        n = self.n
-        self._x[j], self._P[j] = S[0, :, n], S[0, :, :n]
-        return self._x[j]
+        if due and due[0] <= self.k:  # a branch's sample arrives: the branch is the estimate
+            arrived = sum(d <= k for d in due)
+            lane = self._branches[arrived - 1]
+            self._advance(lane, k)
+            self._lane, self._branches, self._due = lane, self._branches[arrived:], due[arrived:]
+            b = lane.block_at(k)
+        else:
+            lane = self._lane
+            b = lane.blocks[-1]
+            if k > b.end:
+                self._extend(lane, k)
+                b = lane.blocks[-1]
+            d = b.design
+            lane.x, lane.tick = x_step(d.rows, d.gamma, b.rows[k - b.t0 - 1], lane.x, u, position), k
+        self._hist[k % self.size] = lane.x, b
+        if k - self._base >= 4096:
+            self._forget()
+        return lane.x
+
+    def _forget(self) -> None:
+        """Drop the inputs no lane and no late sample can need any more."""
+        keep = min([self.k - self.size, *(lane.tick for lane in self._branches)])
+        if keep > self._base:
+            del self._u[:keep - self._base], self._z[:keep - self._base]
+            self._base = keep
+            i = bisect.bisect_right(self._changes, keep) - 1
+            del self._changes[:i], self._keys[:i]
 
     def _gated(self, x, P, angle):
         """``P`` to fuse the sway sample ``angle`` rad with (the sway's
@@ -258,6 +373,20 @@ class KalmanFilter:
         self.accepted += 1
         return P
 
+    def _fused(self, x, P, angle: float, t: int) -> _Lane | None:
+        """A lane from tick ``t`` with the sway sample ``angle`` fused into
+        the estimate ``x`` (floats) and covariance ``P`` of that tick, or
+        None where the gate keeps it out."""
+        P = self._gated(x, P, angle)
+        if P is None:
+            return None
+        x, P = self._update(np.array(x), P, ANGLE, angle, self.r_ang)
+        lane = _Lane(t, x.tolist(), [self._block(t, P, self._design_at(t + 1))])
+        i = bisect.bisect_right(self._changes, t + 1)
+        if i < len(self._changes):  # (a sample fused in the past: its ticks' designs since)
+            lane.blocks[0].end = min(lane.blocks[0].end, self._changes[i] - 1)
+        return lane
+
     def sample_angle(self, angle: float, delay: int) -> bool:
         """Hand over a sway sample when it is taken, to be fused as on its arrival.
 
@@ -265,11 +394,12 @@ class KalmanFilter:
         :meth:`fuse_angle` would make of it ``delay`` ticks later, computed
         ahead. The sample is gated and fused now in a branch of the estimate
         (on top of every sample taken before it); :meth:`step` carries the
-        branch forward with the estimate's force and encoder samples in the
-        same numpy calls (the replay's arithmetic, without replaying), and
-        at the step ``delay`` ticks on the branch becomes the estimate. Until
-        then :attr:`state` is the estimate without it. Not to be mixed with
-        :meth:`fuse_angle` while a branch is on its way.
+        branch's covariance forward with the estimate's in blocks of ticks,
+        and the branch's estimate through the same forces and encoder
+        samples when it is next looked at (the replay's arithmetic, without
+        replaying); at the step ``delay`` ticks on the branch becomes the
+        estimate. Until then :attr:`state` is the estimate without it. Not
+        to be mixed with :meth:`fuse_angle` while a branch is on its way.
 
         Parameters
         ----------
@@ -289,19 +419,18 @@ class KalmanFilter:
         if self._due and self.k + max(int(delay), 0) < self._due[-1]:
             raise ValueError(f"a sway sample {delay} ticks late would arrive before one taken earlier "
                              f"(at tick {self._due[-1]}); samples arrive in the order they were taken")
-        n = self.n
-        x, P = self._S[-1, :, n], self._S[-1, :, :n]  # every sample taken before this one fused
-        P = self._gated(x, P, angle)
-        if P is None:
+        k = self.k
+        last = self._branches[-1] if self._branches else self._lane  # every sample taken before this one fused
+        self._advance(last, k)
+        lane = self._fused(last.x, last.block_at(k).posterior(k), angle, k)
+        if lane is None:
             return False
-        x, P = self._update(x, P, ANGLE, angle, self.r_ang)
         if delay <= 0:  # arrives now: the estimate (every earlier sample has arrived)
-            self._S, self._due = _joined(x, P)[None], []
-            j = self.k % self.size
-            self._x[j], self._P[j] = x, P
+            self._lane, self._branches, self._due = lane, [], []
+            self._hist[k % self.size] = lane.x, lane.blocks[0]
         else:
-            self._S = np.concatenate((self._S, _joined(x, P)[None]))
-            self._due.append(self.k + int(delay))
+            self._branches.append(lane)
+            self._due.append(k + int(delay))
         return True
 
     def fuse_angle(self, angle: float, ticks_ago: int) -> bool:
@@ -317,45 +446,19 @@ class KalmanFilter:
             self.rejected += 1
             return False
         s = self.k - ticks_ago
-        i = s % self.size
-        x, P = self._x[i], self._gated(self._x[i], self._P[i], angle)
-        if P is None:
+        x, b = self._hist[s % self.size]
+        lane = self._fused(x, b.posterior(s), angle, s)
+        if lane is None:
             return False
-        self._x[i], self._P[i] = self._update(x, P, ANGLE, angle, self.r_ang)
-        now = self.key
-        S, n = _joined(self._x[i], self._P[i])[None], self.n
-        for step in range(s + 1, self.k + 1):
-            j = step % self.size
-            if self._l[j] != self.key:  # the design of that tick's rope length
-                self.key = self._l[j]
-                self._use(self._cache[self.key])
-            S = self._predict_update(S, self._u[j], self._z[j])
-            self._x[j], self._P[j] = S[0, :, n], S[0, :, :n]
-        self.key = now
-        self._use(self._cache[now])
-        self._S = S
+        self._extend(lane, self.k)
+        x, base = lane.x, self._base
+        for t in range(s + 1, self.k + 1):  # the replay, each tick kept for a sample later still
+            b = lane.block_at(t)
+            x = x_step(b.design.rows, b.design.gamma, b.rows[t - b.t0 - 1], x, self._u[t - base], self._z[t - base])
+            self._hist[t % self.size] = x, b
+        lane.x, lane.tick = x, self.k
+        self._lane = lane
         return True
-
-
-#: [0, ..., 0, 1] of n + 1 numbers for an n-state filter: where the encoder's
-#: sample enters a branch's correction.
-_LAST = {n: np.eye(n + 1)[n] for n in (STATE_SIZE, STATE_SIZE + 1)}
-
-
-def _augmented(Phi, Gamma, Qd):
-    """diag(Phi', 1), [Qd | 0] and [0 | Gamma] of a design: what steps a
-    branch's [P | x] in one product (KalmanFilter._predict_update)."""
-    n = Phi.shape[0]
-    PhiTa = np.eye(n + 1)
-    PhiTa[:n, :n] = Phi.T
-    Qa, Ga = np.zeros((n, n + 1)), np.zeros((n, n + 1))
-    Qa[:, :n], Ga[:, n] = Qd, Gamma
-    return PhiTa, Qa, Ga
-
-
-def _joined(x, P):
-    """A branch's [P | x], (n, n + 1)."""
-    return np.concatenate((P, x[:, None]), axis=1)
 
 
 class FilteredDifferentiator:

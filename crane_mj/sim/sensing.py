@@ -155,12 +155,13 @@ class Observer:
             if n == 0:
                 f.reset(z[i])
             else:
-                f.step(force[self.actuators[i]], z[i], l)
+                f.advance(force[self.actuators[i]], z[i], l)
             if sample is not None and sample[axis] is not None:
                 # Fused on its way, the estimate at its arrival (the filter's
-                # replay, computed ahead in the same numpy calls as the steps).
+                # replay, computed ahead: its covariances in blocks, its estimate when next looked at).
                 f.sample_angle(sample[axis], self.queue[-1][0] - n)
-            states.append(tuple(f.state[:4].tolist()))
+            x = f.estimate
+            states.append(x if len(x) == 4 else x[:4])
         self.queue.clear()  # the filters hold what is on its way
         return states
 
