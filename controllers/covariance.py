@@ -167,3 +167,42 @@ def x_step(rows, gamma, gain, x, u: float, z: float) -> tuple:
     y = [sum(map(mul, row, x)) + gi * u for row, gi in zip(rows, gamma)]
     nu = z - y[0]
     return tuple(yi + ki * nu for yi, ki in zip(y, gain))
+
+
+class Design:
+    """One discretised model of a filter (a rope length of its grid): Phi,
+    Gamma and Qd, Phi's rows and Gamma as floats (the estimate's tick), and
+    the encoder's block maps per encoder variance and scale (made when first
+    needed, :class:`Maps`)."""
+
+    __slots__ = ("Phi", "PhiT", "Gamma", "Qd", "rows", "gamma", "_maps")
+
+    def __init__(self, Phi, Gamma, Qd):
+        self.Phi, self.PhiT, self.Gamma, self.Qd = Phi, Phi.T.copy(), Gamma, Qd
+        self.rows, self.gamma = Phi.tolist(), Gamma.tolist()
+        self._maps = {}
+
+    def maps(self, r: float, scale) -> Maps:
+        key = (r, scale.tobytes())
+        if key not in self._maps:
+            self._maps[key] = Maps(self.Phi, self.Qd, r, scale)
+        return self._maps[key]
+
+
+class Lane:
+    """One run of the filter's recursion from a tick on: the estimate, or a
+    branch with a sway sample on its way. ``x`` (floats) is known at
+    ``tick``; ``blocks`` hold its covariances from that tick on."""
+
+    __slots__ = ("tick", "x", "blocks")
+
+    def __init__(self, tick: int, x, blocks: list):
+        self.tick, self.x, self.blocks = tick, tuple(x), blocks
+
+    def block_at(self, t: int) -> Block:
+        """The block that holds tick ``t``'s prior and gain (t0 < t <= end),
+        or the lane's first where ``t`` is its start."""
+        for b in reversed(self.blocks):
+            if b.t0 < t <= b.end or b.t0 == t == self.blocks[0].t0:
+                return b
+        raise AssertionError(f"no block of this lane holds tick {t}")  # pragma: no cover - a bookkeeping bug

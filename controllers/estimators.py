@@ -31,7 +31,7 @@ import math
 import numpy as np
 
 from .base import STATE_SIZE, check_positive
-from .covariance import Block, Maps, x_step
+from .covariance import Block, Design, Lane, x_step
 
 ANGLE = 2  # index of the sway angle in the state
 #: How unsure of the sway a filter starts, rad: a crane may start swinging
@@ -70,45 +70,6 @@ def steady_state_covariance(Phi, Qd, H, R) -> np.ndarray:
 
     H = np.atleast_2d(H)
     return solve_discrete_are(Phi.T, H.T, Qd, np.atleast_2d(R))
-
-
-class _Design:
-    """One discretised model of a filter (a rope length of its grid): Phi,
-    Gamma and Qd, Phi's rows and Gamma as floats (the estimate's tick), and
-    the encoder's block maps per encoder variance and scale (made when first
-    needed, :func:`~controllers.covariance.riccati_maps`)."""
-
-    __slots__ = ("Phi", "PhiT", "Gamma", "Qd", "rows", "gamma", "_maps")
-
-    def __init__(self, Phi, Gamma, Qd):
-        self.Phi, self.PhiT, self.Gamma, self.Qd = Phi, Phi.T.copy(), Gamma, Qd
-        self.rows, self.gamma = Phi.tolist(), Gamma.tolist()
-        self._maps = {}
-
-    def maps(self, r: float, scale) -> Maps:
-        key = (r, scale.tobytes())
-        if key not in self._maps:
-            self._maps[key] = Maps(self.Phi, self.Qd, r, scale)
-        return self._maps[key]
-
-
-class _Lane:
-    """One run of the filter's recursion from a tick on: the estimate, or a
-    branch with a sway sample on its way. ``x`` (floats) is known at
-    ``tick``; ``blocks`` hold its covariances from that tick on."""
-
-    __slots__ = ("tick", "x", "blocks")
-
-    def __init__(self, tick: int, x, blocks: list):
-        self.tick, self.x, self.blocks = tick, tuple(x), blocks
-
-    def block_at(self, t: int) -> Block:
-        """The block that holds tick ``t``'s prior and gain (t0 < t <= end),
-        or the lane's first where ``t`` is its start."""
-        for b in reversed(self.blocks):
-            if b.t0 < t <= b.end or b.t0 == t == self.blocks[0].t0:
-                return b
-        raise AssertionError(f"no block of this lane holds tick {t}")  # pragma: no cover - a bookkeeping bug
 
 
 class KalmanFilter:
@@ -170,7 +131,7 @@ class KalmanFilter:
         self._schedule(rope_length)
         self.reset()
 
-    def _design(self, rope_length) -> _Design:
+    def _design(self, rope_length) -> Design:
         A, B, E = (np.asarray(m, float) for m in self.model(rope_length))
         B, E = B.reshape(-1), E.reshape(-1)
         n = self.n
@@ -188,7 +149,7 @@ class KalmanFilter:
             if len(_DESIGNS) > 8192:
                 _DESIGNS.clear()
             Phi, Gamma, Qd = discretize(Aa, Ba, G, Qc, self.period)
-            _DESIGNS[key] = _Design(Phi, Gamma[:, 0].copy(), Qd)
+            _DESIGNS[key] = Design(Phi, Gamma[:, 0].copy(), Qd)
         return _DESIGNS[key]
 
     def _schedule(self, rope_length):
@@ -208,7 +169,7 @@ class KalmanFilter:
         self.key = key
         self.design_length = rope_length
 
-    def _use(self, design: _Design):
+    def _use(self, design: Design):
         self.design = design
         self.Phi, self.PhiT, self.Gamma, self.Qd = design.Phi, design.PhiT, design.Gamma, design.Qd
 
@@ -240,7 +201,7 @@ class KalmanFilter:
         self.k = self._base = 0
         self._u, self._z = [0.0], [position]  # each tick's force and encoder sample, from tick _base on
         self._changes, self._keys = [0], [self.key]  # the ticks the design changed at, and to which
-        self._lane = _Lane(0, x.tolist(), [self._block(0, P, self.design)])  # the estimate
+        self._lane = Lane(0, x.tolist(), [self._block(0, P, self.design)])  # the estimate
         self._branches, self._due = [], []  # a lane per sample on its way, and the tick each arrives at
         self._hist = [(self._lane.x, self._lane.blocks[0])] * self.size  # the estimate at past ticks
         self.rejected = self.accepted = self.reopened = self.streak = 0
@@ -255,14 +216,14 @@ class KalmanFilter:
         """:attr:`state` as a tuple of floats (m, m/s, rad, rad/s(, N))."""
         return self._lane.x
 
-    def _block(self, t0: int, P, design: _Design) -> Block:
+    def _block(self, t0: int, P, design: Design) -> Block:
         return Block(t0, P, design, design.maps(self.r_pos, self.scale), self.r_pos)
 
-    def _design_at(self, t: int) -> _Design:
+    def _design_at(self, t: int) -> Design:
         """The design of tick ``t``'s prediction (the latest for ticks to come)."""
         return self._cache[self._keys[bisect.bisect_right(self._changes, t) - 1]]
 
-    def _extend(self, lane: _Lane, upto: int) -> None:
+    def _extend(self, lane: Lane, upto: int) -> None:
         """Blocks for ``lane`` up to tick ``upto``, each on the design of its
         ticks (a new block where the rope's design changed)."""
         b = lane.blocks[-1]
@@ -286,7 +247,7 @@ class KalmanFilter:
             lane.blocks[-1].end = k - 1
             self._extend(lane, k)
 
-    def _advance(self, lane: _Lane, t: int) -> None:
+    def _advance(self, lane: Lane, t: int) -> None:
         """A branch's estimate carried to tick ``t`` through the inputs and
         encoder samples since its last."""
         self._extend(lane, t)
@@ -373,7 +334,7 @@ class KalmanFilter:
         self.accepted += 1
         return P
 
-    def _fused(self, x, P, angle: float, t: int) -> _Lane | None:
+    def _fused(self, x, P, angle: float, t: int) -> Lane | None:
         """A lane from tick ``t`` with the sway sample ``angle`` fused into
         the estimate ``x`` (floats) and covariance ``P`` of that tick, or
         None where the gate keeps it out."""
@@ -381,7 +342,7 @@ class KalmanFilter:
         if P is None:
             return None
         x, P = self._update(np.array(x), P, ANGLE, angle, self.r_ang)
-        lane = _Lane(t, x.tolist(), [self._block(t, P, self._design_at(t + 1))])
+        lane = Lane(t, x.tolist(), [self._block(t, P, self._design_at(t + 1))])
         i = bisect.bisect_right(self._changes, t + 1)
         if i < len(self._changes):  # (a sample fused in the past: its ticks' designs since)
             lane.blocks[0].end = min(lane.blocks[0].end, self._changes[i] - 1)
