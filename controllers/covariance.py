@@ -163,7 +163,8 @@ def x_step(rows, gamma, gain, x, u: float, z: float) -> tuple:
         y0 = a * x0 + b * x1 + c * x2 + d * x3 + g0 * u
         nu = z - y0
         return (y0 + k0 * nu, e * x0 + f * x1 + g * x2 + h * x3 + g1 * u + k1 * nu,
-                i * x0 + j * x1 + k * x2 + l * x3 + g2 * u + k2 * nu, m * x0 + n * x1 + o * x2 + p * x3 + g3 * u + k3 * nu)
+                i * x0 + j * x1 + k * x2 + l * x3 + g2 * u + k2 * nu,
+                m * x0 + n * x1 + o * x2 + p * x3 + g3 * u + k3 * nu)
     y = [sum(map(mul, row, x)) + gi * u for row, gi in zip(rows, gamma)]
     nu = z - y[0]
     return tuple(yi + ki * nu for yi, ki in zip(y, gain))

@@ -120,13 +120,15 @@ def main(argv=None):
     cases["realistic"] = ("bare mj_step, moving", _bare(rmodel, rdata, n),
                           {f"closed loop {k}": _closed(sc, rmodel, rdata) for k, sc in real.items()})
     best = {(c, name): math.inf for c, (bare, _, loops) in cases.items() for name in (bare, *loops)}
+    load = os.getloadavg()[0]
     for _ in range(args.repeats):
         for c, (bare_name, bare, loops) in cases.items():
             for name, fn in ((bare_name, bare), *loops.items()):
                 t0 = time.perf_counter()
                 fn()
                 best[(c, name)] = min(best[(c, name)], time.perf_counter() - t0)
-    print(f"{n} steps per trial, best of {args.repeats}; RK4 at 1 ms, both axes controlled, every sample recorded")
+    print(f"{n} steps per trial, best of {args.repeats}; RK4 at 1 ms, both axes controlled, every sample recorded; "
+          f"load average {load:.2f} before, {os.getloadavg()[0]:.2f} after, {os.cpu_count()} CPUs")
     scenarios = {"thesis": thesis, "realistic": real}
     for c, (bare_name, _, loops) in cases.items():
         base = best[(c, bare_name)]
