@@ -85,7 +85,7 @@ class Maps:
         self.row = np.ascontiguousarray(self.A[:, 0].T)  # A_i' e0, (n, ticks)
         self.column = np.ascontiguousarray(self.Q[:, :, 0].T)  # Q_i e0
         self.upper = np.triu_indices(n)
-        self.packed = np.ascontiguousarray(self.G[:, *self.upper].T)  # G_i's upper triangle, row by row
+        self.packed = np.ascontiguousarray(self.G[:, self.upper[0], self.upper[1]].T)  # G_i's upper triangle, row by row
         self.soa = np.ascontiguousarray(self.A.transpose(1, 2, 0))  # A_i's entries, (n, n, ticks)
 
 

@@ -7,7 +7,8 @@ a slow and late sway sensor, the drive's own force) instead of read exactly.
   from the hoist's encoder, a late sway sample fused at its own time and its
   correction carried forward through the inputs since (replayed on arrival,
   :meth:`~KalmanFilter.fuse_angle`, or, handed over when taken, stepped in a
-  branch beside the estimate until it arrives, :meth:`~KalmanFilter.sample_angle`), lost
+  branch beside the estimate until it arrives, :meth:`~KalmanFilter.sample_angle`;
+  the covariances a block of ticks at a time, :mod:`controllers.covariance`), lost
   samples skipped and samples far from the prediction gated out. Without a
   sway sensor it is the *sensorless* observer: the sway is observable from
   the cart's position alone through the coupling term m g / M of the cart's
@@ -38,8 +39,11 @@ ANGLE = 2  # index of the sway angle in the state
 #: by a few degrees (and a few deg/s).
 INITIAL_SWAY_STD = math.radians(3.0)
 #: Discretised designs by their model, noise and period: the matrix
-#: exponentials cost more than a tick (runs of one crane share them).
+#: exponentials and the block maps (3.7 ms a design) cost more than a tick
+#: (runs of one crane share them). At most this many are kept (a design
+#: with its maps holds 0.1-0.3 MB; a hoisting run of realistic.toml meets 140).
 _DESIGNS: dict = {}
+MAX_DESIGNS = 512
 #: Sway samples gated out in a row before the filter doubts itself instead.
 MAX_REJECTED = 3
 
@@ -146,7 +150,7 @@ class KalmanFilter:
             Qc[2, 2] = self.drift**2
         key = (Aa.tobytes(), Ba.tobytes(), G.tobytes(), Qc.tobytes(), self.period)
         if key not in _DESIGNS:
-            if len(_DESIGNS) > 8192:
+            if len(_DESIGNS) >= MAX_DESIGNS:
                 _DESIGNS.clear()
             Phi, Gamma, Qd = discretize(Aa, Ba, G, Qc, self.period)
             _DESIGNS[key] = Design(Phi, Gamma[:, 0].copy(), Qd)
@@ -411,6 +415,7 @@ class KalmanFilter:
         lane = self._fused(x, b.posterior(s), angle, s)
         if lane is None:
             return False
+        self._hist[s % self.size] = lane.x, lane.blocks[0]
         self._extend(lane, self.k)
         x, base = lane.x, self._base
         for t in range(s + 1, self.k + 1):  # the replay, each tick kept for a sample later still

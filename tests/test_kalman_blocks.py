@@ -144,6 +144,29 @@ def test_the_block_filter_is_the_plain_one_with_its_replays(drift, ahead):
     assert len(f._changes) > 40  # the design changed under every lane, many times
 
 
+def test_a_second_sample_of_one_tick_is_fused_on_top_of_the_first():
+    """fuse_angle for a tick now and, from a second sensor, for the same
+    tick 20 ticks later (while hoisting): the second lands on the estimate
+    with the first fused, as in the plain filter's replay."""
+    ticks = 400
+    u, z, _, _, rope = _inputs(ticks, seed=3)
+    angle = 0.03 * np.sin(np.arange(ticks) * DT + 0.3)  # no outliers: both samples are taken
+    f = KalmanFilter(_model, DT, force_noise=2e4, position_variance=R_POS, angle_variance=R_ANG, history=LATENCY + 1)
+    f.reset(z[0])
+    ref = Replay(f, z[0], 10.0)
+    worst, scale = 0.0, 1.0 + np.zeros(4)
+    scale[2:] = 0.03
+    for n in range(1, ticks):
+        f.step(u[n], z[n], rope[n] - 1e-3 * n)
+        ref.step(u[n], z[n], rope[n] - 1e-3 * n)
+        for taken, delta in ((n, 0.001), (n - 20, -0.001)):
+            if taken > 0 and taken % 50 == 0:
+                assert f.fuse_angle(angle[taken] + delta, n - taken)
+                ref.fuse(angle[taken] + delta, taken)
+        worst = max(worst, np.abs((f.state - ref.x[n]) / scale).max())
+    assert worst < 1e-11  # achieved ~1e-14; the second fused on the estimate without the first errs by 0.25
+
+
 def test_a_block_gives_the_gains_of_the_recursion_in_80_bits():
     """A block's gains and posterior covariances against the tick-by-tick
     recursion in numpy's long double (19 digits), over a whole block, for
@@ -180,7 +203,8 @@ def test_the_stacked_solve_is_numpys():
         M = rng.standard_normal((50, n, n))
         S = M @ M.transpose(0, 2, 1) + 0.1 * np.eye(n)
         b = rng.standard_normal((50, n))
-        packed = S[:, *np.triu_indices(n)].T
+        upper = np.triu_indices(n)
+        packed = S[:, upper[0], upper[1]].T
         np.testing.assert_allclose(spd_solve(packed, b.T).T, np.linalg.solve(S, b[:, :, None])[:, :, 0],
                                    rtol=1e-10, atol=1e-12)
 
