@@ -3,6 +3,7 @@
     python scripts/eval_policy.py --episodes 100                  # all three, the table of docs/gym.md
     python scripts/eval_policy.py --controllers policy            # one of them; merged into the saved rows
     python scripts/eval_policy.py --table                         # the saved rows' table
+    python scripts/eval_policy.py --jobs 2                        # episodes in 2 worker processes
 
 Episode i is the scenario CraneMJRandom-v0 draws at ``reset(seed=1_000_000 + i)``
 (training seeds its environments from 0 on, so these are held out): start,
@@ -30,6 +31,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import multiprocessing
 import os
 import sys
 import time
@@ -84,6 +86,14 @@ def run_one(sc, name: str, period) -> dict:
             "final_error_mm": final, "wall_s": wall}
 
 
+def run_episode(job) -> tuple:
+    """(i, {label: row}) of held-out episode ``i`` under each of ``labels`` (a worker's task)."""
+    i, labels = job
+    warnings.filterwarnings("ignore", module="crane_mj")  # the drawn scenarios' notes (a gust after the end, ...)
+    sc = episode_scenario(i)
+    return i, {label: {"episode": i, **run_one(sc, *CONTROLLERS[label])} for label in labels}
+
+
 def summarise(rows: list) -> dict:
     """Arrival rate, the median and 90th percentile of the time to +/- 50 mm
     (s) and the median residual sway (mm) over the arrived episodes; how many diverged."""
@@ -129,6 +139,7 @@ def main(argv=None) -> int:
     ap.add_argument("--start", type=int, default=0, help="first episode to run (to go on with a saved run)")
     ap.add_argument("--weights", default=str(HERE / "policy_weights.npz"), help="the policy's .npz")
     ap.add_argument("--out", default=str(RESULTS), help="the rows, JSON (merged with what is there)")
+    ap.add_argument("--jobs", type=int, default=1, help="worker processes, one episode each at a time (default 1)")
     ap.add_argument("--table", action="store_true", help="print the table of the saved rows (--out) and stop")
     args = ap.parse_args(argv)
     if args.table:
@@ -142,6 +153,9 @@ def main(argv=None) -> int:
         print("every saved row:")
         print("\n".join(table_lines(saved)))
         return 0
+    if args.jobs < 1:
+        print(f"error: --jobs must be at least 1, got {args.jobs}", file=sys.stderr)
+        return 2
     if args.episodes < 1 or not 0 <= args.start < args.episodes:
         print(f"error: --episodes must be at least 1 and --start in [0, episodes), got {args.episodes} and "
               f"{args.start}", file=sys.stderr)
@@ -155,16 +169,21 @@ def main(argv=None) -> int:
     saved = json.loads(out.read_text()) if out.is_file() else {}
     saved["held_out_seeds"] = f"{HELD_OUT} + episode"
     kept = saved.setdefault("rows", {})
-    for i in range(args.start, args.episodes):
-        sc = episode_scenario(i)
-        for label in args.controllers:
-            row = {"episode": i, **run_one(sc, *CONTROLLERS[label])}
-            kept[label] = [r for r in kept.get(label, []) if r["episode"] != i] + [row]
-        print(f"episode {i + 1}/{args.episodes}: " + ", ".join(
-            f"{k} {'arrived' if kept[k][-1]['arrived'] else 'missed'}" for k in args.controllers), flush=True)
-        tmp = out.with_name(out.name + ".tmp")  # saved per episode: a run cut short keeps what it did
-        tmp.write_text(json.dumps(saved, indent=1))
-        os.replace(tmp, out)
+    jobs = [(i, args.controllers) for i in range(args.start, args.episodes)]
+    pool = multiprocessing.get_context("spawn").Pool(args.jobs) if args.jobs > 1 else None
+    try:
+        done = pool.imap_unordered(run_episode, jobs) if pool else map(run_episode, jobs)
+        for n, (i, rows) in enumerate(done, 1):
+            for label, row in rows.items():
+                kept[label] = [r for r in kept.get(label, []) if r["episode"] != i] + [row]
+            print(f"episode {i + 1} ({n}/{len(jobs)}): " + ", ".join(
+                f"{k} {'arrived' if rows[k]['arrived'] else 'missed'}" for k in args.controllers), flush=True)
+            tmp = out.with_name(out.name + ".tmp")  # saved per episode: a run cut short keeps what it did
+            tmp.write_text(json.dumps(saved, indent=1))
+            os.replace(tmp, out)
+    finally:
+        if pool:
+            pool.close()
     for label in kept:
         kept[label] = sorted((r for r in kept[label] if r["episode"] < args.episodes), key=lambda r: r["episode"])
     print(f"\nheld-out CraneMJRandom-v0 episodes (seeds {HELD_OUT} + i)")

@@ -4,9 +4,11 @@
         --controller scripts/policy_controller.py:factory --video policy.mp4
 
 ``factory(scenario)`` returns a whole-crane controller that runs the trained
-SAC actor (its deterministic action, tanh of the mean) in numpy from
+actor (stable-baselines3's SAC actor, imitation then SAC-trained by
+train_policy.py; its deterministic action, tanh of the mean) in numpy from
 ``scripts/policy_weights.npz`` (the actor's layers, exported by
 train_policy.py; neither torch nor stable-baselines3 is needed to run it).
+The network alone acts: the teacher it imitated at training is not in it.
 Set CRANE_MJ_POLICY to another .npz to run another policy.
 
 The policy was trained at the environments' 0.1 s tick: at a shorter

@@ -406,3 +406,32 @@ def test_the_shipped_policy_runs_as_a_user_controller(tmp_path):
     assert main(["run", REALISTIC, "--set", "sim.duration=1", "--controller",
                  str(ROOT / "scripts" / "policy_controller.py") + ":factory", "--csv", str(csv), "--quiet"]) == 0
     assert len(csv.read_text().splitlines()) > 100
+
+
+def test_the_imitation_teacher_is_a_stable_lqr_that_cruises_below_the_speed_limits():
+    # scripts/train_policy.py's teacher (training only): for every rope CraneMJRandom-v0 draws or hoists to, its
+    # discrete LQR gain stabilises the analytic pendulum at the 0.1 s tick, and far from the goal (the error
+    # saturated) its action is zero at CRUISE x the speed limit, at rest and level: it cruises there, below the limit.
+    import runpy
+
+    import scipy.linalg
+
+    module = runpy.run_path(str(ROOT / "scripts" / "train_policy.py"))
+    teacher, gain = module["teacher"], module["_gain"]
+    for axis in ("x", "y"):
+        for rope in (4.0, 5.0, 10.0, 15.0):
+            l, b = rope, np.array([[0.0], [1.0], [0.0], [-1.0 / rope]]) * module["ACCEL"][axis]
+            a = np.array([[0, 1, 0, 0], [0, 0, 0, 0], [0, 0, 0, 1], [0, 0, -9.81 / l, 0]], dtype=float)
+            m = np.zeros((5, 5))
+            m[:4, :4], m[:4, 4:] = a * 0.1, b * 0.1
+            e = scipy.linalg.expm(m)
+            k = np.array(gain(axis, int(round(rope * 20))))
+            closed = e[:4, :4] - e[:4, 4:] @ k[None, :]
+            assert np.max(np.abs(np.linalg.eigvals(closed))) < 1.0  # stable: every pole inside the unit circle
+    cruise = {axis: module["CRUISE"] * module["VMAX"][axis] for axis in ("x", "y")}
+    far = teacher([0.0, cruise["x"], 0.0, 0.0, 0.0, cruise["y"], 0.0, 0.0, 10.0, 40.0, 30.0])
+    np.testing.assert_allclose(far, [0.0, 0.0], atol=1e-9)  # at the cruise speed, far away: no more push
+    slow = teacher([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 10.0, 40.0, -30.0])
+    assert slow[0] > 0.5 and slow[1] < -0.5  # at rest, far away: it drives towards the goal on both axes
+    near = teacher([20.0, 0.0, 0.0, 0.0, 8.0, 0.0, 0.0, 0.0, 10.0, 20.0, 8.0])
+    np.testing.assert_allclose(near, [0.0, 0.0], atol=1e-12)  # on the goal at rest: nothing
