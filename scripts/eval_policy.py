@@ -88,8 +88,10 @@ def run_one(sc, name: str, period) -> dict:
 
 def run_episode(job) -> tuple:
     """(i, {label: row}) of held-out episode ``i`` under each of ``labels`` (a worker's task)."""
+    from crane_mj.errors import CraneMJWarning
+
     i, labels = job
-    warnings.filterwarnings("ignore", module="crane_mj")  # the drawn scenarios' notes (a gust after the end, ...)
+    warnings.filterwarnings("ignore", category=CraneMJWarning)  # the drawn scenarios' notes (a gust after the end, ...)
     sc = episode_scenario(i)
     return i, {label: {"episode": i, **run_one(sc, *CONTROLLERS[label])} for label in labels}
 
@@ -164,7 +166,6 @@ def main(argv=None) -> int:
         print(f"error: {args.weights}: no trained policy (run scripts/train_policy.py train first)", file=sys.stderr)
         return 2
     os.environ["CRANE_MJ_POLICY"] = str(Path(args.weights).resolve())
-    warnings.filterwarnings("ignore", module="crane_mj")  # the drawn scenarios' notes (a gust after the end, ...)
     out = Path(args.out)
     saved = json.loads(out.read_text()) if out.is_file() else {}
     saved["held_out_seeds"] = f"{HELD_OUT} + episode"

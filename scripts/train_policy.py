@@ -317,7 +317,9 @@ def finetune(args, model, deadline: float, log: dict) -> int:
     for p in frozen:
         p.requires_grad_(True)
     envs.close()
-    log["finetune"] = {"steps": int(model.num_timesteps), "episodes": budget.episodes, "arrived": budget.arrived,
+    steps = int(model.num_timesteps)
+    log["finetune"] = {"steps": steps, "actor_steps": max(0, steps - args.critic_warmup), "episodes": budget.episodes,
+                       "arrived": budget.arrived,
                        "minutes": (time.monotonic() - t0) / 60, "load_average": [min(loads), max(loads + [_load()])]}
     return int(model.num_timesteps)
 
