@@ -19,7 +19,7 @@ from .pid import LQRPID, PIDGains, THESIS_PID, lqr_pid
 from .mpc import MPC, mpc
 from .nmpc import NMPC, nmpc
 from .rope import RopePlan
-from .planned import TRACKING_Q, AxisPlan, IntegralLQR, PlannedTracker, integral_lqr, planned
+from .planned import TRACKING_Q, AxisPlan, DoubleAxisPlan, IntegralLQR, PlannedTracker, integral_lqr, planned
 from .schedule import GainScheduled
 from .servo import PositionServo, servo
 from .speed import ForceToSpeed, SpeedServo, speed_command
@@ -113,7 +113,7 @@ def design(name: str, A: np.typing.ArrayLike, B: np.typing.ArrayLike, **options)
 
 
 __all__ = [
-    "AxisPlan", "IntegralLQR", "MPC", "NMPC", "PLANNED", "PlannedTracker", "THESIS_Q", "THESIS_R", "TRACKING_Q", "integral_lqr", "mpc", "nmpc",
+    "AxisPlan", "DoubleAxisPlan", "IntegralLQR", "MPC", "NMPC", "PLANNED", "PlannedTracker", "THESIS_Q", "THESIS_R", "TRACKING_Q", "integral_lqr", "mpc", "nmpc",
     "planned", "RopePlan",
     "BoundaryLayerSMC", "Controller", "DESIGNS", "DOUBLE", "DoubleLQR", "lqr_double", "ForceToSpeed", "SpeedServo", "speed_command", "GainScheduled", "PositionServo", "servo", "LQR", "LQRPID", "PIDGains", "SlidingMode", "SuperTwistingSMC",
     "THESIS_PID", "design", "design_options", "lqr", "lqr_gain", "lqr_pid", "lqr_smc", "regular_form",

@@ -80,6 +80,36 @@ class AxisPlan:
         return tuple(p + w * (q - p) for p, q in zip(a, b))
 
 
+class DoubleAxisPlan(AxisPlan):
+    """An :class:`AxisPlan` of a hook crane's double pendulum: ``angle`` and
+    ``rate`` are the rope's (the hook's sway), and ``sling``, ``sling_rate``
+    the sling's angle relative to the rope (rad) and its rate (rad/s) per
+    sample. :meth:`at` gives the five columns of the single plan;
+    :meth:`state_at` the 6-state [x, x', theta1, theta1', theta2, theta2'].
+
+    Attributes
+    ----------
+    sling_columns : numpy.ndarray, shape (2, samples)
+        The sling's angle rad and rate rad/s.
+    """
+
+    def __init__(self, dt, position, velocity, angle, rate, force, arrival, sling, sling_rate, optimum=None,
+                 objective="rest"):
+        super().__init__(dt, position, velocity, angle, rate, force, arrival, optimum=optimum, objective=objective)
+        self.sling_columns = np.array([sling, sling_rate], dtype=float)
+        if self.sling_columns.shape != (2, self.columns.shape[1]):
+            raise ValueError("a double plan needs the sling's angle and rate at every sample of the plan")
+
+    def state_at(self, t: float) -> np.ndarray:
+        """The planned 6-state at ``t`` s (m, m/s, rad, rad/s, rad, rad/s), linear between samples."""
+        x = max(t / self.dt, 0.0)
+        n = self.columns.shape[1]
+        k = min(int(x), n - 2)
+        w = min(x - k, 1.0)
+        both = np.vstack([self.columns[:4, k:k + 2], self.sling_columns[:, k:k + 2]])
+        return both[:, 0] * (1.0 - w) + both[:, 1] * w
+
+
 class IntegralLQR(Controller):
     """``u = -K (x - [r, 0, 0, 0]) - ki z``, z the integral of the position
     error (m s): the friction a plan does not know is a steady force, which

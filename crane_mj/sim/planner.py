@@ -26,14 +26,15 @@ at the few degrees of a planned move).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 
-from ..controllers.planned import AxisPlan
+from ..controllers.planned import AxisPlan, DoubleAxisPlan
 from ..errors import UsageError
 from ..scenario import Scenario, check_axis
-from . import ocp
+from . import ocp, ocp_double
 from .inputs import hoist_plan
 
 #: Grid of the sampled plan, s: 100 samples per second (cubic between the
@@ -219,6 +220,24 @@ def _guesses(p: ocp.AxisOCP) -> list:
     return out
 
 
+class _PaddedGuess:
+    """A single-pendulum guess as the double pendulum's: the sling's angle and rate zero."""
+
+    def __init__(self, guess):
+        self.guess, self.duration = guess, guess.duration
+
+    def __call__(self, t):
+        states, command = self.guess(t)
+        return np.insert(states, [4, 4], 0.0, axis=0), command
+
+
+def _double_guesses(p: ocp_double.DoubleAxisOCP) -> list:
+    """The single pendulum's guesses (:func:`_guesses`) of all the rope carries on the rope, padded."""
+    single = {f.name: getattr(p, f.name) for f in dataclasses.fields(ocp.AxisOCP)}
+    single.update(payload_mass=p.payload_mass + p.hook_mass, objective="rest", duration=None)
+    return [_PaddedGuess(g) for g in _guesses(ocp.AxisOCP(**single))]
+
+
 def axis_problem(sc: Scenario, axis: str, force_fraction: float, speed_fraction: float, *,
                  objective: str = "rest", band: float = PLAN_BAND, duration: float | None = None) -> ocp.AxisOCP:
     """The move of ``axis`` (its length as a positive distance) as an
@@ -236,6 +255,21 @@ def axis_problem(sc: Scenario, axis: str, force_fraction: float, speed_fraction:
         damping_ratio=drive.damping_ratio, viscous=getattr(fr, f"viscous_{axis}"),
         coulomb=getattr(fr, f"coulomb_{axis}"), objective="effort" if duration is not None else objective,
         band=band, duration=duration)
+
+
+def double_axis_problem(sc: Scenario, axis: str, force_fraction: float, speed_fraction: float, *,
+                        objective: str = "rest", duration: float | None = None) -> ocp_double.DoubleAxisOCP:
+    """:func:`axis_problem` on the double pendulum of a hook crane (crane_mj.sim.ocp_double): the
+    payload on its slings below the hook block; the force share of the drive's limit counts all the
+    rope carries (hook and payload) in the moved mass."""
+    from ..plant.double import payload_inertia
+
+    params, c = sc.design_params(), sc.crane
+    single = axis_problem(sc, axis, force_fraction, speed_fraction, objective=objective, duration=duration)
+    fields = {f.name: getattr(single, f.name) for f in dataclasses.fields(ocp.AxisOCP)}
+    fields["force_limit"] = force_fraction * sc.drive(axis).effective_force_limit(c.driven_mass(axis) + c.hanging_mass)
+    return ocp_double.DoubleAxisOCP(**fields, hook_mass=params.hook_mass, sling_length=params.sling_length,
+                                    payload_inertia=payload_inertia(params, axis))
 
 
 def _check_request(sc: Scenario, axis: str, limits, force_fraction: float, speed_fraction: float, objective: str):
@@ -270,7 +304,7 @@ def _check_request(sc: Scenario, axis: str, limits, force_fraction: float, speed
 
 def plan_axis(sc: Scenario, axis: str, limits, force_fraction: float, speed_fraction: float, *,
               step: float = PLAN_STEP, objective: str = "rest", band: float = PLAN_BAND,
-              arrive_at: float | None = None) -> AxisPlan:
+              arrive_at: float | None = None, model: str = "single") -> AxisPlan:
     """The planned move of ``axis`` from ``initial`` to ``reference``.
 
     Parameters
@@ -285,6 +319,9 @@ def plan_axis(sc: Scenario, axis: str, limits, force_fraction: float, speed_frac
         within ``band`` m of the goal for good, soonest).
     arrive_at : s; arrive at rest then with the least squared force (an axis
         that is not binding), in place of the objective.
+    model : "single" (the pendulum of the payload on the rope, crane_mj.sim.ocp)
+        or "double" (a hook crane's double pendulum, crane_mj.sim.ocp_double:
+        both modes at rest at the end; objective "rest" only).
 
     Returns
     -------
@@ -299,15 +336,22 @@ def plan_axis(sc: Scenario, axis: str, limits, force_fraction: float, speed_frac
     _check_request(sc, axis, limits, force_fraction, speed_fraction, objective)
     start, goal = getattr(sc.initial, axis), getattr(sc.reference, axis)
     n = int(math.ceil(sc.sim.duration / step)) + 1
+    double = _double_model(model, objective)
     if goal == start:
         z = np.zeros(n)
+        if double:
+            return DoubleAxisPlan(step, z + start, z, z, z, z, 0.0, z, z, optimum=0.0, objective=objective)
         return AxisPlan(step, z + start, z, z, z, z, 0.0, optimum=0.0, objective=objective)
-    p = axis_problem(sc, axis, force_fraction, speed_fraction, objective=objective, band=band, duration=arrive_at)
-    guesses = _guesses(p)
+    if double:
+        p = double_axis_problem(sc, axis, force_fraction, speed_fraction, duration=arrive_at)
+        guesses = _double_guesses(p)
+    else:
+        p = axis_problem(sc, axis, force_fraction, speed_fraction, objective=objective, band=band, duration=arrive_at)
+        guesses = _guesses(p)
     if arrive_at is not None:
         guesses = [_Stretched(g, arrive_at) for g in guesses]
     try:
-        sol = ocp.solve(p, guesses)
+        sol = (ocp_double.solve if double else ocp.solve)(p, guesses)
     except ocp.SolveFailed as exc:
         raise UsageError(f"the planner found no move of {p.distance:g} m on {axis} within its limits (force "
                          f"{p.force_limit:.4g} N, speed {p.speed_limit:g} m/s, acceleration {p.accel_limit:g} m/s^2"
@@ -316,7 +360,21 @@ def plan_axis(sc: Scenario, axis: str, limits, force_fraction: float, speed_frac
         raise UsageError(f"the planner's move of {p.distance:g} m on {axis} ends with {1e3 * sol.end_sway:.3g} mm of sway "
                          f"on its finest grid (tolerance {1e3 * ocp.END_SWAY_TOLERANCE:g} mm)")
     n = max(n, int(math.ceil(sol.end / step)) + 2)
-    return _sample(sol, start, 1.0 if goal > start else -1.0, p.distance, step, n, objective if arrive_at is None else "effort")
+    return _sample(sol, start, 1.0 if goal > start else -1.0, p.distance, step, n, objective if arrive_at is None else "effort",
+                   double)
+
+
+#: The models a plan can be made on (controller.plan_model).
+PLAN_MODELS = ("single", "double")
+
+
+def _double_model(model: str, objective: str) -> bool:
+    if model not in PLAN_MODELS:
+        raise UsageError(f"controller.plan_model = {model!r}; allowed: {', '.join(PLAN_MODELS)}")
+    if model == "double" and objective != "rest":
+        raise UsageError(f'controller.plan_model = "double" plans to rest (controller.plan_objective = "rest"); '
+                         f'"{objective}" is planned on the single pendulum only')
+    return model == "double"
 
 
 class _Stretched:
@@ -332,7 +390,7 @@ class _Stretched:
         return states, command
 
 
-def _sample(sol: ocp.Solution, start, sign, distance, step, n, objective) -> AxisPlan:
+def _sample(sol: ocp.Solution, start, sign, distance, step, n, objective, double=False) -> AxisPlan:
     """The solution on a uniform grid of ``step`` s: states interpolated from
     the fine re-integration, the held command; at rest at the goal after the end."""
     from scipy.interpolate import CubicHermiteSpline, CubicSpline
@@ -358,14 +416,20 @@ def _sample(sol: ocp.Solution, start, sign, distance, step, n, objective) -> Axi
     cols[0, ~inside], cols[1:4, ~inside] = distance, 0.0
     k = np.clip(np.searchsorted(sol.t_nodes, grid, side="right") - 1, 0, len(sol.command) - 1)
     cols[4] = np.where(inside, sol.command[k], 0.0)
-    plan = AxisPlan(step, start + sign * cols[0], sign * cols[1], sign * cols[2], sign * cols[3], sign * cols[4],
-                    sol.end, optimum=sol.optimum, objective=objective)
+    head = (step, start + sign * cols[0], sign * cols[1], sign * cols[2], sign * cols[3], sign * cols[4], sol.end)
+    if double:  # the sling's angle and rate, as the rope's
+        th2, w2 = sol.states[4:6]
+        sling = np.where(inside, CubicHermiteSpline(sol.t_fine, th2, w2)(t), 0.0)
+        rate = np.where(inside, CubicSpline(sol.t_fine, w2)(t), 0.0)
+        plan = DoubleAxisPlan(*head, sign * sling, sign * rate, optimum=sol.optimum, objective=objective)
+    else:
+        plan = AxisPlan(*head, optimum=sol.optimum, objective=objective)
     plan.solve_seconds = sol.solve_seconds
     return plan
 
 
 def plan_axes(sc: Scenario, limits, force_fraction: float, speed_fraction: float, *, objective: str = "rest",
-              band: float = PLAN_BAND, step: float = PLAN_STEP) -> dict:
+              band: float = PLAN_BAND, step: float = PLAN_STEP, model: str = "single") -> dict:
     """{axis: AxisPlan} of both axes: each moving axis at its optimum, then
     every axis that is not binding (its optimum 1 % or more below the
     slowest's) planned again to arrive at rest with the binding axis's T_opt
@@ -375,16 +439,17 @@ def plan_axes(sc: Scenario, limits, force_fraction: float, speed_fraction: float
     With ``objective = "band"`` each axis is planned within
     :data:`BAND_SHARE` of ``band`` over sqrt(moving axes): the band is a
     circle at the payload (both axes' errors together), and the tracker's
-    error must find room inside it."""
+    error must find room inside it. ``model``: as :func:`plan_axis`."""
     moving = sum(getattr(sc.reference, a) != getattr(sc.initial, a) for a in ("x", "y"))
     axis_band = band * BAND_SHARE / math.sqrt(max(moving, 1))
     plans = {axis: plan_axis(sc, axis, limits, force_fraction, speed_fraction, step=step, objective=objective,
-                             band=axis_band) for axis in ("x", "y")}
+                             band=axis_band, model=model) for axis in ("x", "y")}
     binding = max(plan.optimum for plan in plans.values())
     for axis, plan in plans.items():
         if 0.0 < plan.optimum < 0.99 * binding:
             try:
-                slow = plan_axis(sc, axis, limits, force_fraction, speed_fraction, step=step, arrive_at=binding)
+                slow = plan_axis(sc, axis, limits, force_fraction, speed_fraction, step=step, arrive_at=binding,
+                                 model=model)
             except UsageError:
                 continue  # the fastest plan still arrives in time
             slow.optimum = plan.optimum
@@ -393,5 +458,5 @@ def plan_axes(sc: Scenario, limits, force_fraction: float, speed_fraction: float
     return plans
 
 
-__all__ = ["KINDS", "Move", "OBJECTIVES", "PLAN_BAND", "PLAN_STEP", "axis_problem", "closed_form_move",
+__all__ = ["KINDS", "Move", "OBJECTIVES", "PLAN_BAND", "PLAN_MODELS", "double_axis_problem", "PLAN_STEP", "axis_problem", "closed_form_move",
            "minimum_travel_time", "phase_segments", "plan_axes", "plan_axis"]
