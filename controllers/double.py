@@ -128,6 +128,52 @@ class DoubleLQR(Controller):
         self.A, self.B, self.G = A, B, G
         self.force_limit = force_limit
         self.poles = poles
+        self.filter_ = SlingEstimator(A, B, G, force_limit)
+        self.reset()
+
+    def reset(self) -> None:
+        self.filter_.reset()
+
+    @property
+    def estimate(self) -> np.ndarray:
+        return self.filter_.estimate
+
+    def filter(self, period: float):
+        """(Phi, Gamma, L): the model's zero-order hold over ``period`` s and the steady-state Kalman gain."""
+        return self.filter_.filter(period)
+
+    def __call__(self, t, s, r, l=None):
+        """The force, N, at time ``t`` s for the hook's measured state ``s`` [m, m/s, rad, rad/s] and set point ``r`` m."""
+        err = self.filter_.update(t, s).copy()
+        err[0] -= r
+        u = -float(self.K @ err)
+        self.filter_.applied(u)
+        return u
+
+
+class SlingEstimator:
+    """The steady-state Kalman filter of the 6-state from the hook's measured
+    4-state (the module's docstring), one per axis: lqr-double's, and the
+    double pendulum's planned tracker's and MPC's.
+
+    Parameters
+    ----------
+    A, B : numpy.ndarray
+        The 6-state model (6x6, 6x1) it predicts with.
+    G : numpy.ndarray, shape (6, 2)
+        The process noise's inputs (drive force, force on the payload), per N.
+    force_limit : float or None
+        The drive's force limit, N: the prediction takes the applied force clipped to it.
+
+    Attributes
+    ----------
+    estimate : numpy.ndarray, shape (6,)
+        The last corrected estimate (m, m/s, rad, rad/s, rad, rad/s).
+    """
+
+    def __init__(self, A, B, G, force_limit=None):
+        self.A, self.B, self.G = A, B, G
+        self.force_limit = force_limit
         self._tick = {}  # period -> (Phi, Gamma, L)
         self.reset()
 
@@ -143,8 +189,8 @@ class DoubleLQR(Controller):
             self._tick[key] = _kalman(self.A, self.B, self.G, period)
         return self._tick[key]
 
-    def __call__(self, t, s, r, l=None):
-        """The force, N, at time ``t`` s for the hook's measured state ``s`` [m, m/s, rad, rad/s] and set point ``r`` m."""
+    def update(self, t: float, s) -> np.ndarray:
+        """The estimate at ``t`` s corrected by the hook's state ``s`` [m, m/s, rad, rad/s] (the array itself, kept)."""
         y = np.array(s[:MEASURED], dtype=float)
         z = self.estimate
         if self._t is None or t <= self._t:
@@ -153,13 +199,13 @@ class DoubleLQR(Controller):
             Phi, Gamma, L = self.filter(t - self._t)
             z[:] = Phi @ z + Gamma[:, 0] * self._u
             z += L @ (y - z[:MEASURED])
-        err = z.copy()
-        err[0] -= r
-        u = -float(self.K @ err)
+        self._t = t
+        return z
+
+    def applied(self, u: float) -> None:
+        """The force ``u`` N commanded until the next update (clipped to the drive's limit)."""
         lim = self.force_limit
         self._u = u if lim is None else min(max(u, -lim), lim)
-        self._t = t
-        return u
 
 
 def _kalman(A, B, G, period):

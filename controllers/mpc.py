@@ -540,7 +540,7 @@ def held_force(ctl, t: float) -> float:
 
 def mpc(A, B, planner=None, model=None, limits=None, rope=None, *, Q=None, R=None, plan_force_fraction=None,
         plan_speed_fraction=None, mpc_rate=None, mpc_horizon=None, mpc_max_sway=None, mpc_realtime=None,
-        payload_observer=None):
+        payload_observer=None, plan_model=None):
     """Design the plan-tracking MPC of one axis.
 
     Parameters
@@ -566,7 +566,13 @@ def mpc(A, B, planner=None, model=None, limits=None, rope=None, *, Q=None, R=Non
         rad/s (crane_mj.controllers.payload_force; default
         PAYLOAD_OBSERVER_BANDWIDTH); 0: the payload's force from the
         prediction's gap, as the drive's.
+    plan_model : {None, "single"}, keyword-only
+        The model (controller.plan_model): this design is the single
+        pendulum's; "double" is refused here (controllers.mpc_double.mpc_double).
     """
+    if plan_model not in (None, "single"):
+        raise ValueError(f"plan_model = {plan_model!r}: this design is the single pendulum's; the double "
+                         "pendulum's is controllers.mpc_double.mpc_double (crane_mj.sim.design picks it)")
     from .planned import payload_observer_for
     from .base import check_model
     from .lqr import THESIS_R

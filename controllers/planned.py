@@ -259,7 +259,7 @@ def integral_lqr(A, B, *, Q, R, weight=INTEGRAL_WEIGHT) -> tuple[np.ndarray, flo
 
 
 def planned(A, B, planner=None, rope=None, *, Q=None, R=None, plan_force_fraction=None, plan_speed_fraction=None,
-            plan_objective=None, plan_band=None, payload_observer=None):
+            plan_objective=None, plan_band=None, payload_observer=None, plan_model=None):
     """Design the planned-trajectory tracker with an LQR on (A, B).
 
     Parameters
@@ -289,7 +289,13 @@ def planned(A, B, planner=None, rope=None, *, Q=None, R=None, plan_force_fractio
         (crane_mj.controllers.payload_force, default
         PAYLOAD_OBSERVER_BANDWIDTH); 0 switches it off (the trolley, not the
         payload, then tracks the plan).
+    plan_model : {None, "single"}, keyword-only
+        The model (controller.plan_model): this design is the single
+        pendulum's; "double" is refused here (controllers.planned_double.planned_double).
     """
+    if plan_model not in (None, "single"):
+        raise ValueError(f"plan_model = {plan_model!r}: this design is the single pendulum's; the double "
+                         "pendulum's is controllers.planned_double.planned_double (crane_mj.sim.design picks it)")
     from .base import check_model, check_positive, check_weight
     from .lqr import THESIS_R
 

@@ -41,24 +41,32 @@ ROWS = {
     "servo + EI*EI (two-mode, robust)": ("servo", "ei-ei"),
     "LQR on the single pendulum": ("lqr", "none"),
     "LQR on the double pendulum (lqr-double)": ("lqr-double", "none"),
+    "planned, single pendulum": ("planned", "none"),
+    "planned, double pendulum (plan_model = double)": ("planned-double", "none"),
+    "MPC, single pendulum": ("mpc", "none"),
+    "MPC, double pendulum (plan_model = double)": ("mpc-double", "none"),
 }
 
 
 def scenario(case_sets, controller: str, shaper: str, duration: float | None = None):
     """The scenario of one row: hook_heavy.toml, the case's overrides, the row's controller and shaper.
 
-    The single-pendulum LQR is designed on all the rope carries (hook and payload) at the rope's end
-    (controller.design_payload_mass), as a crane without a load model would be; the servo keeps the
-    file's 10 rad/s.
+    The single-pendulum LQR, planned tracker and MPC are designed on all the rope carries (hook and
+    payload) at the rope's end (controller.design_payload_mass), as a crane without a load model would
+    be; "planned-double" and "mpc-double" are planned and mpc with controller.plan_model = "double"
+    (designed on the true hook and payload); the servo keeps the file's 10 rad/s.
     """
     from crane_mj.scenario import load_scenario
 
     sets = [*case_sets, f"shaping.shaper={shaper}"] + ([f"sim.duration={duration}"] if duration else [])
     sc = load_scenario("hook_heavy", sets)
-    if controller != "servo":
-        sc = sc.with_controller(controller)
-    if controller == "lqr":
+    name, _, double = controller.partition("-double") if controller != "lqr-double" else (controller, "", "")
+    if name != "servo":
+        sc = sc.with_controller(name)
+    if name in ("lqr", "planned", "mpc") and controller == name:
         sc = sc.replace(controller=sc.controller.replace(design_payload_mass=sc.crane.hanging_mass))
+    elif name != controller:
+        sc = sc.replace(controller=sc.controller.replace(plan_model="double"))
     return sc
 
 

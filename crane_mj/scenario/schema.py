@@ -267,6 +267,8 @@ class Scenario:
         if self.shaping.shaper in ("zv-zv", "zvd-zvd", "ei-ei") and not hook:
             raise UsageError(f'shaping.shaper = "{self.shaping.shaper}" is a two-mode shaper for a hook block and a '
                              "payload on slings: set crane.hook_mass and crane.sling_length, or use zv, zvd or ei")
+        if self.controller.plan_model == "double":
+            self._check_double_plan(hook)
         if self.controller.name == "lqr-double":
             if not hook:
                 raise UsageError('controller.name = "lqr-double" is designed on the double pendulum: set crane.hook_mass '
@@ -281,6 +283,24 @@ class Scenario:
                 if self.drive(axis).mode == "speed":
                     raise UsageError(f'controller.name = "lqr-double" commands a force: drive_{axis}.mode = "speed" '
                                      "is not built for it")
+
+    def _check_double_plan(self, hook: bool):
+        """controller.plan_model = "double": a hook crane, the hook's state sensed, one rope length."""
+        c, key = self.controller, 'controller.plan_model = "double"'
+        if not hook:
+            raise UsageError(f'{key} plans on the double pendulum: set crane.hook_mass and crane.sling_length, or use "single"')
+        if c.plan_objective == "band":
+            raise UsageError(f'{key} plans to rest; controller.plan_objective = "band" is planned on the single pendulum only')
+        if c.payload_observer:
+            raise UsageError(f"{key} has no payload-force observer (it is the single pendulum's): leave "
+                             "controller.payload_observer unset or 0")
+        if self.hoist.target_length is not None:
+            raise UsageError(f"{key} is designed at one rope length: hoist.target_length (a hoist while moving) is "
+                             'not built for it; use "single"')
+        if not (self.sensing.estimator == "perfect" or (self.sensing.estimator == "measured"
+                                                         and self.sensing.sway_sensor == "inclinometer")):
+            raise UsageError(f'{key} takes the hook\'s state, as lqr-double: sensing.estimator = "perfect" or '
+                             '"measured" with sensing.sway_sensor = "inclinometer"')
 
     def warnings(self) -> list[str]:
         """Settings that are valid but cannot act within the run.

@@ -25,9 +25,10 @@ CONTROLLER_OPTIONS = {
     "smc-boundary": ("Qs", "eta0", "eta1", "phi"),
     "smc-twisting": ("Qs", "k1", "k2", "discretization", "horizon"),
     "servo": ("bandwidth", "damping"),
-    "planned": ("Q", "R", "plan_force_fraction", "plan_speed_fraction", "plan_objective", "plan_band", "payload_observer"),
+    "planned": ("Q", "R", "plan_force_fraction", "plan_speed_fraction", "plan_objective", "plan_band", "payload_observer",
+                "plan_model"),
     "mpc": ("Q", "R", "plan_force_fraction", "plan_speed_fraction", "mpc_rate", "mpc_horizon", "mpc_max_sway",
-            "mpc_realtime", "payload_observer"),
+            "mpc_realtime", "payload_observer", "plan_model"),
     "nmpc": ("Q", "R", "plan_force_fraction", "plan_speed_fraction", "mpc_rate", "mpc_horizon", "mpc_max_sway",
              "mpc_realtime", "nmpc_iterations"),
 }
@@ -297,6 +298,10 @@ class Controller(Section):
     plan_objective: str | None = field(None, "str", choices=("rest", "band"),
                                        doc='planned: what the plan minimises: "rest" the time to rest at the goal, '
                                            '"band" the time after which the payload stays within plan_band of it (rest)')
+    plan_model: str | None = field(None, "str", choices=("single", "double"),
+                                   doc='planned, mpc: the model they plan, predict and feed back on: "single" the pendulum '
+                                       'of the payload on the rope, "double" a hook crane\'s hook block and payload on '
+                                       'slings (crane.hook_mass; docs/payload.md) (single)')
     plan_band: float | None = field(None, unit="m", rule="pos", doc='planned: the band of plan_objective = "band" (0.05)',
                                     limit=1e3)
     payload_observer: float | None = field(None, unit="rad/s", rule="nonneg",

@@ -258,6 +258,9 @@ def _design_planned(name, params, design_axis, axes, options, schedule_lengths, 
     asked) or the MPC (re-linearised at each solve through the model)."""
     if planners is None:
         raise ValueError(f"controller {name!r} follows a plan: it needs the scenario's planner")
+    if options.pop("plan_model", None) == "double":
+        return _design_planned_double(name, params, design_axis, axes, options, schedule_lengths, planners,
+                                      drive_limits)
     out = {}
     for axis in axes:
         model_axis = "x" if design_axis == "x" else axis
@@ -286,4 +289,30 @@ def _design_planned(name, params, design_axis, axes, options, schedule_lengths, 
             out[axis] = ctl.planned(A, B, planners[axis], rope, **options)
         if drive_limits is not None and isinstance(out[axis], ctl.PlannedTracker):
             out[axis].force_limit = drive_limits[axis][0]
+    return out
+
+
+def _design_planned_double(name, params, design_axis, axes, options, schedule_lengths, planners, drive_limits) -> dict:
+    """The planned tracker or the MPC of a hook crane on the double pendulum (controller.plan_model =
+    "double"): the 6-state model of the axis the design is made on (at the rope of t = 0), lqr-double's
+    filter, the drive's limits of the axis it runs on."""
+    from ..controllers.mpc_double import mpc_double
+    from ..controllers.planned_double import planned_double
+
+    if name not in ("planned", "mpc"):
+        raise ValueError(f'controller.plan_model = "double" is built for planned and mpc, not {name!r}')
+    if schedule_lengths:
+        raise ValueError('controller.plan_model = "double" is designed at the rope length of t = 0; '
+                         'controller.schedule = "rope" is not built for it')
+    options = {k: v for k, v in options.items() if k not in ("plan_objective", "payload_observer")}  # rest; none
+    out = {}
+    for axis in axes:
+        model_axis = "x" if design_axis == "x" else axis
+        A, B = double_axis_matrices(params, model_axis)
+        G = np.hstack([B, double_payload_input(params, model_axis)])
+        limits = (drive_limits or {}).get(axis, (None, None))
+        if name == "mpc":
+            out[axis] = mpc_double(A, B, G, planners[axis], limits, **options)
+        else:
+            out[axis] = planned_double(A, B, G, planners[axis], limits[0], **options)
     return out

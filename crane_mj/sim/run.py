@@ -61,7 +61,8 @@ def controllers_for(sc: Scenario, limits=None):
             plant = plant_from_scenario(sc)
             drive_limits = {axis: (plant.motor(axis).force_limit, None) for axis in ("x", "y")}
         options = c.options()
-        if c.name in ("planned", "mpc") and "payload_observer" not in options and not sc.sensing.is_perfect():
+        if c.name in ("planned", "mpc") and "payload_observer" not in options and not sc.sensing.is_perfect() \
+                and c.plan_model != "double":
             # The payload observer differentiates the payload's position three times: on a
             # Kalman filter's estimate (a sway sample's correction every 40 ms) its force
             # estimate is kilonewtons of noise. Sensed, it is off unless asked for.
@@ -83,7 +84,9 @@ def _planning(sc: Scenario, limits):
     if limits is None:
         limits = travel_limits(build_model(plant_from_scenario(sc)))
     c = sc.crane
-    drive_limits = {axis: (sc.drive(axis).effective_force_limit(c.driven_mass(axis) + c.payload_mass),
+    model = sc.controller.plan_model or "single"
+    moved = c.hanging_mass if model == "double" else c.payload_mass  # the double plan counts the hook it moves
+    drive_limits = {axis: (sc.drive(axis).effective_force_limit(c.driven_mass(axis) + moved),
                            sc.drive(axis).speed_limit) for axis in ("x", "y")}
     for axis, (force, speed) in drive_limits.items():
         moves = getattr(sc.reference, axis) != getattr(sc.initial, axis)
@@ -101,7 +104,8 @@ def _planning(sc: Scenario, limits):
         def plan(force_fraction, speed_fraction, objective="rest", band=PLAN_BAND):
             key = (force_fraction, speed_fraction, objective, band)
             if key not in plans:
-                plans[key] = plan_axes(sc, limits, force_fraction, speed_fraction, objective=objective, band=band)
+                plans[key] = plan_axes(sc, limits, force_fraction, speed_fraction, objective=objective, band=band,
+                                       model=model)
             return plans[key][axis]
 
         return plan
