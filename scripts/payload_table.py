@@ -31,7 +31,8 @@ CASES = {
     "thesis's 16 t payload (1 t hook, 2 m slings)": ["crane.payload_mass=16000", "crane.hook_mass=1000",
                                                     "crane.sling_length=2"],
 }
-#: The rows: label -> (controller, shaper); single-pendulum designs first, each beside its counterpart.
+#: The rows: label -> (controller, shaper[, controller options]); single-pendulum designs first, each beside
+#: its counterpart.
 ROWS = {
     "servo, unshaped": ("servo", "none"),
     "servo + ZV (single mode)": ("servo", "zv"),
@@ -42,13 +43,15 @@ ROWS = {
     "LQR on the single pendulum": ("lqr", "none"),
     "LQR on the double pendulum (lqr-double)": ("lqr-double", "none"),
     "planned, single pendulum": ("planned", "none"),
+    "planned, single pendulum, payload observer off": ("planned", "none", {"payload_observer": 0.0}),
     "planned, double pendulum (plan_model = double)": ("planned-double", "none"),
     "MPC, single pendulum": ("mpc", "none"),
+    "MPC, single pendulum, payload observer off": ("mpc", "none", {"payload_observer": 0.0}),
     "MPC, double pendulum (plan_model = double)": ("mpc-double", "none"),
 }
 
 
-def scenario(case_sets, controller: str, shaper: str, duration: float | None = None):
+def scenario(case_sets, controller: str, shaper: str, duration: float | None = None, options=None):
     """The scenario of one row: hook_heavy.toml, the case's overrides, the row's controller and shaper.
 
     The single-pendulum LQR, planned tracker and MPC are designed on all the rope carries (hook and
@@ -67,6 +70,8 @@ def scenario(case_sets, controller: str, shaper: str, duration: float | None = N
         sc = sc.replace(controller=sc.controller.replace(design_payload_mass=sc.crane.hanging_mass))
     elif name != controller:
         sc = sc.replace(controller=sc.controller.replace(plan_model="double"))
+    if options:
+        sc = sc.replace(controller=sc.controller.replace(**options))
     return sc
 
 
@@ -123,8 +128,8 @@ def table() -> str:
                   "| controller | payload residual sway mm | hook residual sway mm | payload swing at mode 1 / 2 mm "
                   "| time to +/- 50 mm s |", "|---|---|---|---|---|"]
         rows = {}
-        for label, (controller, shaper) in ROWS.items():
-            rows[label] = f = measure(scenario(sets, controller, shaper))
+        for label, (controller, shaper, *options) in ROWS.items():
+            rows[label] = f = measure(scenario(sets, controller, shaper, options=options[0] if options else None))
             modes = "-" if f["mode_mm"] is None else f"{f['mode_mm'][0]:.2f} / {f['mode_mm'][1]:.2f}"
             lines.append(f"| {label} | {_fmt(f['payload_mm'])} | {_fmt(f['hook_mm'])} | {modes} | "
                          f"{_fmt(f['time_to_50mm'], 2)} |")
