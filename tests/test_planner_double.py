@@ -138,16 +138,18 @@ def hook_heavy_runs():
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["planned", "mpc"])
 def test_the_double_designs_leave_less_sway_on_the_hook_heavy_crane(hook_heavy_runs, name):
-    # docs/payload.md's table, hook-heavy case (5 t hook, 3 m slings, 8 t payload): the double designs
-    # leave 0.7 mm at the payload. The single designs (on all the rope carries at the rope's end) never
-    # settle with their payload observer (on by default; it is the single pendulum's and rings with the
-    # slings), and leave several mm without it: at least 3x the double's (measured 5-6x).
+    # docs/payload.md's table, hook-heavy case (5 t hook, 3 m slings, 8 t payload), on a 32 s run: the
+    # double designs leave 0.7 mm at the payload (below 2: the plan is at rest in both modes, what is left
+    # is the feedback's creep). The single designs (on all the rope carries at the rope's end) leave 34 mm
+    # with their payload observer off, their plan's second mode and first-mode error (measured 45-48x the
+    # double's on the table's 40 s run: at least 10x), and never settle with it on (the default; it is the
+    # single pendulum's and rings with the slings).
     double, single_off = hook_heavy_runs[name + "-double"], hook_heavy_runs[name + "-off"]
     assert double["payload_mm"] is not None and double["payload_mm"] < 2.0
-    assert single_off["payload_mm"] > 3.0 * double["payload_mm"]
+    assert single_off["payload_mm"] > 10.0 * double["payload_mm"]
     assert double["time_to_50mm"] < single_off["time_to_50mm"]
     single = hook_heavy_runs[name]
-    assert single["payload_mm"] is None or single["payload_mm"] > 3.0 * double["payload_mm"]
+    assert single["payload_mm"] is None or single["payload_mm"] > 10.0 * double["payload_mm"]
 
 
 def test_plan_model_is_refused_where_it_does_not_fit():
