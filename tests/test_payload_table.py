@@ -39,7 +39,7 @@ def test_two_mode_shaper_while_hoisting_beats_zv():
 
 @pytest.mark.slow
 def test_the_committed_table_is_the_scripts():
-    """All 16 runs (about 20 s): the numbers in docs/payload.md are what the script measures now."""
+    """All 28 runs (about 7 CPU minutes): the numbers in docs/payload.md are what the script measures now."""
     t = _table()
     page = (ROOT / "docs" / "payload.md").read_text()
     committed = page.split(t.START, 1)[1].split(t.END, 1)[0].strip()
