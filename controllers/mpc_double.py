@@ -107,7 +107,7 @@ class DoubleMPC(Controller):
         self.Gam = np.zeros((n * (N + 1), N))
         for j in range(N):
             self.Gam[n * (j + 1):, j] = g[:n * (N - j)]
-        self.Qbar = scipy_block(N, Qs, P)
+        self.Qbar = _cost_blocks(N, Qs, P)
         self.QG = self.Qbar @ self.Gam
         self.H = self.Gam.T @ self.QG + np.eye(N)
         self.Hinv = np.linalg.inv(self.H)
@@ -165,7 +165,8 @@ class DoubleMPC(Controller):
             slack = np.zeros((3 * N, 2 * N))
             slack[:N, :N] = np.diag(lim[:N])
             slack[N:2 * N, N:] = slack[2 * N:, N:] = np.diag(lim[N:2 * N])
-            A = sp.vstack([sp.hstack([self.SG, -slack]), sp.hstack([self.SG, slack]), sp.eye(3 * N)], format="csc")
+            SG, slack = sp.csc_matrix(self.SG), sp.csc_matrix(slack)
+            A = sp.vstack([sp.hstack([SG, -slack]), sp.hstack([SG, slack]), sp.eye(3 * N)], format="csc")
             self._solver = osqp.OSQP()
             self._solver.setup(Pm, np.zeros(3 * N), A, np.zeros(9 * N), np.ones(9 * N), warm_starting=True,
                                verbose=False, eps_abs=EPS, eps_rel=EPS, polishing=False, max_iter=4000)
@@ -184,13 +185,14 @@ class DoubleMPC(Controller):
         """The force, N, at ``t`` s for the hook's state ``s`` [m, m/s, rad, rad/s] (rope length ``l`` m)."""
         self.estimator.update(t, s)
         if t >= self._next - 1e-9:
+            # The model is the design's rope length; the length only satisfies timed_solve's check.
             timed_solve(self, t, s, 1.0 if l is None else l, "MPC")
         u = held_force(self, t)
         self.estimator.applied(u)
         return u
 
 
-def scipy_block(N: int, Qs, P) -> np.ndarray:
+def _cost_blocks(N: int, Qs, P) -> np.ndarray:
     """blockdiag(Qs x N, P): the cost of z_0..z_N."""
     import scipy.linalg
 

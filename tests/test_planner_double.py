@@ -192,3 +192,41 @@ def test_the_single_path_is_unchanged_without_a_hook():
     # On a hook crane too, unset is the single pendulum's tracker.
     laws = controllers_for(load_scenario("hook_heavy", []).with_controller("planned"))
     assert all(type(law) is ctl.PlannedTracker for law in laws.values())
+
+
+def test_the_double_mpc_keeps_its_bounds_where_they_bind():
+    # A 1 m set-point step (a plan held at the goal from t = 0) on the linear 6-state plant of the
+    # hook-heavy crane, exact zero-order hold at 10 ms, with a 0.15 m/s speed limit: the unconstrained
+    # optimum asks for more than the drive's 70 kN and more speed, so OSQP solves (its path, not the
+    # shortcut's: 118 of 600 solves); every solve succeeds, the force never passes the limit by more than
+    # OSQP's tolerance (EPS of the limit), the speed stays at its soft bound (measured 2e-5 over), and the
+    # payload (x + (l1 + l2) theta1 + l2 theta2) comes to rest at the goal (0.12 mm, rates 4e-4).
+    import scipy.linalg
+
+    from crane_mj.controllers.mpc import EPS
+    from crane_mj.controllers.mpc_double import mpc_double
+    from crane_mj.controllers.planned import DoubleAxisPlan
+    from crane_mj.plant.double import double_axis_matrices, double_payload_input, has_hook
+
+    params = load_scenario("hook_heavy", []).crane
+    assert has_hook(params)
+    A, B = double_axis_matrices(params, "x")
+    G = np.hstack([B, double_payload_input(params, "x")])
+    z0 = np.zeros(200)
+    plan = DoubleAxisPlan(0.01, z0 + 1.0, z0, z0, z0, z0, 0.0, z0, z0)
+    limit, speed = 7.0e4, 0.15
+    c = mpc_double(A, B, G, lambda *_: plan, (limit, speed))
+    E = scipy.linalg.expm(np.block([[A, B], [np.zeros((1, 7))]]) * 0.01)
+    z, forces, speeds = np.zeros(6), [], []
+    for t in np.arange(0.0, 30.0, 0.01):
+        forces.append(c(t, z[:4], 1.0, params.rope_length))
+        u = min(max(forces[-1], -limit), limit)
+        z = E[:6, :6] @ z + E[:6, 6] * u
+        speeds.append(z[1])
+    assert c.osqp_solves > 0 and c.misses == 0
+    assert np.abs(forces).max() <= limit * (1 + 10 * EPS)
+    assert np.abs(forces).max() >= limit * (1 - 10 * EPS)  # the bound binds
+    assert speed * 0.999 <= np.abs(speeds).max() <= speed * 1.001  # soft: the slack's price keeps it at the bound
+    payload = z[0] + (params.rope_length + params.sling_length) * z[2] + params.sling_length * z[4]
+    assert payload == pytest.approx(1.0, abs=5e-4)
+    assert np.abs(z[1:]).max() < 1e-3
