@@ -230,3 +230,16 @@ def test_the_double_mpc_keeps_its_bounds_where_they_bind():
     payload = z[0] + (params.rope_length + params.sling_length) * z[2] + params.sling_length * z[4]
     assert payload == pytest.approx(1.0, abs=5e-4)
     assert np.abs(z[1:]).max() < 1e-3
+
+
+def test_an_axis_that_is_not_binding_arrives_at_rest_at_the_given_time():
+    # Objective "effort" (planner.plan_axes's plan of the axis that is not binding): 3 m of the held-out crane
+    # in exactly 14 s, at the least squared force, both modes at rest on the textbook model (measured
+    # 0.015 mm; a tenth of ocp.END_SWAY_TOLERANCE allowed, as above), far below the force bound (3.2 kN of 20).
+    p = ocp_double.DoubleAxisOCP(**{**HELD_OUT, "distance": 3.0, "objective": "effort", "duration": 14.0})
+    sol = ocp_double.solve(p, [planner._Stretched(g, 14.0) for g in planner._double_guesses(p)])
+    assert sol.end == pytest.approx(14.0, rel=1e-12)
+    z = _textbook(p, sol.command, sol.t_nodes)
+    assert z[0] == pytest.approx(3.0, abs=1e-4)
+    assert ocp_double.end_sway(p, z, sol.end) < 1e-4
+    assert np.abs(sol.command).max() < 0.25 * p.force_limit
