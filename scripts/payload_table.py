@@ -115,8 +115,9 @@ def _fmt(v, digits=1) -> str:
     return "never" if v is None else f"{v:.{digits}f}"
 
 
-def table() -> str:
-    """The markdown: one table per case, and the headline ratio of each."""
+def table(skip=()) -> str:
+    """The markdown: one table per case, and the headline ratio of each (the rows whose label starts with
+    one of ``skip`` left out)."""
     from crane_mj.plant.double import axis_mode_frequencies
 
     lines = []
@@ -129,6 +130,8 @@ def table() -> str:
                   "| time to +/- 50 mm s |", "|---|---|---|---|---|"]
         rows = {}
         for label, (controller, shaper, *options) in ROWS.items():
+            if label.startswith(tuple(skip)):
+                continue
             rows[label] = f = measure(scenario(sets, controller, shaper, options=options[0] if options else None))
             modes = "-" if f["mode_mm"] is None else f"{f['mode_mm'][0]:.2f} / {f['mode_mm'][1]:.2f}"
             lines.append(f"| {label} | {_fmt(f['payload_mm'])} | {_fmt(f['hook_mm'])} | {modes} | "
