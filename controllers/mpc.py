@@ -270,10 +270,8 @@ class MPC(Controller):
         self._offsets = np.concatenate([np.arange(N + 1), np.arange(N) + 0.5]) * self.period
         self._models = {}  # LinearModel per (grid rope length m, grid l'/l 1/s): design data, kept across runs
         self.rope = rope
-        if rope is not None:  # the grid points of the hoist's plan, sampled at the solves' times
-            t = np.arange(0.0, rope.pieces[-1, 0] + self.period, self.period)
-            for l, v in zip(*rope(t)[:2]):
-                self._linear(*self._grid(l, t=None, rate=v / l))
+        if rope is not None:
+            self._hoist_models(rope)
         self._build_qp()
         self.reset()
 
@@ -311,6 +309,21 @@ class MPC(Controller):
                                                            force_limit=self.force_limit, Qs=self._Qs, Rs=self._Rs,
                                                            hoist_rate=rate)
         return m
+
+    def _hoist_models(self, rope):
+        """The models of the grid points of the hoist's plan, sampled at the
+        solves' times, each BLAS on one thread: the models are small (4x4,
+        a 60-step horizon), and a second OpenBLAS thread only waits for
+        work, 8x the process time of one (measured 88 against 11 ms a model on
+        two loaded cores; scipy's OpenBLAS, loaded by the first design, starts
+        with a thread per core whatever limit was set before it was loaded)."""
+        import scipy.linalg  # noqa: F401 - loaded before the limit is set, so that the limit reaches it
+        from threadpoolctl import threadpool_limits
+
+        t = np.arange(0.0, rope.pieces[-1, 0] + self.period, self.period)
+        with threadpool_limits(1, user_api="blas"):
+            for l, v in zip(*rope(t)[:2]):
+                self._linear(*self._grid(l, t=None, rate=v / l))
 
     # ---- the QP ------------------------------------------------------------------------------
 
