@@ -196,10 +196,14 @@ def _timing(rows) -> str:
 
 
 def planner_timing(rounds: int = 4) -> str:
-    """realistic.toml's x move planned ``rounds`` times in this process,
-    process time each, beside the closed loop of the same scenario (LQR, the
-    MuJoCo run alone): the first solve of a structure (CasADi's MX graph),
-    the second (expanded to SX once and kept), then warm ones."""
+    """realistic.toml's x move planned ``rounds`` times in this process
+    with no remembered plans (CRANE_MJ_CACHE=off), process time each,
+    beside the closed loop of the same scenario (LQR, the MuJoCo run
+    alone): the first solve of a structure (CasADi's MX graph), the second
+    (expanded to SX once and kept), then warm ones; then the same move read
+    back from a fresh plan cache (crane_mj.sim.ocp_cache)."""
+    import tempfile
+
     from crane_mj.plant import build_model, plant_from_scenario
     from crane_mj.plant.model import travel_limits
     from crane_mj.scenario import load_scenario
@@ -209,18 +213,32 @@ def planner_timing(rounds: int = 4) -> str:
     sc = load_scenario("realistic", ["sim.duration=30"])
     model = build_model(plant_from_scenario(sc))
     rails = travel_limits(model)
-    times = []
-    for _ in range(rounds):
+    saved = os.environ.get("CRANE_MJ_CACHE")
+
+    def timed():
         t0 = time.process_time()
         plan_axis(sc, "x", rails, 0.85, 0.97)
-        times.append(time.process_time() - t0)
+        return time.process_time() - t0
+
+    try:
+        os.environ["CRANE_MJ_CACHE"] = "off"
+        times = [timed() for _ in range(rounds)]
+        with tempfile.TemporaryDirectory() as folder:
+            os.environ["CRANE_MJ_CACHE"] = folder
+            timed()  # solved and kept
+            hit = timed()
+    finally:
+        if saved is None:
+            os.environ.pop("CRANE_MJ_CACHE", None)
+        else:
+            os.environ["CRANE_MJ_CACHE"] = saved
     t0 = time.process_time()
     run_scenario(sc, model=model)
     loop = time.process_time() - t0
     return (f"Planner, realistic.toml's x axis, process time per solve: first {times[0]:.2f} s (MX), second "
             f"{times[1]:.2f} s (SX built), then {', '.join(f'{t:.2f}' for t in times[2:])} s (target 0.5 s); "
-            f"the 30 s LQR closed loop on the same scenario {loop:.2f} s (warm planner / closed loop "
-            f"{times[-1] / loop:.2f}).")
+            f"read back from the plan cache {hit:.2f} s; the 30 s LQR closed loop on the same scenario "
+            f"{loop:.2f} s (warm planner / closed loop {times[-1] / loop:.2f}).")
 
 
 def heatmap(rows: list[dict], path: Path) -> None:

@@ -203,6 +203,7 @@ def _starved(monkeypatch, failures: int):
     """The first ``failures`` solves run IPOPT with 2 iterations (it stops at
     Maximum_Iterations_Exceeded); returns the list of calls made."""
     calls, real = [], ocp._Problem.solve
+    monkeypatch.setenv("CRANE_MJ_CACHE", "off")  # every solve IPOPT's own, none an answer remembered by another test
 
     def solve(self, p, guess):
         calls.append(guess)

@@ -201,11 +201,13 @@ MAX_ITER = 3000
 
 #: Problems by structure (lag, objective, intervals, substeps). A structure
 #: met the first time is solved as CasADi's expression graph (MX: cheap to
-#: build, its derivatives slower to evaluate); met again (a sweep, a
-#: benchmark, the MPC's re-plans) it is expanded to scalar expressions once
-#: (SX: about 10 s to build and differentiate at 100 intervals, then each
-#: solve about 3x faster) and kept, each solve setting only its parameters
-#: and initial guess.
+#: build, its derivatives slower to evaluate; the interval's RK4 inside it
+#: is SX, mapped over the intervals); met again (a sweep, a benchmark, the
+#: MPC's re-plans) it is expanded to scalar expressions once (SX: about 10 s
+#: to build and differentiate at 100 intervals, then each solve about 4x
+#: faster) and kept, each solve setting only its parameters and initial
+#: guess. A move solved before, in any process, is read back instead
+#: (crane_mj.sim.ocp_cache).
 _PROBLEMS: dict = {}
 _SEEN: set = set()
 
@@ -225,7 +227,10 @@ class _Problem:
         self.period = opti.parameter()
         X = self.Xs * ca.repmat(self.scale, 1, n + 1)
         self.h, t0, self.t_opt, self.free = self._grid(ca)
-        step = _stepper(rhs, nx, substeps, ca, dense=True).map(n)
+        # The interval's RK4 expanded to scalar expressions (SX) before it is
+        # mapped: unexpanded, the same MX graph's derivatives cost 1.6x the
+        # process time per solve (measured 5.0 against 8.2 s on realistic.toml's x).
+        step = _stepper(rhs, nx, substeps, ca, dense=True).expand().map(n)
         u = self.Us * self.force
         nxt, dense = step(X[:, :-1], u, t0, self.h, self.par)
         opti.subject_to(self.Xs[:, 1:] == nxt / ca.repmat(self.scale, 1, n))
@@ -346,8 +351,16 @@ def solve(p: AxisOCP, guesses, *, intervals: int | None = None) -> Solution:
 
     import casadi as ca
 
+    from . import ocp_cache
+
     start = time.perf_counter()
     n = intervals or intervals_for(p, guesses[0].duration)
+    memo = ocp_cache.key(p, n, guesses)
+    hit = ocp_cache.load(memo, p)
+    sol = _solution(p, *hit) if hit is not None else None
+    if sol is not None and _arrives(p, sol):
+        sol.solve_seconds = time.perf_counter() - start
+        return sol
     reasons = []
     for guess in guesses:
         try:
@@ -362,6 +375,7 @@ def solve(p: AxisOCP, guesses, *, intervals: int | None = None) -> Solution:
             except SolveFailed:
                 break
         sol.solve_seconds = time.perf_counter() - start
+        ocp_cache.store(memo, sol.t_nodes, sol.command, sol.optimum)
         return sol
     raise SolveFailed("; ".join(dict.fromkeys(reasons)))
 
@@ -372,10 +386,23 @@ def _solve_once(ca, p: AxisOCP, n: int, guess) -> Solution:
         h, u, optimum = problem.solve(p, guess)
     except RuntimeError as exc:
         raise SolveFailed(f"IPOPT: {_how_it_ended(problem.opti, exc)}") from None
-    t_nodes = np.concatenate([[0.0], np.cumsum(h)])
-    t_fine, states = integrate(p, u, h)
+    return _solution(p, np.concatenate([[0.0], np.cumsum(h)]), u, optimum)
+
+
+def _solution(p: AxisOCP, t_nodes, u, optimum: float) -> Solution:
+    """The solved commands ``u`` (N) held between ``t_nodes`` (s), re-integrated."""
+    t_fine, states = integrate(p, u, np.diff(t_nodes))
     end = float(t_nodes[-1])
     return Solution(t_nodes, u, t_fine, states, optimum, end, _end_sway(p, states[:, -1], end), 0.0)
+
+
+def _arrives(p: AxisOCP, sol: Solution) -> bool:
+    """Whether the re-integrated move ends at the goal and at rest there,
+    within the plan's end-sway tolerance (in m, and in m/s for the speed):
+    the check of a remembered answer (crane_mj.sim.ocp_cache)."""
+    end = sol.states[:, -1]
+    return bool(abs(end[0] - p.distance) <= END_SWAY_TOLERANCE and abs(end[1]) <= END_SWAY_TOLERANCE
+                and sol.end_sway <= END_SWAY_TOLERANCE)
 
 
 def _how_it_ended(opti, exc: Exception) -> str:
