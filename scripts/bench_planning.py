@@ -293,6 +293,9 @@ def main(argv=None) -> int:
     ap.add_argument("--gust-only", action="store_true",
                     help="run and summarise only the cases with the gust on (the disturbance rejection's check)")
     args = ap.parse_args(argv)
+    # The cases' planner times are solves, not moves read back from an earlier
+    # run's plan cache (crane_mj.sim.ocp_cache); CRANE_MJ_CACHE=DIR to reuse one.
+    os.environ.setdefault("CRANE_MJ_CACHE", "off")
     if args.planner_timing:
         print(planner_timing())
         return 0
