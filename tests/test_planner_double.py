@@ -131,7 +131,10 @@ def _run(controller, options=None):
 
 @pytest.fixture(scope="module")
 def hook_heavy_runs():
-    return {name: _run(name) for name in ("planned", "planned-double", "mpc", "mpc-double")} | {
+    # The single MPC with its observer on is left out: its QP's soft bounds are far violated, OSQP runs
+    # its 4000 iterations in most of its solves (527 of 801 in the table's run), the longest run of the
+    # table by far; docs/payload.md has its row (never settles).
+    return {name: _run(name) for name in ("planned", "planned-double", "mpc-double")} | {
         name + "-off": _run(name, {"payload_observer": 0.0}) for name in ("planned", "mpc")}
 
 
@@ -148,8 +151,9 @@ def test_the_double_designs_leave_less_sway_on_the_hook_heavy_crane(hook_heavy_r
     assert double["payload_mm"] is not None and double["payload_mm"] < 2.0
     assert single_off["payload_mm"] > 10.0 * double["payload_mm"]
     assert double["time_to_50mm"] < single_off["time_to_50mm"]
-    single = hook_heavy_runs[name]
-    assert single["payload_mm"] is None or single["payload_mm"] > 10.0 * double["payload_mm"]
+    single = hook_heavy_runs.get(name)
+    if single is not None:  # the planned tracker with its (single-pendulum) payload observer on, the default
+        assert single["payload_mm"] is None or single["payload_mm"] > 10.0 * double["payload_mm"]
 
 
 def test_plan_model_is_refused_where_it_does_not_fit():
