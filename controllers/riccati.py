@@ -151,11 +151,26 @@ def care(A, B, Q, R) -> np.ndarray:
 
 
 def _store(path: Path, P: np.ndarray) -> None:
-    """Write ``P`` to ``path`` through a temporary name of this process's
-    own (a reader sees all of it or none), created 0644 less the umask as
-    any file is (mkstemp's 0600 would make a shared folder's files misses
-    for the other users)."""
-    tmp = path.with_name(f".care.{os.getpid()}.{secrets.token_hex(6)}.npy")
+    """Write ``P`` to ``path`` (:func:`store_atomically`)."""
+    store_atomically(path, ".care", lambda f: np.save(f, P, allow_pickle=False))
+
+
+def store_atomically(path: Path, prefix: str, write) -> None:
+    """A cache file written through a temporary name of this process's own
+    (a reader sees all of it or none), created 0644 less the umask as any
+    file is (mkstemp's 0600 would make a shared folder's files misses for
+    the other users). A cache that cannot be written is left unwritten.
+
+    Parameters
+    ----------
+    path : Path
+        The file.
+    prefix : str
+        The temporary name's start (``prefix.pid.random`` plus path's suffix).
+    write : callable
+        ``write(f)`` writes the content to the open binary file ``f``.
+    """
+    tmp = path.with_name(f"{prefix}.{os.getpid()}.{secrets.token_hex(6)}{path.suffix}")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
@@ -163,7 +178,7 @@ def _store(path: Path, P: np.ndarray) -> None:
         return  # a cache that cannot be written costs the solve next time, nothing else
     try:
         with os.fdopen(fd, "wb") as f:
-            np.save(f, P, allow_pickle=False)
+            write(f)
             f.flush()
             os.fsync(f.fileno())  # the bytes on disk before the name: a crash leaves no empty file behind it
         os.replace(tmp, path)

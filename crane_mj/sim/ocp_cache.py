@@ -27,17 +27,14 @@ else. A file is a few kB, one per distinct move.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import functools
 import hashlib
-import os
-import secrets
 from pathlib import Path
 
 import numpy as np
 
-from ..controllers.riccati import cache_dir
+from ..controllers.riccati import cache_dir, store_atomically
 
 #: Bumped when the file's layout or the key changes.
 FORMAT = 1
@@ -110,19 +107,6 @@ def store(k: str | None, t_nodes, command, optimum: float) -> None:
     path = _path(k) if k else None
     if path is None:
         return
-    tmp = path.with_name(f".ocp.{os.getpid()}.{secrets.token_hex(6)}.npz")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
-    except OSError:
-        return  # a cache that cannot be written costs the solve next time, nothing else
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, t_nodes=np.asarray(t_nodes, dtype=float), command=np.asarray(command, dtype=float),
-                     optimum=np.float64(optimum))
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except OSError:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
+    arrays = {"t_nodes": np.asarray(t_nodes, dtype=float), "command": np.asarray(command, dtype=float),
+              "optimum": np.float64(optimum)}
+    store_atomically(path, ".ocp", lambda f: np.savez(f, **arrays))
