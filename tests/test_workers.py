@@ -265,6 +265,20 @@ def test_compare_runs_the_chosen_controllers_and_a_users_factory(tmp_path, stub_
     assert "planner's own optimum" not in report and "need force-mode drives" not in report  # no planner chosen
 
 
+def test_a_users_factory_failing_in_a_compare_worker_is_one_line_and_no_folder(tmp_path, capsys):
+    # A factory's controller raising inside a pool worker: exit 2, its error with file and line on the
+    # last line, no traceback, and the results folder not half-written.
+    (tmp_path / "bad.py").write_text(IDLE_FACTORY.replace("return [0.0, 0.0]", 'raise RuntimeError("boom")'))
+    scenario = tmp_path / "s.toml"
+    scenario.write_text("[sim]\nduration = 0.5\n")
+    out = tmp_path / "cmp"
+    argv = ["compare", str(scenario), "--out", str(out), "--jobs", "2", "--controllers", f"lqr,{tmp_path / 'bad.py'}:factory"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "RuntimeError: boom" in err.strip().splitlines()[-1] and "bad.py:" in err
+    assert not out.exists() and _hidden(tmp_path) == []
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--controllers", "lqr,bogus"], "--controllers: unknown controller 'bogus'; allowed: none, lqr,"),
     (["--controllers", " , "], "--controllers: give at least one controller name"),
