@@ -63,6 +63,21 @@ class Controller:
         """Forget all internal state (integrators, filters, previous time)."""
 
 
+def check_single_model(plan_model, double_design: str) -> None:
+    """Refuse ``plan_model = "double"`` in a design made on the single pendulum.
+
+    Parameters
+    ----------
+    plan_model : {None, "single"}
+        controller.plan_model as the design was given it.
+    double_design : str
+        The double pendulum's counterpart, named in the message.
+    """
+    if plan_model not in (None, "single"):
+        raise ValueError(f"plan_model = {plan_model!r}: this design is the single pendulum's; the double "
+                         f"pendulum's is {double_design} (crane_mj.sim.design picks it)")
+
+
 def check_model(A, B) -> tuple[np.ndarray, np.ndarray]:
     """A design's linear model, checked.
 

@@ -75,7 +75,7 @@ import time
 
 import numpy as np
 
-from .base import Controller, check_positive, check_weight
+from .base import Controller, check_positive, check_single_model, check_weight
 from .planned import PLAN_FORCE_FRACTION, PLAN_SPEED_FRACTION, TRACKING_Q
 
 #: Soft-constraint penalties on the scaled slacks (speed in units of the speed
@@ -591,9 +591,7 @@ def mpc(A, B, planner=None, model=None, limits=None, rope=None, *, Q=None, R=Non
         The model (controller.plan_model): this design is the single
         pendulum's; "double" is refused here (controllers.mpc_double.mpc_double).
     """
-    if plan_model not in (None, "single"):
-        raise ValueError(f"plan_model = {plan_model!r}: this design is the single pendulum's; the double "
-                         "pendulum's is controllers.mpc_double.mpc_double (crane_mj.sim.design picks it)")
+    check_single_model(plan_model, "controllers.mpc_double.mpc_double")
     from .planned import payload_observer_for
     from .base import check_model
     from .lqr import THESIS_R

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from .base import Controller
+from .base import Controller, check_single_model
 from .payload_force import model_physics
 
 #: Shares of the drive's force and speed limits a plan may use by default:
@@ -293,9 +293,7 @@ def planned(A, B, planner=None, rope=None, *, Q=None, R=None, plan_force_fractio
         The model (controller.plan_model): this design is the single
         pendulum's; "double" is refused here (controllers.planned_double.planned_double).
     """
-    if plan_model not in (None, "single"):
-        raise ValueError(f"plan_model = {plan_model!r}: this design is the single pendulum's; the double "
-                         "pendulum's is controllers.planned_double.planned_double (crane_mj.sim.design picks it)")
+    check_single_model(plan_model, "controllers.planned_double.planned_double")
     from .base import check_model, check_positive, check_weight
     from .lqr import THESIS_R
 
